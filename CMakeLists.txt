@@ -1,0 +1,45 @@
+cmake_minimum_required(VERSION 3.18)
+project(yade_ext LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+# -O3 without -ffast-math: results must stay IEEE-reproducible between runs and thread counts.
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+option(YADEEXT_NATIVE_ARCH "Tune for the build machine (-march=native)" OFF)
+if(YADEEXT_NATIVE_ARCH)
+  add_compile_options(-march=native)
+endif()
+
+find_package(OpenMP REQUIRED)
+find_package(Python3 3.9 REQUIRED COMPONENTS Interpreter Development NumPy)
+find_package(Boost 1.74 REQUIRED COMPONENTS python${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR} numpy${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR})
+
+# Header-only contact core: no engine, no Python, no global state.
+add_library(yadeext_contact INTERFACE)
+target_include_directories(yadeext_contact INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/yade-ext/include)
+
+add_library(yadeext_engine STATIC yade-ext/src/engine.cpp)
+target_link_libraries(yadeext_engine PUBLIC yadeext_contact OpenMP::OpenMP_CXX)
+target_compile_options(yadeext_engine PRIVATE -Wall -Wextra)
+
+# Boost.Python module, written next to the pure-Python package (git-ignored).
+add_library(_yadeext MODULE yade-ext/src/python_module.cpp)
+target_link_libraries(_yadeext PRIVATE yadeext_engine Boost::python${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR}
+                      Boost::numpy${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR} Python3::Python Python3::NumPy)
+set_target_properties(_yadeext PROPERTIES PREFIX "" SUFFIX ".so"
+                      LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/yade-ext/python/yadeext)
+
+# C++ unit tests (GoogleTest from Debian's googletest / libgtest-dev).
+enable_testing()
+find_package(GTest)
+if(GTest_FOUND)
+  file(GLOB YADEEXT_CPP_TESTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp/*.cpp)
+  add_executable(yadeext_cpp_tests ${YADEEXT_CPP_TESTS})
+  target_link_libraries(yadeext_cpp_tests PRIVATE yadeext_engine GTest::gtest GTest::gtest_main)
+  include(GoogleTest)
+  gtest_discover_tests(yadeext_cpp_tests)
+endif()

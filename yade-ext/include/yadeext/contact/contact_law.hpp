@@ -1,0 +1,116 @@
+// Composition of the contact sub-models into one law: Hertz normal + viscous damping + Mindlin tangential
+// spring + Coulomb (static/dynamic) + rolling resistance. Stateless: parameters in, the contact's
+// history passed explicitly and updated in place. No engine dependency.
+//
+// Sign conventions: the unit normal n points from body j to body i; overlap > 0 in contact;
+// rel_velocity is the velocity of i's contact point relative to j's; the output force acts on i
+// (j receives its opposite); torques are about each body's centre.
+#pragma once
+#include "damping.hpp"
+#include "friction.hpp"
+#include "hertz.hpp"
+#include "rolling.hpp"
+#include "tangential.hpp"
+#include "vec3.hpp"
+
+namespace yadeext::contact {
+
+struct PairParams {
+    HertzParams hertz;
+    MindlinParams mindlin;
+    DampingParams normal_damping;
+    DampingParams tangential_damping;  // factor 0 disables tangential damping
+    FrictionParams friction;
+    RollingParams rolling;
+};
+
+enum HistoryFlags : unsigned { kSliding = 1u, kRollingAtLimit = 2u };
+
+struct ContactHistory {
+    Vec3 tangential_force;  // elastic tangential force on i, N
+    Vec3 rolling_torque;    // model C spring torque on i, N m
+    unsigned flags = 0;
+};
+
+struct ContactState {
+    Vec3 normal;
+    double overlap = 0.0;
+    Vec3 rel_velocity;
+    Vec3 omega_i, omega_j;
+    double lever_i = 0.0, lever_j = 0.0;
+    double effective_radius = 0.0;
+    double effective_mass = 0.0;
+    double inv_inertia_i = 0.0, inv_inertia_j = 0.0;
+    double rolling_inertia = 0.0;
+    double dt = 0.0;
+};
+
+struct ContactOutput {
+    Vec3 force_i;
+    Vec3 torque_i, torque_j;
+    double normal_force = 0.0;     // N (< 0 only for unclipped damping just before separation)
+    double elastic_energy = 0.0;   // stored, J
+    double damping_dissipated = 0.0, friction_dissipated = 0.0, rolling_dissipated = 0.0;  // J this step
+};
+
+YE_HD inline ContactOutput evaluate_contact(const PairParams& p, const ContactState& s, ContactHistory& h) {
+    ContactOutput out;
+    const Vec3& n = s.normal;
+    const HertzResult el = hertz_normal(p.hertz, s.effective_radius, s.overlap);
+    const double vn = dot(s.rel_velocity, n);  // < 0 approaching
+    const double overlap_rate = -vn;
+    const double cn = damping_coefficient(p.normal_damping, el.stiffness, s.effective_mass);
+    double fn = el.force + cn * overlap_rate;
+    if (fn < 0.0 && p.normal_damping.clip_attraction) fn = 0.0;  // no tensile force from damping
+    const double fdamp = fn - el.force;
+    out.damping_dissipated = fdamp * overlap_rate * s.dt;
+    out.normal_force = fn;
+
+    // Tangential spring.
+    const Vec3 vt = s.rel_velocity - vn * n;
+    const double kt = mindlin_stiffness(p.mindlin, s.effective_radius, s.overlap);
+    const Vec3 trial = rotate_into_tangent_plane(h.tangential_force, n) - (kt * s.dt) * vt;
+    const FrictionResult fr = coulomb_limit(p.friction, trial, fn, (h.flags & kSliding) != 0u, kt);
+    h.tangential_force = fr.elastic_force;
+    h.flags = fr.sliding ? (h.flags | kSliding) : (h.flags & ~kSliding);
+    Vec3 ft = fr.elastic_force;
+    if (!fr.sliding && p.tangential_damping.factor > 0.0) {
+        const double ct = damping_coefficient(p.tangential_damping, kt, s.effective_mass);
+        ft -= ct * vt;
+        out.damping_dissipated += ct * norm2(vt) * s.dt;
+    }
+    out.friction_dissipated = fr.dissipated;
+
+    out.force_i = fn * n + ft;
+    const Vec3 nxft = cross(n, ft);
+    out.torque_i = (-s.lever_i) * nxft;
+    out.torque_j = (-s.lever_j) * nxft;
+
+    // Rolling resistance.
+    if (p.rolling.model != RollingModel::None) {
+        RollingInput ri;
+        ri.omega_rel = s.omega_i - s.omega_j;
+        ri.normal = n;
+        ri.normal_force = fn > 0.0 ? fn : 0.0;
+        ri.secant_stiffness = s.overlap > 0.0 ? el.force / s.overlap : 0.0;
+        ri.lever_i = s.lever_i;
+        ri.lever_j = s.lever_j;
+        ri.effective_radius = s.effective_radius;
+        ri.inv_inertia_i = s.inv_inertia_i;
+        ri.inv_inertia_j = s.inv_inertia_j;
+        ri.rolling_inertia = s.rolling_inertia;
+        ri.dt = s.dt;
+        bool at_limit = (h.flags & kRollingAtLimit) != 0u;
+        const RollingResult rr = rolling_resistance(p.rolling, ri, h.rolling_torque, at_limit);
+        h.flags = at_limit ? (h.flags | kRollingAtLimit) : (h.flags & ~kRollingAtLimit);
+        out.torque_i += rr.torque_i;
+        out.torque_j += rr.torque_j;
+        out.rolling_dissipated = rr.dissipated;
+        out.elastic_energy += rr.stored_energy;
+    }
+    out.elastic_energy += el.energy;
+    if (kt > 0.0) out.elastic_energy += norm2(h.tangential_force) / (2.0 * kt);
+    return out;
+}
+
+}  // namespace yadeext::contact

@@ -1,0 +1,97 @@
+// Rolling resistance. omega_r = tangential part of (omega_i - omega_j), the relative rolling velocity.
+//
+// Model A (constant directional torque; EDEM "type A", Zhou et al. 1999):
+//   M_i = -mu_r F_n R_i omega_r/|omega_r|,  M_j = +mu_r F_n R_j omega_r/|omega_r|
+//   R_i, R_j are the lever arms (centre to contact point). A torque that is constant in magnitude
+//   overshoots omega_r = 0 within one step and makes a resting sphere chatter; here its magnitude is
+//   capped at the value that brings omega_r to zero in this step for this contact alone
+//   (|d omega_r| <= |omega_r|), which lets a sphere rest below the rolling threshold. Approximate:
+//   other contacts on the same sphere are not considered in the cap.
+//
+// Model C (elastic-plastic spring-dashpot, EPSD; Ai et al. 2011, Powder Technol. 206:269):
+//   k_r = 2.25 k_n mu_r^2 R*^2, k_n = F_n,el/delta the secant normal stiffness (as LIGGGHTS' epsd)
+//   M_spring(t+dt) = rotate(M_spring(t)) - k_r omega_r dt,  |M_spring| <= mu_r R* F_n (plastic limit)
+//   M_damp = -eta_r 2 sqrt(I_r k_r) omega_r while the spring is below the limit, 0 at the limit
+//   I_r = 1 / (1/(I_i + m_i R_i^2) + 1/(I_j + m_j R_j^2))
+//   The torque M = M_spring + M_damp acts on i, -M on j.
+#pragma once
+#include "tangential.hpp"
+#include "vec3.hpp"
+
+namespace yadeext::contact {
+
+enum class RollingModel : int { None = 0, ModelA = 1, ModelC = 2 };
+
+struct RollingParams {
+    RollingModel model = RollingModel::None;
+    double coefficient = 0.0;  // mu_r, dimensionless
+    double damping = 0.0;      // eta_r, fraction of critical (model C)
+};
+
+struct RollingInput {
+    Vec3 omega_rel;          // omega_i - omega_j, rad/s (twist part removed inside)
+    Vec3 normal;             // unit normal, from j to i
+    double normal_force;     // N, >= 0
+    double secant_stiffness; // F_n,el / delta, N/m (model C)
+    double lever_i, lever_j; // m, centre-to-contact distances (lever_j = 0 for a wall)
+    double effective_radius; // R*, m
+    double inv_inertia_i, inv_inertia_j;  // 1/(kg m^2); 0 for fixed or rotation-blocked
+    double rolling_inertia;  // I_r, kg m^2 (model C)
+    double dt;
+};
+
+struct RollingResult {
+    Vec3 torque_i, torque_j;
+    double stored_energy = 0.0;
+    double dissipated = 0.0;  // J this step
+};
+
+YE_HD inline RollingResult rolling_resistance(const RollingParams& p, const RollingInput& in, Vec3& spring_history,
+                                              bool& at_limit) {
+    RollingResult r;
+    if (p.model == RollingModel::None || p.coefficient <= 0.0) return r;
+    const Vec3 w = in.omega_rel - dot(in.omega_rel, in.normal) * in.normal;
+    if (p.model == RollingModel::ModelA) {
+        const double wn = norm(w);
+        if (wn == 0.0 || in.normal_force <= 0.0) return r;
+        const Vec3 dir = (1.0 / wn) * w;
+        double scale = 1.0;
+        const double dw = p.coefficient * in.normal_force * (in.lever_i * in.inv_inertia_i + in.lever_j * in.inv_inertia_j) * in.dt;
+        if (dw > wn) scale = wn / dw;
+        const double m = scale * p.coefficient * in.normal_force;
+        r.torque_i = (-m * in.lever_i) * dir;
+        r.torque_j = (m * in.lever_j) * dir;
+        r.dissipated = m * (in.lever_i + in.lever_j) * 0.5 * wn * in.dt;  // |M| |omega_r| dt with mean lever
+        at_limit = true;
+        return r;
+    }
+    // Model C
+    const double kr = 2.25 * in.secant_stiffness * p.coefficient * p.coefficient * in.effective_radius * in.effective_radius;
+    if (kr <= 0.0) { spring_history = Vec3{}; return r; }
+    Vec3 spring = rotate_into_tangent_plane(spring_history, in.normal) - (kr * in.dt) * w;
+    const double limit = p.coefficient * in.effective_radius * in.normal_force;
+    const double s2 = norm2(spring);
+    Vec3 damp{};
+    if (s2 > limit * limit) {
+        const double s = std::sqrt(s2);
+        const Vec3 capped = (limit / s) * spring;
+        r.dissipated = (s2 - limit * limit) / (2.0 * kr);
+        spring = capped;
+        at_limit = true;
+    } else {
+        at_limit = false;
+        if (p.damping > 0.0) {
+            const double cr = p.damping * 2.0 * std::sqrt(in.rolling_inertia * kr);
+            damp = (-cr) * w;
+            r.dissipated = cr * norm2(w) * in.dt;
+        }
+    }
+    spring_history = spring;
+    const Vec3 m = spring + damp;
+    r.torque_i = m;
+    r.torque_j = -m;
+    r.stored_energy = norm2(spring) / (2.0 * kr);
+    return r;
+}
+
+}  // namespace yadeext::contact

@@ -1,0 +1,184 @@
+// Native DEM engine: polydisperse spheres, infinite planes and triangle-mesh walls with prescribed
+// motion, cell-grid + Verlet-skin neighbour lists, leapfrog or velocity-Verlet integration, OpenMP
+// force loop. Contact physics comes from the header-only kernels in ../contact/.
+//
+// Determinism: pair forces are computed per pair and gathered per sphere in a fixed order (CSR by
+// sphere), so positions and velocities are bitwise identical for any thread count. Energy
+// diagnostics are reduced per thread and may differ in the last bits between thread counts.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "../contact/contact_law.hpp"
+#include "../contact/pair_table.hpp"
+#include "../contact/vec3.hpp"
+
+namespace yadeext::engine {
+
+using contact::ContactHistory;
+
+class PhysicsError : public std::runtime_error {
+public:
+    explicit PhysicsError(const std::string& what) : std::runtime_error(what) {}
+};
+
+enum class Integrator : int { Leapfrog = 0, VelocityVerlet = 1 };
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+struct TimeWindow {
+    double start = 0.0, stop = kInf;
+    double elapsed(double t) const {  // time spent inside the window up to t
+        if (t <= start) return 0.0;
+        return (t < stop ? t : stop) - start;
+    }
+    bool active(double t) const { return t >= start && t < stop; }
+};
+
+// Rigid prescribed motion: x(t) = R(axis, w tau_r)(x0 - c) + c + v tau_t + A_s (sin(2 pi f tau_o + phi) - sin phi)
+struct WallMotion {
+    bool translating = false;
+    Vec3 velocity;
+    TimeWindow translation_window;
+    bool rotating = false;
+    Vec3 center, axis;  // axis unit
+    double angular_speed = 0.0;
+    TimeWindow rotation_window;
+    bool oscillating = false;
+    Vec3 amplitude;
+    double frequency_hz = 0.0, phase = 0.0;
+    TimeWindow oscillation_window;
+};
+
+struct Wall {
+    enum class Type { Plane, Mesh } type = Type::Plane;
+    int material = 0;
+    Vec3 point0, normal0;                       // plane, reference pose
+    std::vector<Vec3> vertices0;                // mesh, reference pose
+    std::vector<std::array<int, 3>> triangles;  // mesh
+    WallMotion motion;
+    // current pose
+    Vec3 point, normal;
+    std::vector<Vec3> vertices;
+    Vec3 displacement, linear_velocity, angular_velocity;
+    double angle = 0.0;
+    // at the last neighbour-list build
+    Vec3 displacement_at_build;
+    double angle_at_build = 0.0;
+    // resultant contact load the spheres put on the wall at the last step (about motion.center)
+    Vec3 force, torque;
+};
+
+struct WallContactSlot {
+    int wall = -1;
+    int active = 0;
+    Vec3 normal, point;
+    double overlap = 0.0, normal_force = 0.0;
+    Vec3 force_on_sphere;
+    ContactHistory history;
+};
+
+struct EnergyTotals {
+    double kinetic = 0.0, potential = 0.0, elastic = 0.0;
+    double damping_dissipated = 0.0, friction_dissipated = 0.0, rolling_dissipated = 0.0;
+    double wall_work = 0.0, constraint_work = 0.0;
+    double initial_total = 0.0;
+    double balance_error() const {
+        return kinetic + potential + elastic + damping_dissipated + friction_dissipated + rolling_dissipated -
+               (initial_total + wall_work + constraint_work);
+    }
+};
+
+class Engine {
+public:
+    // --- set-up ---
+    contact::PairTable pairs;
+    int add_material(const contact::Material& m) { return pairs.add_material(m); }
+    int add_sphere(const Vec3& x, double r, int material, const Vec3& v, const Vec3& w);
+    int add_plane(const Vec3& point, const Vec3& normal, int material);
+    int add_mesh(const std::vector<Vec3>& vertices, const std::vector<std::array<int, 3>>& triangles, int material);
+    void set_translation(int wall, const Vec3& velocity, double t0, double t1);
+    void set_rotation(int wall, const Vec3& center, const Vec3& axis, double angular_speed, double t0, double t1);
+    void set_oscillation(int wall, const Vec3& amplitude, double frequency_hz, double phase, double t0, double t1);
+    void set_blocked(int sphere, unsigned mask);  // bits 0-2: x y z translation, 3-5: rotations
+
+    // --- parameters ---
+    Vec3 gravity{0.0, 0.0, -9.81};
+    double dt = 0.0;
+    double skin = -1.0;  // < 0: 0.1 * smallest radius at the first step
+    int threads = 1;
+    Integrator integrator = Integrator::Leapfrog;
+    double max_overlap_fraction = 0.05;   // of the smaller radius
+    double energy_runaway_factor = 1.5;   // kinetic energy may not exceed this x the energy available
+    double wall_radius_factor = 1.0;      // YADE parity: its facets use 2r/3 unless hertzian=True
+    static constexpr int kMaxWallContacts = 8;
+
+    // --- running ---
+    void step(long n);
+    double rayleigh_time() const;  // smallest Rayleigh time over all spheres, s
+    void refresh_contacts();       // rebuild neighbour lists and evaluate forces at the current state
+
+    // --- state (SoA) ---
+    std::vector<Vec3> pos, vel, angvel, force, torque;
+    std::vector<std::array<double, 4>> orientation;  // unit quaternion (w, x, y, z)
+    std::vector<double> radius, mass, inv_mass, inv_inertia;
+    std::vector<int> material;
+    std::vector<unsigned> blocked;
+    std::vector<Wall> walls;
+    double time = 0.0;
+    long steps_done = 0;
+    long neighbour_builds = 0;
+    EnergyTotals energy;
+    double max_radius() const;
+
+    // --- contacts (read-only views for export) ---
+    struct PairView { int i, j; Vec3 normal; double overlap, normal_force; Vec3 force_on_i; ContactHistory history; };
+    std::vector<PairView> sphere_contacts() const;
+    std::vector<std::pair<int, WallContactSlot>> wall_contacts() const;
+    // restoring a checkpoint: histories matched after the next rebuild
+    void restore_pair_history(int i, int j, const ContactHistory& h) { pending_pairs_.push_back({i, j, h}); }
+    void restore_wall_history(int sphere, const WallContactSlot& s) { pending_walls_.push_back({sphere, s}); }
+    void mark_dirty() { need_rebuild_ = true; forces_valid_ = false; }
+
+private:
+    void validate();
+    void update_walls(double t);
+    bool needs_rebuild() const;
+    void rebuild();
+    void compute_forces();
+    void sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& dd, double& fd, double& rd, double& ww);
+    void kick_drift(double h_kick, bool drift, bool diagnostics);
+    void check_state(const char* where);
+    double potential_energy() const;
+    Vec3 wall_velocity_at(const Wall& w, const Vec3& p) const;
+
+    bool validated_ = false, need_rebuild_ = true, forces_valid_ = false, energy_initialised_ = false;
+    double max_displacement2_ = 0.0, energy_floor_ = 0.0;
+    int nonfinite_sphere_ = -1;
+    // neighbour list, CSR by i (j > i)
+    std::vector<int> nl_offset_, nl_j_;
+    std::vector<ContactHistory> nl_hist_;
+    std::vector<int> rev_offset_, rev_pair_;  // pairs where a sphere is j
+    std::vector<Vec3> pair_force_, pair_torque_i_, pair_torque_j_, pair_normal_;
+    std::vector<double> pair_overlap_, pair_fn_;
+    std::vector<Vec3> pos_at_build_;
+    // wall candidates and contact slots, CSR by sphere
+    struct WallCandidate { int sphere, wall, tri; };
+    std::vector<int> wc_offset_;
+    std::vector<WallCandidate> wc_;
+    std::vector<int> ws_offset_;
+    std::vector<WallContactSlot> ws_;
+    // error reporting from parallel loops
+    struct PendingPair { int i, j; ContactHistory h; };
+    struct PendingWall { int sphere; WallContactSlot s; };
+    std::vector<PendingPair> pending_pairs_;
+    std::vector<PendingWall> pending_walls_;
+    double build_skin_ = 0.0;
+    bool plane_rotates_ = false;
+};
+
+}  // namespace yadeext::engine

@@ -1,0 +1,463 @@
+"""Scene: the Python face of the native engine (set-up, validation, running, state, checkpoints)."""
+import json
+import math
+import os
+import tempfile
+import time as _time
+
+import numpy as np
+
+from . import _yadeext
+from .errors import PhysicsError
+from .progress import ProgressLine
+
+ROLLING_MODELS = {"none": 0, "A": 1, "C": 2}
+DAMPING_MODELS = {"edem": 0, "yade": 1, "exact": 2}
+INTEGRATORS = {"leapfrog": 0, "velocity_verlet": 1}
+_DOF_BITS = {"x": 1, "y": 2, "z": 4, "X": 8, "Y": 16, "Z": 32}
+
+
+def _check_range(name, value, lo=None, hi=None, lo_open=False, hi_open=False, where="Scene"):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: {name} must be a number, got {value!r}") from None
+    bad = not math.isfinite(v)
+    if lo is not None:
+        bad |= v <= lo if lo_open else v < lo
+    if hi is not None:
+        bad |= v >= hi if hi_open else v > hi
+    if bad:
+        lb = "(" if lo_open else "["
+        rb = ")" if hi_open else "]"
+        raise ValueError(f"{where}: {name} = {value!r} is outside the allowed range "
+                         f"{lb}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{rb}")
+    return v
+
+
+def _rows(name, a, n=None, cols=3):
+    arr = np.asarray(a, dtype=float)
+    if arr.ndim == 1 and arr.shape[0] == cols and n in (None, 1):
+        arr = arr.reshape(1, cols)
+    if arr.ndim != 2 or arr.shape[1] != cols or (n is not None and arr.shape[0] != n):
+        want = f"({n if n is not None else 'N'}, {cols})"
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains non-finite values")
+    return np.ascontiguousarray(arr)
+
+
+def _vec3(name, v):
+    a = np.asarray(v, dtype=float).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be a finite 3-vector, got {v!r}")
+    return a
+
+
+def _atomic_write_bytes(path, writer):
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=folder)
+    os.close(fd)
+    try:
+        writer(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+class Scene:
+    """A DEM scene of spheres and walls run by the native engine. See docs/python_api.md."""
+
+    def __init__(self, gravity=(0.0, 0.0, -9.81)):
+        self._e = _yadeext.Engine()
+        self._e.gravity = _vec3("gravity", gravity)
+        self._material_ids = {}
+        self._log = []  # set-up calls (not spheres), replayed to restore a checkpoint
+        self._log.append(("gravity", {"gravity": list(map(float, gravity))}))
+
+    # ------------------------------------------------------------------ materials
+    def add_material(self, name, density, young_modulus, poisson_ratio):
+        if not isinstance(name, str) or not name:
+            raise ValueError("add_material: name must be a non-empty string")
+        if name in self._material_ids:
+            raise ValueError(f"add_material: material '{name}' already exists")
+        w = f"material '{name}'"
+        rho = _check_range("density [kg/m^3]", density, 0, 1e5, lo_open=True, where=w)
+        E = _check_range("young_modulus [Pa]", young_modulus, 0, 1e13, lo_open=True, where=w)
+        nu = _check_range("poisson_ratio", poisson_ratio, -1, 0.5, lo_open=True, hi_open=True, where=w)
+        mid = self._e.add_material(name, rho, E, nu)
+        self._material_ids[name] = mid
+        self._log.append(("add_material", dict(name=name, density=rho, young_modulus=E, poisson_ratio=nu)))
+        return mid
+
+    def material_id(self, m):
+        if isinstance(m, str):
+            if m not in self._material_ids:
+                raise ValueError(f"unknown material '{m}' (known: {sorted(self._material_ids)})")
+            return self._material_ids[m]
+        m = int(m)
+        if m < 0 or m >= len(self._material_ids):
+            raise ValueError(f"material id {m} out of range [0, {len(self._material_ids)})")
+        return m
+
+    def material_name(self, mid):
+        for k, v in self._material_ids.items():
+            if v == mid:
+                return k
+        raise ValueError(f"material id {mid} out of range")
+
+    def set_interaction(self, a, b, restitution, friction_static, friction_dynamic=None, rolling_model="none",
+                        rolling_friction=0.0, rolling_damping=0.0, damping_model="edem", tangential_damping=True):
+        ia, ib = self.material_id(a), self.material_id(b)
+        w = f"interaction '{self.material_name(ia)}'-'{self.material_name(ib)}'"
+        e = _check_range("restitution", restitution, 0, 1, lo_open=True, where=w)
+        mus = _check_range("friction_static", friction_static, 0, 100, where=w)
+        mud = mus if friction_dynamic is None else _check_range("friction_dynamic", friction_dynamic, 0, mus, where=w)
+        if rolling_model not in ROLLING_MODELS:
+            raise ValueError(f"{w}: rolling_model = {rolling_model!r}; allowed: {sorted(ROLLING_MODELS)}")
+        mur = _check_range("rolling_friction", rolling_friction, 0, 100, where=w)
+        etar = _check_range("rolling_damping", rolling_damping, 0, 1, where=w)
+        if damping_model not in DAMPING_MODELS:
+            raise ValueError(f"{w}: damping_model = {damping_model!r}; allowed: {sorted(DAMPING_MODELS)}")
+        self._e.set_pair(ia, ib, e, mus, mud, ROLLING_MODELS[rolling_model], mur, etar, DAMPING_MODELS[damping_model],
+                         bool(tangential_damping))
+        self._log.append(("set_interaction", dict(a=ia, b=ib, restitution=e, friction_static=mus, friction_dynamic=mud,
+                                                  rolling_model=rolling_model, rolling_friction=mur,
+                                                  rolling_damping=etar, damping_model=damping_model,
+                                                  tangential_damping=bool(tangential_damping))))
+
+    def damping_factor(self, a, b):
+        """The dimensionless damping factor c/sqrt(S m*) the pair uses (see docs/models.md)."""
+        return self._e.pair_damping_factor(self.material_id(a), self.material_id(b))
+
+    def effective_moduli(self, a, b):
+        ia, ib = self.material_id(a), self.material_id(b)
+        return self._e.pair_effective_modulus(ia, ib), self._e.pair_effective_shear_modulus(ia, ib)
+
+    # ------------------------------------------------------------------ bodies
+    def add_spheres(self, centers, radii, material, velocities=None, angular_velocities=None):
+        x = _rows("centers", centers)
+        n = x.shape[0]
+        r = np.asarray(radii, dtype=float).reshape(-1)
+        if r.size == 1 and n > 1:
+            r = np.full(n, float(r[0]))
+        if r.shape != (n,) or not np.all(np.isfinite(r)) or np.any(r <= 0):
+            raise ValueError(f"radii must be {n} finite values > 0")
+        if isinstance(material, (str, int, np.integer)):
+            mats = np.full(n, self.material_id(material), dtype=np.int64)
+        else:
+            mats = np.array([self.material_id(m) for m in material], dtype=np.int64)
+            if mats.shape != (n,):
+                raise ValueError(f"material must be one material or {n} of them")
+        v = np.zeros((n, 3)) if velocities is None else _rows("velocities", velocities, n)
+        w = np.zeros((n, 3)) if angular_velocities is None else _rows("angular_velocities", angular_velocities, n)
+        first = self._e.add_spheres(x, np.ascontiguousarray(r), mats, v, w)
+        return np.arange(first, first + n)
+
+    def add_plane(self, point, normal, material):
+        p, nrm = _vec3("plane point", point), _vec3("plane normal", normal)
+        if np.linalg.norm(nrm) == 0:
+            raise ValueError("plane normal must be non-zero")
+        wid = self._e.add_plane(p, nrm, self.material_id(material))
+        self._log.append(("add_plane", dict(point=p.tolist(), normal=nrm.tolist(), material=self.material_id(material))))
+        return wid
+
+    def add_mesh(self, vertices, triangles, material):
+        v = _rows("mesh vertices", vertices)
+        t = np.asarray(triangles)
+        if t.ndim != 2 or t.shape[1] != 3 or not np.issubdtype(t.dtype, np.integer):
+            raise ValueError(f"mesh triangles must be an integer array of shape (T, 3), got {t.shape} {t.dtype}")
+        t = np.ascontiguousarray(t, dtype=np.int64)
+        wid = self._e.add_mesh(v, t, self.material_id(material))
+        self._log.append(("add_mesh", dict(vertices=v.tolist(), triangles=t.tolist(), material=self.material_id(material))))
+        return wid
+
+    def add_stl(self, path, material, scale=1.0, weld_tolerance=None):
+        """Load an STL mesh (ASCII or binary, via meshio), weld duplicate vertices and add it as a wall."""
+        from .mesh_io import read_stl
+        v, t = read_stl(path, scale=scale, weld_tolerance=weld_tolerance)
+        return self.add_mesh(v, t, material)
+
+    def set_translation(self, wall, velocity, t_start=0.0, t_stop=math.inf):
+        self._e.set_translation(int(wall), _vec3("velocity", velocity), float(t_start), float(t_stop))
+        self._log.append(("set_translation", dict(wall=int(wall), velocity=list(map(float, velocity)),
+                                                  t_start=float(t_start), t_stop=float(t_stop))))
+
+    def set_rotation(self, wall, center, axis, angular_speed, t_start=0.0, t_stop=math.inf):
+        self._e.set_rotation(int(wall), _vec3("center", center), _vec3("axis", axis), float(angular_speed),
+                             float(t_start), float(t_stop))
+        self._log.append(("set_rotation", dict(wall=int(wall), center=list(map(float, center)),
+                                               axis=list(map(float, axis)), angular_speed=float(angular_speed),
+                                               t_start=float(t_start), t_stop=float(t_stop))))
+
+    def set_oscillation(self, wall, amplitude, frequency_hz, phase=0.0, t_start=0.0, t_stop=math.inf):
+        _check_range("frequency_hz", frequency_hz, 0, None, lo_open=True, where="set_oscillation")
+        self._e.set_oscillation(int(wall), _vec3("amplitude", amplitude), float(frequency_hz), float(phase),
+                                float(t_start), float(t_stop))
+        self._log.append(("set_oscillation", dict(wall=int(wall), amplitude=list(map(float, amplitude)),
+                                                  frequency_hz=float(frequency_hz), phase=float(phase),
+                                                  t_start=float(t_start), t_stop=float(t_stop))))
+
+    def block_dofs(self, ids, dofs):
+        """Block degrees of freedom, YADE style: 'x','y','z' translations, 'X','Y','Z' rotations.
+        A blocked DOF keeps the velocity it has (set it first to prescribe a motion)."""
+        mask = 0
+        for c in dofs:
+            if c not in _DOF_BITS:
+                raise ValueError(f"block_dofs: unknown DOF {c!r}; allowed: x y z X Y Z")
+            mask |= _DOF_BITS[c]
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        if ids.size and (ids.min() < 0 or ids.max() >= self.num_spheres):
+            raise ValueError(f"block_dofs: sphere ids must be in [0, {self.num_spheres})")
+        self._e.set_blocked(ids, mask)
+
+    # ------------------------------------------------------------------ parameters
+    num_spheres = property(lambda self: self._e.num_spheres())
+    num_walls = property(lambda self: self._e.num_walls())
+    time = property(lambda self: self._e.time)
+    steps = property(lambda self: self._e.steps_done)
+    neighbour_builds = property(lambda self: self._e.neighbour_builds)
+
+    @property
+    def gravity(self):
+        return self._e.gravity
+
+    @gravity.setter
+    def gravity(self, g):
+        self._e.gravity = _vec3("gravity", g)
+
+    @property
+    def dt(self):
+        return self._e.dt
+
+    @dt.setter
+    def dt(self, v):
+        self._e.dt = _check_range("dt [s]", v, 0, None, lo_open=True)
+
+    @property
+    def threads(self):
+        return self._e.threads
+
+    @threads.setter
+    def threads(self, n):
+        n = int(n)
+        if n < 1 or n > 1024:
+            raise ValueError(f"threads = {n} is outside [1, 1024]")
+        self._e.threads = n
+
+    @property
+    def skin(self):
+        return self._e.skin
+
+    @skin.setter
+    def skin(self, v):
+        self._e.skin = _check_range("skin [m]", v, 0, None)
+
+    @property
+    def integrator(self):
+        return {v: k for k, v in INTEGRATORS.items()}[self._e.integrator]
+
+    @integrator.setter
+    def integrator(self, name):
+        if name not in INTEGRATORS:
+            raise ValueError(f"integrator = {name!r}; allowed: {sorted(INTEGRATORS)}")
+        self._e.integrator = INTEGRATORS[name]
+
+    @property
+    def max_overlap_fraction(self):
+        return self._e.max_overlap_fraction
+
+    @max_overlap_fraction.setter
+    def max_overlap_fraction(self, v):
+        self._e.max_overlap_fraction = _check_range("max_overlap_fraction", v, 0, 1, lo_open=True)
+
+    @property
+    def energy_runaway_factor(self):
+        return self._e.energy_runaway_factor
+
+    @energy_runaway_factor.setter
+    def energy_runaway_factor(self, v):
+        self._e.energy_runaway_factor = _check_range("energy_runaway_factor", v, 1, None)
+
+    @property
+    def wall_radius_factor(self):
+        return self._e.wall_radius_factor
+
+    @wall_radius_factor.setter
+    def wall_radius_factor(self, v):
+        self._e.wall_radius_factor = _check_range("wall_radius_factor", v, 0, 10, lo_open=True)
+
+    def rayleigh_time(self):
+        return self._e.rayleigh_time()
+
+    def rayleigh_time_step(self, safety=0.2):
+        """dt = safety x the smallest Rayleigh time (safety in (0, 1]; EDEM and Rocky advise 0.1-0.4)."""
+        s = _check_range("safety", safety, 0, 1, lo_open=True, where="rayleigh_time_step")
+        if self.num_spheres == 0:
+            raise ValueError("rayleigh_time_step: add spheres first")
+        return s * self._e.rayleigh_time()
+
+    # ------------------------------------------------------------------ running
+    def run(self, duration=None, steps=None, progress=False, callback=None, callback_every_s=None):
+        """Advance by `duration` seconds or by `steps` steps. `progress=True` prints a periodic line
+        with ETA; `callback(scene)` is called every `callback_every_s` of simulated time."""
+        if (duration is None) == (steps is None):
+            raise ValueError("run: give exactly one of duration [s] or steps")
+        if self.dt <= 0:
+            raise ValueError("run: set scene.dt first (e.g. scene.dt = scene.rayleigh_time_step(0.2))")
+        if steps is None:
+            _check_range("duration [s]", duration, 0, None, where="run")
+            steps = int(round(duration / self.dt))
+        steps = int(steps)
+        if steps < 0:
+            raise ValueError("run: steps must be >= 0")
+        bar = ProgressLine(steps * self.dt, particles=self.num_spheres) if progress else None
+        cb_steps = max(1, int(round(callback_every_s / self.dt))) if callback_every_s else None
+        done = 0
+        chunk = 64
+        while done < steps:
+            n = min(chunk, steps - done)
+            if cb_steps:
+                n = min(n, cb_steps - (self.steps % cb_steps))
+            t0 = _time.perf_counter()
+            self._e.step(n)
+            elapsed = _time.perf_counter() - t0
+            done += n
+            # aim at ~0.2 s chunks so the progress line and Ctrl-C stay responsive
+            chunk = int(min(max(chunk * (0.2 / elapsed if elapsed > 0 else 2.0), 16), 1 << 20))
+            if bar:
+                bar.update(done * self.dt, done)
+            if cb_steps and self.steps % cb_steps == 0 and callback:
+                callback(self)
+        if bar:
+            bar.update(done * self.dt, done, force=True)
+        return self
+
+    def run_until_kinetic_energy(self, threshold_J, max_duration, check_every_s=None, progress=False):
+        """Run until the translational+rotational kinetic energy falls below threshold_J (returns True),
+        or until max_duration has passed (returns False)."""
+        _check_range("threshold_J", threshold_J, 0, None, where="run_until_kinetic_energy")
+        _check_range("max_duration [s]", max_duration, 0, None, lo_open=True, where="run_until_kinetic_energy")
+        check = check_every_s or max(50 * self.dt, max_duration / 200.0)
+        t_end = self.time + max_duration
+        bar = ProgressLine(max_duration, label="settle", particles=self.num_spheres) if progress else None
+        t_start, steps_start = self.time, self.steps
+        while self.time < t_end - 0.5 * self.dt:
+            self.run(duration=min(check, t_end - self.time))
+            if bar:
+                bar.update(self.time - t_start, self.steps - steps_start)
+            if self.energy()["kinetic"] < threshold_J:
+                return True
+        return False
+
+    # ------------------------------------------------------------------ state
+    positions = property(lambda self: self._e.positions())
+    velocities = property(lambda self: self._e.velocities())
+    angular_velocities = property(lambda self: self._e.angular_velocities())
+    orientations = property(lambda self: self._e.orientations())
+    radii = property(lambda self: self._e.radii())
+    masses = property(lambda self: self._e.masses())
+    material_ids = property(lambda self: self._e.materials())
+    forces = property(lambda self: self._e.forces())
+    torques = property(lambda self: self._e.torques())
+
+    def set_positions(self, x):
+        self._e.set_positions(_rows("positions", x, self.num_spheres))
+
+    def set_velocities(self, v):
+        self._e.set_velocities(_rows("velocities", v, self.num_spheres))
+
+    def set_angular_velocities(self, w):
+        self._e.set_angular_velocities(_rows("angular_velocities", w, self.num_spheres))
+
+    def energy(self):
+        return dict(self._e.energy())
+
+    def contacts(self):
+        return {k: v for k, v in self._e.contacts().items()}
+
+    def wall_force(self, wall):
+        return self._e.wall_force(int(wall))
+
+    def wall_torque(self, wall):
+        return self._e.wall_torque(int(wall))
+
+    def wall_meshes(self, plane_half_size=None):
+        """Current wall geometry as a list of (vertices, triangles); planes as a square of
+        2 * plane_half_size (default: the spheres' extent)."""
+        from .vtk import plane_quad
+        if plane_half_size is None:
+            pos = self.positions
+            plane_half_size = float(np.ptp(pos, axis=0).max()) if len(pos) else 1.0
+            plane_half_size = max(plane_half_size, 10 * float(self.radii.max()) if len(pos) else 1.0)
+        out = []
+        for w in range(self.num_walls):
+            if self._e.wall_is_plane(w):
+                out.append(plane_quad(self._e.wall_plane_point(w), self._e.wall_plane_normal(w), plane_half_size))
+            else:
+                out.append((self._e.wall_vertices(w), self._e.wall_triangles(w)))
+        return out
+
+    # ------------------------------------------------------------------ checkpoints
+    def save_checkpoint(self, path):
+        """Write the whole state (set-up, spheres, contact histories, energy books) to an .npz, atomically."""
+        c = self.contacts()
+        arrays = dict(
+            log=np.frombuffer(json.dumps(self._log).encode(), dtype=np.uint8),
+            positions=self.positions, velocities=self.velocities, angular_velocities=self.angular_velocities,
+            orientations=self.orientations, radii=self.radii, material_ids=self.material_ids,
+            blocked=self._e.blocked_masks(),
+            scalars=np.array([self.time, self.steps, self.dt, self.skin, self._e.threads, self._e.integrator,
+                              self.max_overlap_fraction, self.energy_runaway_factor, self.wall_radius_factor]),
+            energy=np.frombuffer(json.dumps(self.energy()).encode(), dtype=np.uint8),
+            contact_i=c["i"], contact_j=c["j"], contact_normal=c["normal"], contact_ft=c["tangential_force"],
+            contact_mr=c["rolling_torque"], contact_flags=c["flags"])
+
+        def write(tmp):
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+        _atomic_write_bytes(path, write)
+
+    @classmethod
+    def load_checkpoint(cls, path):
+        with np.load(path) as z:
+            log = json.loads(bytes(z["log"]).decode())
+            scene = cls(gravity=log[0][1]["gravity"])
+            for name, kw in log[1:]:
+                getattr(scene, name)(**kw)
+            ids = np.arange(len(z["radii"]))
+            if len(ids):
+                scene._e.add_spheres(np.ascontiguousarray(z["positions"]), np.ascontiguousarray(z["radii"]),
+                                     np.ascontiguousarray(z["material_ids"], dtype=np.int64),
+                                     np.ascontiguousarray(z["velocities"]), np.ascontiguousarray(z["angular_velocities"]))
+                scene._e.set_orientations(np.ascontiguousarray(z["orientations"]))
+                for mask in np.unique(z["blocked"]):
+                    if mask:
+                        scene._e.set_blocked(ids[z["blocked"] == mask].astype(np.int64), int(mask))
+            t, steps, dt, skin, threads, integ, mof, erf, wrf = z["scalars"]
+            scene._e.dt = float(dt)
+            scene._e.skin = float(skin)
+            scene._e.threads = int(threads)
+            scene._e.integrator = int(integ)
+            scene._e.max_overlap_fraction = float(mof)
+            scene._e.energy_runaway_factor = float(erf)
+            scene._e.wall_radius_factor = float(wrf)
+            scene._e.time = float(t)
+            scene._e.steps_done = int(steps)
+            scene._e.restore_contacts(np.ascontiguousarray(z["contact_i"], dtype=np.int64),
+                                      np.ascontiguousarray(z["contact_j"], dtype=np.int64),
+                                      np.ascontiguousarray(z["contact_normal"]), np.ascontiguousarray(z["contact_ft"]),
+                                      np.ascontiguousarray(z["contact_mr"]),
+                                      np.ascontiguousarray(z["contact_flags"], dtype=np.int64))
+            scene._pending_energy = json.loads(bytes(z["energy"]).decode())
+        scene._e.refresh_contacts() if False else None
+        scene._restore_energy()
+        return scene
+
+    def _restore_energy(self):
+        en = getattr(self, "_pending_energy", None)
+        if en is not None:
+            self._e.set_energy_state(en)
+            self._pending_energy = None

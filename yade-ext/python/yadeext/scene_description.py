@@ -1,0 +1,385 @@
+"""Backend-neutral DEM scene description ("one scene description, two engines").
+
+A scene is a plain JSON-able dict; no engine is imported here.  Format::
+
+    {"gravity": [0, 0, -9.81], "dt": 1e-6,
+     "materials": [{"name": "glass", "density": 2800, "young_modulus": 48e9,
+                    "poisson_ratio": 0.2}],
+     "interactions": [{"materials": ["glass", "glass"], "restitution": 0.5,
+                       "friction_static": 0.3, "friction_dynamic": 0.3,
+                       "rolling_model": "none", "rolling_friction": 0.0}],
+     "spheres": {"centers": [[x, y, z], ...], "radii": [...],
+                 "materials": ["glass", ...],
+                 "velocities": [[vx, vy, vz], ...],          # optional, default 0
+                 "angular_velocities": [[wx, wy, wz], ...],  # optional, default 0
+                 "blocked_dofs": ["", "xyzXYZ", ...]},       # optional, default ""
+     "walls": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1],
+                "material": "steel", "half_size": 1.0},
+               {"type": "mesh", "vertices": [[...], ...], "triangles": [[i, j, k], ...],
+                "material": "steel"}],
+     "run": {"steps": 1000, "record_every": 1}}
+
+Optional top-level keys: "name" (str), "meta" (any JSON-able dict, ignored by engines).
+
+Conventions (SI units throughout):
+  * restitution in (0, 1]; friction coefficients >= 0 (Coulomb mu, not an angle).
+  * rolling_model is one of "none", "A" (EDEM type A, constant torque) or "C" (EPSD);
+    rolling_friction must be 0 when rolling_model is "none".
+  * Adhesion: the optional interaction keys listed in ADHESION_KEYS are part of the
+    neutral format (for engines that have adhesion); "adhesion_model" is one of
+    ADHESION_MODELS.
+  * Every pair of materials that can meet (sphere-sphere, sphere-wall) needs exactly
+    one "interactions" entry (order of the two names is irrelevant).
+  * A plane wall is a finite square of half-width half_size centred on "point",
+    one-sided behaviour is not implied (engines treat both sides as solid surface).
+  * blocked_dofs: letters from "xyzXYZ" (translations x,y,z; rotations X,Y,Z), each
+    at most once.
+
+`validate(desc)` raises ValueError naming the offending field and the allowed range;
+on success it returns a normalised deep copy (all optional fields filled in, numbers
+as float/int, lists instead of arrays).  `load(path)` reads JSON and validates.
+"""
+
+import copy
+import json
+import math
+import numbers
+
+__all__ = ["validate", "load", "loads", "dump", "dumps", "material_pairs_needed",
+           "interaction_for", "ADHESION_KEYS", "ADHESION_MODELS", "ROLLING_MODELS"]
+
+ROLLING_MODELS = ("none", "A", "C")
+ADHESION_MODELS = ("none", "constant", "linear", "jkr", "dmt")
+# optional numeric adhesion parameters (all >= 0)
+ADHESION_KEYS = ("adhesion_model", "surface_energy", "adhesive_distance",
+                 "adhesive_fraction", "cohesion_energy_density")
+
+_TOP_KEYS = {"gravity", "dt", "materials", "interactions", "spheres", "walls", "run",
+             "name", "meta"}
+_MAT_KEYS = {"name", "density", "young_modulus", "poisson_ratio"}
+_INTER_KEYS = {"materials", "restitution", "friction_static", "friction_dynamic",
+               "rolling_model", "rolling_friction"} | set(ADHESION_KEYS)
+_SPH_KEYS = {"centers", "radii", "materials", "velocities", "angular_velocities",
+             "blocked_dofs"}
+_PLANE_KEYS = {"type", "point", "normal", "material", "half_size"}
+_MESH_KEYS = {"type", "vertices", "triangles", "material"}
+_RUN_KEYS = {"steps", "record_every"}
+
+
+def _err(field, msg):
+    raise ValueError("scene description: field %r: %s" % (field, msg))
+
+
+def _tolist(x):
+    tl = getattr(x, "tolist", None)
+    return tl() if callable(tl) else x
+
+
+def _is_num(x):
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def _num(x, field, lo=None, hi=None, lo_open=False, hi_open=False, rng=None):
+    """Finite real number in [lo, hi] (open ends as requested)."""
+    x = _tolist(x)
+    if rng is None:
+        rng = "%s%s, %s%s" % ("(" if (lo_open or lo is None) else "[",
+                              "-inf" if lo is None else repr(lo),
+                              "+inf" if hi is None else repr(hi),
+                              ")" if (hi_open or hi is None) else "]")
+    if not _is_num(x) or not math.isfinite(float(x)):
+        _err(field, "must be a finite real number in %s, got %r" % (rng, x))
+    x = float(x)
+    if lo is not None and (x < lo or (lo_open and x == lo)):
+        _err(field, "must be in %s, got %r" % (rng, x))
+    if hi is not None and (x > hi or (hi_open and x == hi)):
+        _err(field, "must be in %s, got %r" % (rng, x))
+    return x
+
+
+def _int(x, field, lo=None, hi=None):
+    x = _tolist(x)
+    if isinstance(x, bool) or not isinstance(x, numbers.Integral):
+        if _is_num(x) and float(x).is_integer():
+            x = int(x)
+        else:
+            _err(field, "must be an integer in [%s, %s], got %r"
+                 % (lo, "+inf" if hi is None else hi, x))
+    x = int(x)
+    if (lo is not None and x < lo) or (hi is not None and x > hi):
+        _err(field, "must be an integer in [%s, %s], got %r"
+             % (lo, "+inf" if hi is None else hi, x))
+    return x
+
+
+def _vec3(v, field):
+    v = _tolist(v)
+    if not isinstance(v, (list, tuple)) or len(v) != 3:
+        _err(field, "must be a list of 3 finite real numbers, got %r" % (v,))
+    return [_num(c, "%s[%d]" % (field, i)) for i, c in enumerate(v)]
+
+
+def _vec3_list(v, field, n=None):
+    v = _tolist(v)
+    if not isinstance(v, (list, tuple)):
+        _err(field, "must be a list of [x, y, z] triples")
+    if n is not None and len(v) != n:
+        _err(field, "must have one entry per sphere (%d), got %d" % (n, len(v)))
+    return [_vec3(p, "%s[%d]" % (field, i)) for i, p in enumerate(v)]
+
+
+def _check_keys(d, allowed, field):
+    if not isinstance(d, dict):
+        _err(field, "must be a dict (JSON object), got %s" % type(d).__name__)
+    extra = sorted(set(d) - allowed)
+    if extra:
+        _err(field, "unknown key(s) %s; allowed keys: %s" % (extra, sorted(allowed)))
+
+
+def _require(d, key, field):
+    if key not in d:
+        _err("%s.%s" % (field, key) if field else key, "is required")
+    return d[key]
+
+
+def _norm(v):
+    return math.sqrt(sum(c * c for c in v))
+
+
+def validate(desc):
+    """Check a scene description; return a normalised deep copy.
+
+    Raises ValueError("scene description: field '<path>': <what is allowed>").
+    """
+    _check_keys(desc, _TOP_KEYS, "<scene>")
+    out = {}
+    if "name" in desc:
+        if not isinstance(desc["name"], str):
+            _err("name", "must be a string")
+        out["name"] = desc["name"]
+    if "meta" in desc:
+        if not isinstance(desc["meta"], dict):
+            _err("meta", "must be a dict")
+        try:
+            json.dumps(desc["meta"])
+        except (TypeError, ValueError) as e:
+            _err("meta", "must be JSON-serialisable (%s)" % e)
+        out["meta"] = copy.deepcopy(desc["meta"])
+
+    out["gravity"] = _vec3(desc.get("gravity", [0.0, 0.0, 0.0]), "gravity")
+    out["dt"] = _num(_require(desc, "dt", ""), "dt", lo=0.0, lo_open=True, hi=1.0)
+
+    # --- materials
+    mats = _tolist(_require(desc, "materials", ""))
+    if not isinstance(mats, (list, tuple)) or not mats:
+        _err("materials", "must be a non-empty list of material dicts")
+    out["materials"] = []
+    names = set()
+    for i, m in enumerate(mats):
+        f = "materials[%d]" % i
+        _check_keys(m, _MAT_KEYS, f)
+        name = _require(m, "name", f)
+        if not isinstance(name, str) or not name:
+            _err(f + ".name", "must be a non-empty string")
+        if name in names:
+            _err(f + ".name", "duplicate material name %r" % name)
+        names.add(name)
+        out["materials"].append({
+            "name": name,
+            "density": _num(_require(m, "density", f), f + ".density", lo=0.0, lo_open=True),
+            "young_modulus": _num(_require(m, "young_modulus", f), f + ".young_modulus",
+                                  lo=0.0, lo_open=True),
+            "poisson_ratio": _num(_require(m, "poisson_ratio", f), f + ".poisson_ratio",
+                                  lo=-1.0, lo_open=True, hi=0.5),
+        })
+
+    # --- interactions
+    inters = _tolist(desc.get("interactions", []))
+    if not isinstance(inters, (list, tuple)):
+        _err("interactions", "must be a list of interaction dicts")
+    out["interactions"] = []
+    seen_pairs = {}
+    for i, it in enumerate(inters):
+        f = "interactions[%d]" % i
+        _check_keys(it, _INTER_KEYS, f)
+        pair = _tolist(_require(it, "materials", f))
+        if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+            _err(f + ".materials", "must be a list of two material names")
+        for j, nm in enumerate(pair):
+            if nm not in names:
+                _err("%s.materials[%d]" % (f, j),
+                     "unknown material %r; defined: %s" % (nm, sorted(names)))
+        key = frozenset(pair)
+        if key in seen_pairs:
+            _err(f + ".materials", "pair %s already defined in interactions[%d]"
+                 % (list(pair), seen_pairs[key]))
+        seen_pairs[key] = i
+        mu_s = _num(_require(it, "friction_static", f), f + ".friction_static", lo=0.0)
+        mu_d = _num(it.get("friction_dynamic", mu_s), f + ".friction_dynamic", lo=0.0)
+        rm = it.get("rolling_model", "none")
+        if rm not in ROLLING_MODELS:
+            _err(f + ".rolling_model", "must be one of %s, got %r" % (list(ROLLING_MODELS), rm))
+        mu_r = _num(it.get("rolling_friction", 0.0), f + ".rolling_friction", lo=0.0)
+        if rm == "none" and mu_r != 0.0:
+            _err(f + ".rolling_friction",
+                 "must be 0 when rolling_model is 'none' (got %r); set rolling_model "
+                 "'A' or 'C' to use rolling friction" % mu_r)
+        e = _num(_require(it, "restitution", f), f + ".restitution", lo=0.0, lo_open=True,
+                 hi=1.0)
+        o = {"materials": [pair[0], pair[1]], "restitution": e,
+             "friction_static": mu_s, "friction_dynamic": mu_d,
+             "rolling_model": rm, "rolling_friction": mu_r}
+        for k in ADHESION_KEYS:
+            if k not in it:
+                continue
+            if k == "adhesion_model":
+                if it[k] not in ADHESION_MODELS:
+                    _err(f + "." + k, "must be one of %s, got %r" % (list(ADHESION_MODELS), it[k]))
+                o[k] = it[k]
+            else:
+                o[k] = _num(it[k], f + "." + k, lo=0.0)
+        out["interactions"].append(o)
+
+    # --- spheres
+    sph = _require(desc, "spheres", "")
+    _check_keys(sph, _SPH_KEYS, "spheres")
+    centers = _vec3_list(_require(sph, "centers", "spheres"), "spheres.centers")
+    n = len(centers)
+    if n < 1:
+        _err("spheres.centers", "must contain at least one sphere")
+    radii = _tolist(_require(sph, "radii", "spheres"))
+    if not isinstance(radii, (list, tuple)) or len(radii) != n:
+        _err("spheres.radii", "must be a list of %d positive numbers (one per center)" % n)
+    radii = [_num(r, "spheres.radii[%d]" % i, lo=0.0, lo_open=True) for i, r in enumerate(radii)]
+    smats = _tolist(_require(sph, "materials", "spheres"))
+    if isinstance(smats, str):
+        smats = [smats] * n
+    if not isinstance(smats, (list, tuple)) or len(smats) != n:
+        _err("spheres.materials", "must be a list of %d material names (one per center)" % n)
+    for i, nm in enumerate(smats):
+        if nm not in names:
+            _err("spheres.materials[%d]" % i, "unknown material %r; defined: %s"
+                 % (nm, sorted(names)))
+    vel = _vec3_list(sph["velocities"], "spheres.velocities", n) if "velocities" in sph \
+        else [[0.0, 0.0, 0.0] for _ in range(n)]
+    avel = _vec3_list(sph["angular_velocities"], "spheres.angular_velocities", n) \
+        if "angular_velocities" in sph else [[0.0, 0.0, 0.0] for _ in range(n)]
+    if "blocked_dofs" in sph:
+        bd = _tolist(sph["blocked_dofs"])
+        if not isinstance(bd, (list, tuple)) or len(bd) != n:
+            _err("spheres.blocked_dofs", "must be a list of %d strings (one per center)" % n)
+        for i, s in enumerate(bd):
+            if not isinstance(s, str) or any(c not in "xyzXYZ" for c in s) \
+                    or len(set(s)) != len(s):
+                _err("spheres.blocked_dofs[%d]" % i,
+                     "must be a string of distinct letters from 'xyzXYZ', got %r" % (s,))
+        bd = list(bd)
+    else:
+        bd = [""] * n
+    out["spheres"] = {"centers": centers, "radii": radii, "materials": list(smats),
+                      "velocities": vel, "angular_velocities": avel, "blocked_dofs": bd}
+
+    # --- walls
+    walls = _tolist(desc.get("walls", []))
+    if not isinstance(walls, (list, tuple)):
+        _err("walls", "must be a list of wall dicts")
+    out["walls"] = []
+    for i, w in enumerate(walls):
+        f = "walls[%d]" % i
+        if not isinstance(w, dict):
+            _err(f, "must be a dict")
+        typ = w.get("type")
+        if typ == "plane":
+            _check_keys(w, _PLANE_KEYS, f)
+            nrm = _vec3(_require(w, "normal", f), f + ".normal")
+            ln = _norm(nrm)
+            if not ln > 0:
+                _err(f + ".normal", "must be a non-zero vector")
+            o = {"type": "plane", "point": _vec3(_require(w, "point", f), f + ".point"),
+                 "normal": [c / ln for c in nrm],
+                 "half_size": _num(_require(w, "half_size", f), f + ".half_size",
+                                   lo=0.0, lo_open=True)}
+        elif typ == "mesh":
+            _check_keys(w, _MESH_KEYS, f)
+            verts = _vec3_list(_require(w, "vertices", f), f + ".vertices")
+            if len(verts) < 3:
+                _err(f + ".vertices", "must contain at least 3 vertices")
+            tris = _tolist(_require(w, "triangles", f))
+            if not isinstance(tris, (list, tuple)) or not tris:
+                _err(f + ".triangles", "must be a non-empty list of [i, j, k] index triples")
+            otris = []
+            for k, t in enumerate(tris):
+                t = _tolist(t)
+                ft = "%s.triangles[%d]" % (f, k)
+                if not isinstance(t, (list, tuple)) or len(t) != 3:
+                    _err(ft, "must be a list of 3 vertex indices")
+                t = [_int(c, "%s[%d]" % (ft, q), 0, len(verts) - 1) for q, c in enumerate(t)]
+                a, b, c = (verts[q] for q in t)
+                ab = [b[q] - a[q] for q in range(3)]
+                ac = [c[q] - a[q] for q in range(3)]
+                cr = [ab[1] * ac[2] - ab[2] * ac[1], ab[2] * ac[0] - ab[0] * ac[2],
+                      ab[0] * ac[1] - ab[1] * ac[0]]
+                scale = max(_norm(ab), _norm(ac), 1e-300)
+                if _norm(cr) <= 1e-12 * scale * scale:
+                    _err(ft, "degenerate (zero-area) triangle %s" % t)
+                otris.append(t)
+            o = {"type": "mesh", "vertices": verts, "triangles": otris}
+        else:
+            _err(f + ".type", "must be 'plane' or 'mesh', got %r" % (typ,))
+        mat = _require(w, "material", f)
+        if mat not in names:
+            _err(f + ".material", "unknown material %r; defined: %s" % (mat, sorted(names)))
+        o["material"] = mat
+        out["walls"].append(o)
+
+    # --- every pair of materials that can meet needs an interaction entry
+    for a, b in material_pairs_needed(out):
+        if frozenset((a, b)) not in seen_pairs:
+            _err("interactions", "no entry for material pair [%r, %r], which can come into "
+                 "contact in this scene" % (a, b))
+
+    # --- run
+    run = desc.get("run", {})
+    _check_keys(run, _RUN_KEYS, "run")
+    out["run"] = {"steps": _int(run.get("steps", 1000), "run.steps", 0),
+                  "record_every": _int(run.get("record_every", 1), "run.record_every", 1)}
+    return out
+
+
+def material_pairs_needed(desc):
+    """Sorted list of (a, b) material-name pairs (a <= b) that can come into contact."""
+    smats = sorted(set(desc["spheres"]["materials"]))
+    wmats = sorted(set(w["material"] for w in desc.get("walls", [])))
+    pairs = set()
+    for i, a in enumerate(smats):
+        for b in smats[i:]:
+            pairs.add((a, b))
+        for b in wmats:
+            pairs.add(tuple(sorted((a, b))))
+    return sorted(pairs)
+
+
+def interaction_for(desc, a, b):
+    """The interactions entry for materials a and b (either order), or None."""
+    for it in desc.get("interactions", []):
+        if sorted(it["materials"]) == sorted([a, b]):
+            return it
+    return None
+
+
+def loads(text):
+    return validate(json.loads(text))
+
+
+def load(path):
+    with open(path) as f:
+        return validate(json.load(f))
+
+
+def dumps(desc, **kw):
+    return json.dumps(validate(desc), **kw)
+
+
+def dump(desc, path, **kw):
+    with open(path, "w") as f:
+        f.write(dumps(desc, **kw))

@@ -1,0 +1,841 @@
+#include "yadeext/engine/engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "yadeext/engine/geometry.hpp"
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace yadeext::engine {
+
+namespace {
+
+std::string fmt_step(long step, double time) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "step %ld (t = %.6g s)", step, time);
+    return buf;
+}
+
+Vec3 unit(const Vec3& v, const char* what) {
+    const double n = norm(v);
+    if (!(n > 0.0) || !std::isfinite(n)) throw std::invalid_argument(std::string(what) + " must be a non-zero finite vector");
+    return (1.0 / n) * v;
+}
+
+bool finite(const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+inline double comp(const Vec3& v, int k) { return k == 0 ? v.x : (k == 1 ? v.y : v.z); }
+inline void set_comp(Vec3& v, int k, double x) { (k == 0 ? v.x : (k == 1 ? v.y : v.z)) = x; }
+
+inline uint64_t cell_hash(int64_t ix, int64_t iy, int64_t iz, uint64_t mask) {
+    const uint64_t h = (static_cast<uint64_t>(ix) * 73856093ULL) ^ (static_cast<uint64_t>(iy) * 19349663ULL) ^
+                       (static_cast<uint64_t>(iz) * 83492791ULL);
+    return (h ^ (h >> 29)) & mask;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- set-up
+
+int Engine::add_sphere(const Vec3& x, double r, int mat, const Vec3& v, const Vec3& w) {
+    if (!(r > 0.0) || !std::isfinite(r)) throw std::invalid_argument("sphere radius must be > 0 and finite");
+    if (!finite(x) || !finite(v) || !finite(w)) throw std::invalid_argument("sphere position/velocity must be finite");
+    const contact::Material& m = pairs.material(mat);
+    const double mass_i = m.density * 4.0 / 3.0 * M_PI * r * r * r;
+    pos.push_back(x);
+    vel.push_back(v);
+    angvel.push_back(w);
+    force.push_back({});
+    torque.push_back({});
+    orientation.push_back({1.0, 0.0, 0.0, 0.0});
+    radius.push_back(r);
+    mass.push_back(mass_i);
+    inv_mass.push_back(1.0 / mass_i);
+    inv_inertia.push_back(1.0 / (0.4 * mass_i * r * r));
+    material.push_back(mat);
+    blocked.push_back(0u);
+    if (energy_initialised_) {  // a sphere inserted mid-run brings its own energy into the balance
+        energy.initial_total += 0.5 * mass_i * norm2(v) + 0.5 * 0.4 * mass_i * r * r * norm2(w) - mass_i * dot(gravity, x);
+        energy_floor_ += mass_i * (norm(gravity) * r * 1e-3 + 1e-12);
+    }
+    mark_dirty();
+    validated_ = false;
+    return static_cast<int>(pos.size()) - 1;
+}
+
+int Engine::add_plane(const Vec3& point, const Vec3& normal, int mat) {
+    pairs.material(mat);
+    if (!finite(point)) throw std::invalid_argument("plane point must be finite");
+    Wall w;
+    w.type = Wall::Type::Plane;
+    w.material = mat;
+    w.point0 = w.point = point;
+    w.normal0 = w.normal = unit(normal, "plane normal");
+    walls.push_back(w);
+    mark_dirty();
+    validated_ = false;
+    return static_cast<int>(walls.size()) - 1;
+}
+
+int Engine::add_mesh(const std::vector<Vec3>& vertices, const std::vector<std::array<int, 3>>& tris, int mat) {
+    pairs.material(mat);
+    if (tris.empty()) throw std::invalid_argument("mesh has no triangles");
+    for (const Vec3& v : vertices)
+        if (!finite(v)) throw std::invalid_argument("mesh vertex coordinates must be finite");
+    for (size_t t = 0; t < tris.size(); ++t) {
+        for (int k = 0; k < 3; ++k)
+            if (tris[t][k] < 0 || tris[t][k] >= static_cast<int>(vertices.size()))
+                throw std::invalid_argument("mesh triangle " + std::to_string(t) + " has a vertex index out of range [0, " +
+                                            std::to_string(vertices.size()) + ")");
+        const Vec3 n = cross(vertices[tris[t][1]] - vertices[tris[t][0]], vertices[tris[t][2]] - vertices[tris[t][0]]);
+        if (!(norm(n) > 0.0)) throw std::invalid_argument("mesh triangle " + std::to_string(t) + " is degenerate (zero area)");
+    }
+    Wall w;
+    w.type = Wall::Type::Mesh;
+    w.material = mat;
+    w.vertices0 = w.vertices = vertices;
+    w.triangles = tris;
+    walls.push_back(w);
+    mark_dirty();
+    validated_ = false;
+    return static_cast<int>(walls.size()) - 1;
+}
+
+static Wall& wall_ref(std::vector<Wall>& walls, int w) {
+    if (w < 0 || w >= static_cast<int>(walls.size())) throw std::out_of_range("wall id " + std::to_string(w) + " out of range");
+    return walls[w];
+}
+
+static void check_window(double t0, double t1) {
+    if (!std::isfinite(t0) || !(t1 > t0)) throw std::invalid_argument("motion window needs finite t_start < t_stop");
+}
+
+void Engine::set_translation(int wi, const Vec3& v, double t0, double t1) {
+    Wall& w = wall_ref(walls, wi);
+    if (!finite(v)) throw std::invalid_argument("translation velocity must be finite");
+    check_window(t0, t1);
+    w.motion.translating = true;
+    w.motion.velocity = v;
+    w.motion.translation_window = {t0, t1};
+}
+
+void Engine::set_rotation(int wi, const Vec3& c, const Vec3& axis, double speed, double t0, double t1) {
+    Wall& w = wall_ref(walls, wi);
+    if (!finite(c) || !std::isfinite(speed)) throw std::invalid_argument("rotation centre and speed must be finite");
+    check_window(t0, t1);
+    w.motion.rotating = true;
+    w.motion.center = c;
+    w.motion.axis = unit(axis, "rotation axis");
+    w.motion.angular_speed = speed;
+    w.motion.rotation_window = {t0, t1};
+}
+
+void Engine::set_oscillation(int wi, const Vec3& a, double f, double phase, double t0, double t1) {
+    Wall& w = wall_ref(walls, wi);
+    if (!finite(a) || !(f > 0.0) || !std::isfinite(f) || !std::isfinite(phase))
+        throw std::invalid_argument("oscillation needs finite amplitude, frequency > 0 and finite phase");
+    check_window(t0, t1);
+    w.motion.oscillating = true;
+    w.motion.amplitude = a;
+    w.motion.frequency_hz = f;
+    w.motion.phase = phase;
+    w.motion.oscillation_window = {t0, t1};
+}
+
+void Engine::set_blocked(int s, unsigned mask) {
+    if (s < 0 || s >= static_cast<int>(pos.size())) throw std::out_of_range("sphere id out of range");
+    if (mask > 63u) throw std::invalid_argument("blocked DOF mask must be in [0, 63]");
+    blocked[s] = mask;
+    forces_valid_ = false;
+}
+
+double Engine::max_radius() const {
+    double r = 0.0;
+    for (double x : radius) r = std::max(r, x);
+    return r;
+}
+
+double Engine::rayleigh_time() const {
+    double t = kInf;
+    for (size_t i = 0; i < pos.size(); ++i) {
+        const contact::Material& m = pairs.material(material[i]);
+        const double tr = M_PI * radius[i] * std::sqrt(m.density / m.shear_modulus()) / (0.1631 * m.poisson_ratio + 0.8766);
+        t = std::min(t, tr);
+    }
+    return t;
+}
+
+void Engine::validate() {
+    if (!(dt > 0.0) || !std::isfinite(dt)) throw std::invalid_argument("time step dt must be set (> 0)");
+    if (!pos.empty()) {
+        const double tr = rayleigh_time();
+        if (dt > tr) {
+            std::ostringstream os;
+            os << "time step too large: dt = " << dt << " s exceeds the smallest Rayleigh time " << tr
+               << " s (choose dt = safety * rayleigh_time with safety < 1, typically 0.1-0.3)";
+            throw PhysicsError(os.str());
+        }
+    }
+    if (threads < 1) throw std::invalid_argument("threads must be >= 1");
+    if (!(max_overlap_fraction > 0.0)) throw std::invalid_argument("max_overlap_fraction must be > 0");
+    if (!(wall_radius_factor > 0.0)) throw std::invalid_argument("wall_radius_factor must be > 0");
+    // every material pair that can meet must have interaction parameters
+    std::vector<char> used(pairs.size(), 0);
+    for (int m : material) used[m] = 1;
+    for (int a = 0; a < pairs.size(); ++a) {
+        if (!used[a]) continue;
+        for (int b = a; b < pairs.size(); ++b)
+            if (used[b] && !pairs.is_set(a, b))
+                throw std::invalid_argument("no interaction set for materials '" + pairs.material(a).name + "' and '" +
+                                            pairs.material(b).name + "'");
+        for (const Wall& w : walls)
+            if (!pairs.is_set(a, w.material))
+                throw std::invalid_argument("no interaction set for materials '" + pairs.material(a).name + "' and '" +
+                                            pairs.material(w.material).name + "' (wall)");
+    }
+    if (skin < 0.0) {
+        double rmin = kInf;
+        for (double r : radius) rmin = std::min(rmin, r);
+        skin = pos.empty() ? 0.0 : 0.1 * rmin;
+    }
+    plane_rotates_ = false;
+    for (const Wall& w : walls)
+        if (w.type == Wall::Type::Plane && w.motion.rotating) plane_rotates_ = true;
+    validated_ = true;
+}
+
+// ---------------------------------------------------------------- walls
+
+void Engine::update_walls(double t) {
+    for (Wall& w : walls) {
+        const WallMotion& m = w.motion;
+        Vec3 d{}, v{};
+        if (m.translating) {
+            d += m.translation_window.elapsed(t) * m.velocity;
+            if (m.translation_window.active(t)) v += m.velocity;
+        }
+        if (m.oscillating) {
+            const double om = 2.0 * M_PI * m.frequency_hz;
+            const double tau = m.oscillation_window.elapsed(t);
+            d += (std::sin(om * tau + m.phase) - std::sin(m.phase)) * m.amplitude;
+            if (m.oscillation_window.active(t)) v += (om * std::cos(om * tau + m.phase)) * m.amplitude;
+        }
+        w.displacement = d;
+        w.linear_velocity = v;
+        w.angle = m.rotating ? m.angular_speed * m.rotation_window.elapsed(t) : 0.0;
+        w.angular_velocity = (m.rotating && m.rotation_window.active(t)) ? m.angular_speed * m.axis : Vec3{};
+        const bool rot = m.rotating && w.angle != 0.0;
+        if (w.type == Wall::Type::Plane) {
+            w.point = (rot ? rotate_about_axis(w.point0 - m.center, m.axis, w.angle) + m.center : w.point0) + d;
+            w.normal = rot ? rotate_about_axis(w.normal0, m.axis, w.angle) : w.normal0;
+        } else if (m.translating || m.oscillating || m.rotating) {
+            for (size_t k = 0; k < w.vertices0.size(); ++k)
+                w.vertices[k] = (rot ? rotate_about_axis(w.vertices0[k] - m.center, m.axis, w.angle) + m.center : w.vertices0[k]) + d;
+        }
+    }
+}
+
+Vec3 Engine::wall_velocity_at(const Wall& w, const Vec3& p) const {
+    Vec3 v = w.linear_velocity;
+    if (w.motion.rotating) v += cross(w.angular_velocity, p - (w.motion.center + w.displacement));
+    return v;
+}
+
+// ---------------------------------------------------------------- neighbour lists
+
+bool Engine::needs_rebuild() const {
+    if (need_rebuild_) return true;
+    if (pos_at_build_.size() != pos.size()) return true;
+    const double max_d = std::sqrt(max_displacement2_);
+    if (2.0 * max_d > build_skin_) return true;
+    double wall_d = 0.0;
+    for (const Wall& w : walls) {
+        double dw = norm(w.displacement - w.displacement_at_build);
+        if (w.motion.rotating && w.angle != w.angle_at_build) {
+            if (w.type == Wall::Type::Plane) return true;
+            double rmax = 0.0;
+            for (const Vec3& v : w.vertices0) rmax = std::max(rmax, norm(v - w.motion.center));
+            dw += std::fabs(w.angle - w.angle_at_build) * rmax;
+        }
+        wall_d = std::max(wall_d, dw);
+    }
+    return max_d + wall_d > build_skin_;
+}
+
+void Engine::rebuild() {
+    const int n = static_cast<int>(pos.size());
+    ++neighbour_builds;
+    build_skin_ = skin;
+    const double rmax = max_radius();
+    const double cell = std::max(2.0 * rmax + skin, 1e-12);
+    const double inv_cell = 1.0 / cell;
+    uint64_t tsize = 1;
+    while (tsize < 2ull * static_cast<uint64_t>(std::max(n, 1))) tsize <<= 1;
+    const uint64_t mask = tsize - 1;
+    std::vector<int64_t> cx(n), cy(n), cz(n);
+    std::vector<uint64_t> key(n);
+    std::vector<int> cell_start(tsize + 1, 0), sorted(n);
+    for (int i = 0; i < n; ++i) {
+        cx[i] = static_cast<int64_t>(std::floor(pos[i].x * inv_cell));
+        cy[i] = static_cast<int64_t>(std::floor(pos[i].y * inv_cell));
+        cz[i] = static_cast<int64_t>(std::floor(pos[i].z * inv_cell));
+        key[i] = cell_hash(cx[i], cy[i], cz[i], mask);
+        ++cell_start[key[i] + 1];
+    }
+    for (uint64_t k = 0; k < tsize; ++k) cell_start[k + 1] += cell_start[k];
+    {
+        std::vector<int> fill(cell_start.begin(), cell_start.end() - 1);
+        for (int i = 0; i < n; ++i) sorted[fill[key[i]]++] = i;
+    }
+    auto buckets_of = [&](int64_t ix, int64_t iy, int64_t iz, uint64_t* out) {
+        int m = 0;
+        for (int dx = -1; dx <= 1; ++dx)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dz = -1; dz <= 1; ++dz) out[m++] = cell_hash(ix + dx, iy + dy, iz + dz, mask);
+        std::sort(out, out + 27);
+        return static_cast<int>(std::unique(out, out + 27) - out);
+    };
+
+    // pass 1: count, pass 2: fill (both per sphere, deterministic)
+    std::vector<int> count(n + 1, 0);
+    std::vector<int> new_offset(n + 1, 0);
+    std::vector<int> new_j;
+    for (int pass = 0; pass < 2; ++pass) {
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
+        for (int i = 0; i < n; ++i) {
+            uint64_t b[27];
+            const int nb = buckets_of(cx[i], cy[i], cz[i], b);
+            int c = 0;
+            int* out = pass == 1 ? new_j.data() + new_offset[i] : nullptr;
+            for (int q = 0; q < nb; ++q)
+                for (int s = cell_start[b[q]]; s < cell_start[b[q] + 1]; ++s) {
+                    const int j = sorted[s];
+                    if (j <= i) continue;
+                    const double reach = radius[i] + radius[j] + skin;
+                    if (norm2(pos[i] - pos[j]) < reach * reach) {
+                        if (out) out[c] = j;
+                        ++c;
+                    }
+                }
+            if (pass == 0) count[i] = c;
+            else std::sort(out, out + c);
+        }
+        if (pass == 0) {
+            for (int i = 0; i < n; ++i) new_offset[i + 1] = new_offset[i] + count[i];
+            new_j.assign(new_offset[n], 0);
+        }
+    }
+    // carry contact histories over
+    std::vector<ContactHistory> new_hist(new_j.size());
+    if (!nl_offset_.empty() && static_cast<int>(nl_offset_.size()) == n + 1) {
+#pragma omp parallel for num_threads(threads) schedule(static)
+        for (int i = 0; i < n; ++i) {
+            int o = nl_offset_[i];
+            const int oe = nl_offset_[i + 1];
+            for (int k = new_offset[i]; k < new_offset[i + 1]; ++k) {
+                while (o < oe && nl_j_[o] < new_j[k]) ++o;
+                if (o < oe && nl_j_[o] == new_j[k]) new_hist[k] = nl_hist_[o];
+            }
+        }
+    }
+    nl_offset_.swap(new_offset);
+    nl_j_.swap(new_j);
+    nl_hist_.swap(new_hist);
+    for (const PendingPair& pp : pending_pairs_) {
+        const int i = std::min(pp.i, pp.j), j = std::max(pp.i, pp.j);
+        if (i < 0 || j >= n) continue;
+        for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k)
+            if (nl_j_[k] == j) nl_hist_[k] = pp.h;
+    }
+    pending_pairs_.clear();
+    // reverse index
+    const size_t m = nl_j_.size();
+    rev_offset_.assign(n + 1, 0);
+    for (size_t k = 0; k < m; ++k) ++rev_offset_[nl_j_[k] + 1];
+    for (int i = 0; i < n; ++i) rev_offset_[i + 1] += rev_offset_[i];
+    rev_pair_.assign(m, 0);
+    {
+        std::vector<int> fill(rev_offset_.begin(), rev_offset_.end() - 1);
+        for (int i = 0; i < n; ++i)
+            for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) rev_pair_[fill[nl_j_[k]]++] = k;
+    }
+    pair_force_.assign(m, {});
+    pair_torque_i_.assign(m, {});
+    pair_torque_j_.assign(m, {});
+    pair_normal_.assign(m, {});
+    pair_overlap_.assign(m, 0.0);
+    pair_fn_.assign(m, 0.0);
+
+    // wall candidates
+    std::vector<WallCandidate> cand;
+    for (int wi = 0; wi < static_cast<int>(walls.size()); ++wi) {
+        Wall& w = walls[wi];
+        w.displacement_at_build = w.displacement;
+        w.angle_at_build = w.angle;
+        if (w.type == Wall::Type::Plane) {
+            for (int i = 0; i < n; ++i)
+                if (dot(pos[i] - w.point, w.normal) < radius[i] + skin) cand.push_back({i, wi, -1});
+            continue;
+        }
+        const int nt = static_cast<int>(w.triangles.size());
+        std::vector<std::vector<WallCandidate>> per_tri(nt);
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 16)
+        for (int t = 0; t < nt; ++t) {
+            const Vec3& a = w.vertices[w.triangles[t][0]];
+            const Vec3& b = w.vertices[w.triangles[t][1]];
+            const Vec3& c = w.vertices[w.triangles[t][2]];
+            const double inflate = rmax + skin;
+            const Vec3 lo{std::min({a.x, b.x, c.x}) - inflate, std::min({a.y, b.y, c.y}) - inflate, std::min({a.z, b.z, c.z}) - inflate};
+            const Vec3 hi{std::max({a.x, b.x, c.x}) + inflate, std::max({a.y, b.y, c.y}) + inflate, std::max({a.z, b.z, c.z}) + inflate};
+            const int64_t x0 = static_cast<int64_t>(std::floor(lo.x * inv_cell)), x1 = static_cast<int64_t>(std::floor(hi.x * inv_cell));
+            const int64_t y0 = static_cast<int64_t>(std::floor(lo.y * inv_cell)), y1 = static_cast<int64_t>(std::floor(hi.y * inv_cell));
+            const int64_t z0 = static_cast<int64_t>(std::floor(lo.z * inv_cell)), z1 = static_cast<int64_t>(std::floor(hi.z * inv_cell));
+            const double ncells = double(x1 - x0 + 1) * double(y1 - y0 + 1) * double(z1 - z0 + 1);
+            auto test = [&](int i) {
+                int feature;
+                const Vec3 p = closest_point_on_triangle(pos[i], a, b, c, feature);
+                const double reach = radius[i] + skin;
+                if (norm2(pos[i] - p) < reach * reach) per_tri[t].push_back({i, wi, t});
+            };
+            if (ncells > n) {
+                for (int i = 0; i < n; ++i) test(i);
+            } else {
+                // a hash bucket can hold spheres of other cells: test each sphere's own cell once
+                for (int64_t ix = x0; ix <= x1; ++ix)
+                    for (int64_t iy = y0; iy <= y1; ++iy)
+                        for (int64_t iz = z0; iz <= z1; ++iz) {
+                            const uint64_t h = cell_hash(ix, iy, iz, mask);
+                            for (int s = cell_start[h]; s < cell_start[h + 1]; ++s) {
+                                const int i = sorted[s];
+                                if (cx[i] == ix && cy[i] == iy && cz[i] == iz) test(i);
+                            }
+                        }
+            }
+        }
+        for (auto& v : per_tri) cand.insert(cand.end(), v.begin(), v.end());
+    }
+    std::sort(cand.begin(), cand.end(), [](const WallCandidate& x, const WallCandidate& y) {
+        if (x.sphere != y.sphere) return x.sphere < y.sphere;
+        if (x.wall != y.wall) return x.wall < y.wall;
+        return x.tri < y.tri;
+    });
+    wc_.swap(cand);
+    wc_offset_.assign(n + 1, 0);
+    for (const WallCandidate& c : wc_) ++wc_offset_[c.sphere + 1];
+    for (int i = 0; i < n; ++i) wc_offset_[i + 1] += wc_offset_[i];
+    // wall contact slots: capacity per sphere = min(candidates, kMaxWallContacts); keep old histories
+    std::vector<int> new_ws_offset(n + 1, 0);
+    for (int i = 0; i < n; ++i)
+        new_ws_offset[i + 1] = new_ws_offset[i] + std::min(wc_offset_[i + 1] - wc_offset_[i], kMaxWallContacts);
+    std::vector<WallContactSlot> new_ws(new_ws_offset[n]);
+    if (static_cast<int>(ws_offset_.size()) == n + 1) {
+        for (int i = 0; i < n; ++i) {
+            int k = new_ws_offset[i];
+            for (int s = ws_offset_[i]; s < ws_offset_[i + 1] && k < new_ws_offset[i + 1]; ++s)
+                if (ws_[s].active) new_ws[k++] = ws_[s];
+        }
+    }
+    for (const PendingWall& pw : pending_walls_) {
+        if (pw.sphere < 0 || pw.sphere >= n) continue;
+        for (int k = new_ws_offset[pw.sphere]; k < new_ws_offset[pw.sphere + 1]; ++k)
+            if (!new_ws[k].active) { new_ws[k] = pw.s; new_ws[k].active = 1; break; }
+    }
+    pending_walls_.clear();
+    ws_offset_.swap(new_ws_offset);
+    ws_.swap(new_ws);
+    pos_at_build_ = pos;
+    max_displacement2_ = 0.0;
+    need_rebuild_ = false;
+}
+
+// ---------------------------------------------------------------- forces
+
+void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& dd, double& fd, double& rd, double& ww) {
+    struct Found { int wall; Vec3 p, n; double overlap, dist; };
+    Found found[kMaxWallContacts * 4];
+    int nf = 0;
+    const Vec3 x = pos[i];
+    const double r = radius[i];
+    for (int c = wc_offset_[i]; c < wc_offset_[i + 1]; ++c) {
+        const WallCandidate& wc = wc_[c];
+        const Wall& w = walls[wc.wall];
+        Vec3 p, nrm;
+        double d;
+        if (wc.tri < 0) {
+            d = dot(x - w.point, w.normal);
+            if (d >= r) continue;
+            nrm = w.normal;
+            p = x - d * nrm;
+        } else {
+            int feature;
+            const auto& tr = w.triangles[wc.tri];
+            p = closest_point_on_triangle(x, w.vertices[tr[0]], w.vertices[tr[1]], w.vertices[tr[2]], feature);
+            const Vec3 dv = x - p;
+            const double d2 = norm2(dv);
+            if (d2 >= r * r) continue;
+            d = std::sqrt(d2);
+            if (d > 0.0) {
+                nrm = (1.0 / d) * dv;
+            } else {  // centre exactly on the triangle: use its face normal
+                const Vec3 fnrm = cross(w.vertices[tr[1]] - w.vertices[tr[0]], w.vertices[tr[2]] - w.vertices[tr[0]]);
+                nrm = (1.0 / norm(fnrm)) * fnrm;
+            }
+        }
+        if (nf < kMaxWallContacts * 4) found[nf++] = {wc.wall, p, nrm, r - d, d};
+    }
+    // deepest first; a further contact whose point lies on or behind the tangent plane of an accepted
+    // one is the same surface seen through a neighbouring triangle (shared edge/vertex, coplanar patch)
+    std::sort(found, found + nf, [](const Found& a, const Found& b) { return a.dist < b.dist; });
+    Found acc[kMaxWallContacts];
+    int na = 0;
+    const double tol = 1e-9 * r;
+    for (int k = 0; k < nf; ++k) {
+        bool shadowed = false;
+        for (int a = 0; a < na && !shadowed; ++a)
+            if (dot(found[k].p - acc[a].p, acc[a].n) <= tol) shadowed = true;
+        if (shadowed) continue;
+        if (na == kMaxWallContacts || ws_offset_[i] + na >= ws_offset_[i + 1])
+            throw PhysicsError("sphere " + std::to_string(i) + " touches more wall features than its contact slots hold (" +
+                               std::to_string(kMaxWallContacts) + ") at " + fmt_step(steps_done, time));
+        acc[na++] = found[k];
+    }
+    // match with the previous step's slots (same wall, most aligned normal) to keep histories
+    const int s0 = ws_offset_[i], s1 = ws_offset_[i + 1];
+    WallContactSlot next[kMaxWallContacts];
+    bool used[kMaxWallContacts] = {false};
+    for (int a = 0; a < na; ++a) {
+        int best = -1;
+        double best_dot = 0.7;
+        for (int s = s0; s < s1; ++s) {
+            if (!ws_[s].active || used[s - s0] || ws_[s].wall != acc[a].wall) continue;
+            const double dd2 = dot(ws_[s].normal, acc[a].n);
+            if (dd2 > best_dot) { best_dot = dd2; best = s; }
+        }
+        next[a] = WallContactSlot{};
+        if (best >= 0) { next[a].history = ws_[best].history; used[best - s0] = true; }
+        next[a].wall = acc[a].wall;
+        next[a].active = 1;
+        next[a].normal = acc[a].n;
+        next[a].point = acc[a].p;
+        next[a].overlap = acc[a].overlap;
+    }
+    const bool rot_free = (blocked[i] & 56u) != 56u;
+    const bool tr_free = (blocked[i] & 7u) != 7u;
+    for (int a = 0; a < na; ++a) {
+        WallContactSlot& sl = next[a];
+        const Wall& w = walls[sl.wall];
+        const contact::PairParams& pp = pairs.get(material[i], w.material);
+        contact::ContactState cs;
+        cs.normal = sl.normal;
+        cs.overlap = sl.overlap;
+        cs.lever_i = r - sl.overlap;
+        cs.lever_j = 0.0;
+        const Vec3 branch = (-cs.lever_i) * sl.normal;
+        const Vec3 vw = wall_velocity_at(w, sl.point);
+        cs.rel_velocity = vel[i] + cross(angvel[i], branch) - vw;
+        cs.omega_i = angvel[i];
+        cs.omega_j = w.angular_velocity;
+        cs.effective_radius = r * wall_radius_factor;
+        cs.effective_mass = tr_free ? mass[i] : mass[i];
+        cs.inv_inertia_i = rot_free ? inv_inertia[i] : 0.0;
+        cs.inv_inertia_j = 0.0;
+        cs.rolling_inertia = 1.4 * mass[i] * r * r;
+        cs.dt = dt;
+        const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
+        f += o.force_i;
+        t += o.torque_i;
+        el += o.elastic_energy;
+        dd += o.damping_dissipated;
+        fd += o.friction_dissipated;
+        rd += o.rolling_dissipated;
+        ww += dot(o.force_i, vw) * dt;
+        sl.normal_force = o.normal_force;
+        sl.force_on_sphere = o.force_i;
+        if (sl.overlap > max_overlap_fraction * r)
+            throw PhysicsError("overlap of sphere " + std::to_string(i) + " with wall " + std::to_string(sl.wall) + " is " +
+                               std::to_string(sl.overlap / r) + " of its radius (limit max_overlap_fraction = " +
+                               std::to_string(max_overlap_fraction) + ") at " + fmt_step(steps_done, time) +
+                               ": time step too large, walls too fast, or material too soft");
+    }
+    for (int s = s0; s < s1; ++s) ws_[s] = (s - s0 < na) ? next[s - s0] : WallContactSlot{};
+}
+
+void Engine::compute_forces() {
+    if (needs_rebuild()) rebuild();
+    const int n = static_cast<int>(pos.size());
+    const int m = static_cast<int>(nl_j_.size());
+    const contact::PairParams* table = pairs.data();
+    const int nmat = pairs.size();
+    double el = 0, dd = 0, fd = 0, rd = 0;
+    int bad_pair = -1;
+    // 1. sphere-sphere contacts, one per neighbour-list entry
+#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd)
+    {
+        int my_bad = -1;
+#pragma omp for schedule(static)
+        for (int i = 0; i < n; ++i) {
+            for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
+                const int j = nl_j_[k];
+                const Vec3 d = pos[i] - pos[j];
+                const double dist2 = norm2(d);
+                const double rs = radius[i] + radius[j];
+                ContactHistory& h = nl_hist_[k];
+                if (dist2 >= rs * rs) {
+                    h = ContactHistory{};
+                    pair_force_[k] = {};
+                    pair_torque_i_[k] = {};
+                    pair_torque_j_[k] = {};
+                    pair_overlap_[k] = 0.0;
+                    pair_fn_[k] = 0.0;
+                    continue;
+                }
+                const double dist = std::sqrt(dist2);
+                contact::ContactState cs;
+                cs.normal = (1.0 / dist) * d;
+                cs.overlap = rs - dist;
+                cs.lever_i = radius[i] - 0.5 * cs.overlap;
+                cs.lever_j = radius[j] - 0.5 * cs.overlap;
+                const Vec3 ci = vel[i] + cross(angvel[i], (-cs.lever_i) * cs.normal);
+                const Vec3 cj = vel[j] + cross(angvel[j], cs.lever_j * cs.normal);
+                cs.rel_velocity = ci - cj;
+                cs.omega_i = angvel[i];
+                cs.omega_j = angvel[j];
+                cs.effective_radius = radius[i] * radius[j] / rs;
+                const double imi = (blocked[i] & 7u) == 7u ? 0.0 : inv_mass[i];
+                const double imj = (blocked[j] & 7u) == 7u ? 0.0 : inv_mass[j];
+                cs.effective_mass = (imi + imj) > 0.0 ? 1.0 / (imi + imj) : 0.5 * (mass[i] + mass[j]);
+                cs.inv_inertia_i = (blocked[i] & 56u) == 56u ? 0.0 : inv_inertia[i];
+                cs.inv_inertia_j = (blocked[j] & 56u) == 56u ? 0.0 : inv_inertia[j];
+                const double ri2 = 1.4 * mass[i] * radius[i] * radius[i], rj2 = 1.4 * mass[j] * radius[j] * radius[j];
+                cs.rolling_inertia = ri2 * rj2 / (ri2 + rj2);
+                cs.dt = dt;
+                const contact::ContactOutput o = contact::evaluate_contact(table[material[i] * nmat + material[j]], cs, h);
+                pair_force_[k] = o.force_i;
+                pair_torque_i_[k] = o.torque_i;
+                pair_torque_j_[k] = o.torque_j;
+                pair_normal_[k] = cs.normal;
+                pair_overlap_[k] = cs.overlap;
+                pair_fn_[k] = o.normal_force;
+                el += o.elastic_energy;
+                dd += o.damping_dissipated;
+                fd += o.friction_dissipated;
+                rd += o.rolling_dissipated;
+                if (cs.overlap > max_overlap_fraction * std::min(radius[i], radius[j]) && my_bad < 0) my_bad = k;
+            }
+        }
+        if (my_bad >= 0) {
+#pragma omp critical
+            if (bad_pair < 0 || my_bad < bad_pair) bad_pair = my_bad;
+        }
+    }
+    (void)m;
+    if (bad_pair >= 0) {
+        const int j = nl_j_[bad_pair];
+        const int i = static_cast<int>(std::upper_bound(nl_offset_.begin(), nl_offset_.end(), bad_pair) - nl_offset_.begin()) - 1;
+        throw PhysicsError("overlap of spheres " + std::to_string(i) + " and " + std::to_string(j) + " is " +
+                           std::to_string(pair_overlap_[bad_pair] / std::min(radius[i], radius[j])) +
+                           " of the smaller radius (limit max_overlap_fraction = " + std::to_string(max_overlap_fraction) +
+                           ") at " + fmt_step(steps_done, time) + ": time step too large or impact too fast for this stiffness");
+    }
+    // 2. gather per sphere (fixed order) and add wall contacts
+    double ww = 0.0;
+    std::string wall_error;
+#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ww)
+    {
+#pragma omp for schedule(static)
+        for (int i = 0; i < n; ++i) {
+            Vec3 f{}, t{};
+            for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
+                f += pair_force_[k];
+                t += pair_torque_i_[k];
+            }
+            for (int q = rev_offset_[i]; q < rev_offset_[i + 1]; ++q) {
+                const int k = rev_pair_[q];
+                f -= pair_force_[k];
+                t += pair_torque_j_[k];
+            }
+            if (wc_offset_[i] != wc_offset_[i + 1]) {
+                try {
+                    sphere_wall_contacts(i, f, t, el, dd, fd, rd, ww);
+                } catch (const std::exception& e) {
+#pragma omp critical
+                    if (wall_error.empty()) wall_error = e.what();
+                }
+            }
+            force[i] = f;
+            torque[i] = t;
+        }
+    }
+    if (!wall_error.empty()) throw PhysicsError(wall_error);
+    // 3. wall resultants (serial, fixed order)
+    for (Wall& w : walls) { w.force = {}; w.torque = {}; }
+    for (int i = 0; i < n; ++i)
+        for (int s = ws_offset_[i]; s < ws_offset_[i + 1]; ++s) {
+            const WallContactSlot& sl = ws_[s];
+            if (!sl.active) continue;
+            Wall& w = walls[sl.wall];
+            w.force -= sl.force_on_sphere;
+            w.torque -= cross(sl.point - (w.motion.center + w.displacement), sl.force_on_sphere);
+        }
+    energy.elastic = el;
+    energy.damping_dissipated += dd;
+    energy.friction_dissipated += fd;
+    energy.rolling_dissipated += rd;
+    energy.wall_work += ww;
+    forces_valid_ = true;
+}
+
+// ---------------------------------------------------------------- integration
+
+double Engine::potential_energy() const {
+    double pe = 0.0;
+    for (size_t i = 0; i < pos.size(); ++i) pe -= mass[i] * dot(gravity, pos[i]);
+    return pe;
+}
+
+static inline void rotate_quaternion(std::array<double, 4>& q, const Vec3& w, double dt) {
+    const double a = norm(w) * dt;
+    if (a == 0.0) return;
+    const Vec3 k = (1.0 / norm(w)) * w;
+    const double c = std::cos(0.5 * a), s = std::sin(0.5 * a);
+    const double dw = c, dx = s * k.x, dy = s * k.y, dz = s * k.z;
+    const std::array<double, 4> o = q;
+    q[0] = dw * o[0] - dx * o[1] - dy * o[2] - dz * o[3];
+    q[1] = dw * o[1] + dx * o[0] + dy * o[3] - dz * o[2];
+    q[2] = dw * o[2] - dx * o[3] + dy * o[0] + dz * o[1];
+    q[3] = dw * o[3] + dx * o[2] - dy * o[1] + dz * o[0];
+}
+
+// v += a h on free DOFs; blocked DOFs keep their velocity and the constraint's work is booked.
+#define YE_KICK(i, h, cw)                                                                      \
+    do {                                                                                       \
+        const unsigned bm = blocked[i];                                                        \
+        const Vec3 acc = inv_mass[i] * force[i] + gravity;                                     \
+        const Vec3 alpha = inv_inertia[i] * torque[i];                                         \
+        for (int k = 0; k < 3; ++k) {                                                          \
+            if (bm & (1u << k)) cw -= mass[i] * comp(acc, k) * comp(vel[i], k) * (h);          \
+            else set_comp(vel[i], k, comp(vel[i], k) + comp(acc, k) * (h));                    \
+            if (bm & (8u << k)) cw -= comp(torque[i], k) * comp(angvel[i], k) * (h);           \
+            else set_comp(angvel[i], k, comp(angvel[i], k) + comp(alpha, k) * (h));            \
+        }                                                                                      \
+    } while (0)
+
+// One pass over the spheres: kick (h_kick), optionally drift, and the per-step diagnostics.
+void Engine::kick_drift(double h_kick, bool drift, bool diagnostics) {
+    const int n = static_cast<int>(pos.size());
+    double ke = 0.0, pe = 0.0, cw = 0.0, max_d2 = 0.0;
+    int bad = -1;
+    const bool have_build = pos_at_build_.size() == pos.size();
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : ke, pe, cw) reduction(max : max_d2, bad)
+    for (int i = 0; i < n; ++i) {
+        YE_KICK(i, h_kick, cw);
+        if (drift) {
+            pos[i] += dt * vel[i];
+            rotate_quaternion(orientation[i], angvel[i], dt);
+        }
+        if (have_build) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
+        if (diagnostics) {
+            ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
+            pe -= mass[i] * dot(gravity, pos[i]);
+            if (!finite(pos[i]) || !finite(vel[i]) || !finite(angvel[i])) bad = std::max(bad, i);
+        }
+    }
+    energy.constraint_work += cw;
+    max_displacement2_ = max_d2;
+    if (diagnostics) {
+        energy.kinetic = ke;
+        energy.potential = pe;
+        nonfinite_sphere_ = bad;
+    }
+}
+
+void Engine::check_state(const char* where) {
+    if (nonfinite_sphere_ >= 0)
+        throw PhysicsError(std::string("non-finite position or velocity of sphere ") + std::to_string(nonfinite_sphere_) +
+                           " after " + where + " at " + fmt_step(steps_done, time) +
+                           ": the simulation diverged (time step too large?)");
+    const double available = energy.initial_total + energy.wall_work + energy.constraint_work - energy.potential;
+    if (energy.kinetic > energy_runaway_factor * std::max(available, 0.0) + energy_floor_) {
+        std::ostringstream os;
+        os << "energy runaway at " << fmt_step(steps_done, time) << ": kinetic energy " << energy.kinetic
+           << " J exceeds " << energy_runaway_factor << " x the energy available (" << available
+           << " J: initial + work of walls and constraints - potential); the time step is too large or a contact is unstable";
+        throw PhysicsError(os.str());
+    }
+}
+
+void Engine::refresh_contacts() {
+    if (!validated_) validate();
+    update_walls(time);
+    need_rebuild_ = true;
+    compute_forces();
+}
+
+void Engine::step(long nsteps) {
+    if (nsteps < 0) throw std::invalid_argument("number of steps must be >= 0");
+    if (!validated_) validate();
+    if (!energy_initialised_) {
+        update_walls(time);
+        compute_forces();
+        double ke = 0.0;
+        energy_floor_ = 0.0;
+        for (size_t i = 0; i < pos.size(); ++i) {
+            ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
+            // energy of lifting every sphere by 1/1000 of its radius: noise floor of the runaway check
+            energy_floor_ += mass[i] * (norm(gravity) * radius[i] * 1e-3 + 1e-12);
+        }
+        energy.kinetic = ke;
+        energy.potential = potential_energy();
+        energy.initial_total = ke + energy.potential + energy.elastic;
+        energy_initialised_ = true;
+    }
+    for (long s = 0; s < nsteps; ++s) {
+        if (!forces_valid_) {
+            update_walls(time);
+            compute_forces();
+        }
+        if (integrator == Integrator::Leapfrog) {
+            kick_drift(dt, true, true);
+            time += dt;
+            forces_valid_ = false;
+        } else {
+            kick_drift(0.5 * dt, true, false);
+            time += dt;
+            update_walls(time);
+            compute_forces();
+            kick_drift(0.5 * dt, false, true);
+        }
+        ++steps_done;
+        check_state(integrator == Integrator::Leapfrog ? "leapfrog step" : "velocity-Verlet step");
+    }
+}
+
+// ---------------------------------------------------------------- export
+
+std::vector<Engine::PairView> Engine::sphere_contacts() const {
+    std::vector<PairView> out;
+    const int n = static_cast<int>(pos.size());
+    if (static_cast<int>(nl_offset_.size()) != n + 1) return out;
+    for (int i = 0; i < n; ++i)
+        for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k)
+            if (pair_overlap_[k] > 0.0)
+                out.push_back({i, nl_j_[k], pair_normal_[k], pair_overlap_[k], pair_fn_[k], pair_force_[k], nl_hist_[k]});
+    return out;
+}
+
+std::vector<std::pair<int, WallContactSlot>> Engine::wall_contacts() const {
+    std::vector<std::pair<int, WallContactSlot>> out;
+    const int n = static_cast<int>(pos.size());
+    if (static_cast<int>(ws_offset_.size()) != n + 1) return out;
+    for (int i = 0; i < n; ++i)
+        for (int s = ws_offset_[i]; s < ws_offset_[i + 1]; ++s)
+            if (ws_[s].active) out.emplace_back(i, ws_[s]);
+    return out;
+}
+
+}  // namespace yadeext::engine

@@ -1,0 +1,366 @@
+// Boost.Python bindings of the native engine. Arrays cross as NumPy float64/int arrays (copies);
+// the time loop (Engine::step) runs with the GIL released.
+#include <boost/python.hpp>
+#include <boost/python/numpy.hpp>
+
+#include <string>
+
+#include "yadeext/contact/restitution.hpp"
+#include "yadeext/engine/engine.hpp"
+
+namespace bp = boost::python;
+namespace np = boost::python::numpy;
+using yadeext::Vec3;
+using yadeext::engine::Engine;
+
+namespace {
+
+PyObject* g_physics_error = nullptr;
+
+void translate_physics(const yadeext::engine::PhysicsError& e) { PyErr_SetString(g_physics_error, e.what()); }
+void translate_invalid(const std::invalid_argument& e) { PyErr_SetString(PyExc_ValueError, e.what()); }
+void translate_range(const std::out_of_range& e) { PyErr_SetString(PyExc_IndexError, e.what()); }
+
+np::ndarray as_f64(const bp::object& o) {
+    return np::from_object(o, np::dtype::get_builtin<double>(), np::ndarray::CARRAY);
+}
+np::ndarray as_i64(const bp::object& o) {
+    return np::from_object(o, np::dtype::get_builtin<long>(), np::ndarray::CARRAY);
+}
+
+Vec3 vec3(const bp::object& o) {
+    np::ndarray a = as_f64(o);
+    if (a.get_nd() != 1 || a.shape(0) != 3) throw std::invalid_argument("expected a 3-vector");
+    const double* p = reinterpret_cast<const double*>(a.get_data());
+    return {p[0], p[1], p[2]};
+}
+
+std::vector<Vec3> vec3_rows(const bp::object& o, const char* what) {
+    np::ndarray a = as_f64(o);
+    if (a.get_nd() != 2 || a.shape(1) != 3) throw std::invalid_argument(std::string(what) + " must have shape (N, 3)");
+    const double* p = reinterpret_cast<const double*>(a.get_data());
+    std::vector<Vec3> out(a.shape(0));
+    for (size_t i = 0; i < out.size(); ++i) out[i] = {p[3 * i], p[3 * i + 1], p[3 * i + 2]};
+    return out;
+}
+
+np::ndarray rows_out(const std::vector<Vec3>& v) {
+    np::ndarray a = np::zeros(bp::make_tuple(v.size(), 3), np::dtype::get_builtin<double>());
+    double* p = reinterpret_cast<double*>(a.get_data());
+    for (size_t i = 0; i < v.size(); ++i) { p[3 * i] = v[i].x; p[3 * i + 1] = v[i].y; p[3 * i + 2] = v[i].z; }
+    return a;
+}
+
+template <class T>
+np::ndarray vec_out(const std::vector<T>& v) {
+    np::ndarray a = np::zeros(bp::make_tuple(v.size()), np::dtype::get_builtin<T>());
+    T* p = reinterpret_cast<T*>(a.get_data());
+    for (size_t i = 0; i < v.size(); ++i) p[i] = v[i];
+    return a;
+}
+
+np::ndarray vec3_out(const Vec3& v) {
+    np::ndarray a = np::zeros(bp::make_tuple(3), np::dtype::get_builtin<double>());
+    double* p = reinterpret_cast<double*>(a.get_data());
+    p[0] = v.x; p[1] = v.y; p[2] = v.z;
+    return a;
+}
+
+// ---- engine wrappers
+int add_material(Engine& e, const std::string& name, double rho, double E, double nu) {
+    yadeext::contact::Material m;
+    m.name = name; m.density = rho; m.young_modulus = E; m.poisson_ratio = nu;
+    return e.add_material(m);
+}
+
+void set_pair(Engine& e, int a, int b, double restitution, double mu_s, double mu_d, int rolling_model, double mu_r,
+              double eta_r, int damping_model, bool tangential_damping) {
+    yadeext::contact::PairSpec s;
+    s.restitution = restitution;
+    s.friction_static = mu_s;
+    s.friction_dynamic = mu_d;
+    s.rolling_model = static_cast<yadeext::contact::RollingModel>(rolling_model);
+    s.rolling_friction = mu_r;
+    s.rolling_damping = eta_r;
+    s.damping_model = static_cast<yadeext::contact::DampingModel>(damping_model);
+    s.tangential_damping = tangential_damping;
+    e.pairs.set_pair(a, b, s);
+}
+
+double pair_damping_factor(Engine& e, int a, int b) { return e.pairs.get(a, b).normal_damping.factor; }
+double pair_effective_modulus(Engine& e, int a, int b) { return e.pairs.get(a, b).hertz.effective_modulus; }
+double pair_effective_shear_modulus(Engine& e, int a, int b) { return e.pairs.get(a, b).mindlin.effective_shear_modulus; }
+
+int add_spheres(Engine& e, const bp::object& centers, const bp::object& radii, const bp::object& mats,
+                const bp::object& vels, const bp::object& omegas) {
+    const std::vector<Vec3> x = vec3_rows(centers, "centers");
+    const std::vector<Vec3> v = vec3_rows(vels, "velocities");
+    const std::vector<Vec3> w = vec3_rows(omegas, "angular_velocities");
+    np::ndarray r = as_f64(radii);
+    np::ndarray m = as_i64(mats);
+    const size_t n = x.size();
+    if (r.get_nd() != 1 || static_cast<size_t>(r.shape(0)) != n || m.get_nd() != 1 || static_cast<size_t>(m.shape(0)) != n ||
+        v.size() != n || w.size() != n)
+        throw std::invalid_argument("centers, radii, materials, velocities and angular_velocities must have the same length");
+    const double* rp = reinterpret_cast<const double*>(r.get_data());
+    const long* mp = reinterpret_cast<const long*>(m.get_data());
+    int first = static_cast<int>(e.pos.size());
+    for (size_t i = 0; i < n; ++i) e.add_sphere(x[i], rp[i], static_cast<int>(mp[i]), v[i], w[i]);
+    return first;
+}
+
+int add_plane(Engine& e, const bp::object& p, const bp::object& n, int mat) { return e.add_plane(vec3(p), vec3(n), mat); }
+
+int add_mesh(Engine& e, const bp::object& verts, const bp::object& tris, int mat) {
+    const std::vector<Vec3> v = vec3_rows(verts, "vertices");
+    np::ndarray t = as_i64(tris);
+    if (t.get_nd() != 2 || t.shape(1) != 3) throw std::invalid_argument("triangles must have shape (T, 3)");
+    const long* tp = reinterpret_cast<const long*>(t.get_data());
+    std::vector<std::array<int, 3>> tr(t.shape(0));
+    for (size_t k = 0; k < tr.size(); ++k) tr[k] = {int(tp[3 * k]), int(tp[3 * k + 1]), int(tp[3 * k + 2])};
+    return e.add_mesh(v, tr, mat);
+}
+
+void set_translation(Engine& e, int w, const bp::object& v, double t0, double t1) { e.set_translation(w, vec3(v), t0, t1); }
+void set_rotation(Engine& e, int w, const bp::object& c, const bp::object& a, double s, double t0, double t1) {
+    e.set_rotation(w, vec3(c), vec3(a), s, t0, t1);
+}
+void set_oscillation(Engine& e, int w, const bp::object& a, double f, double ph, double t0, double t1) {
+    e.set_oscillation(w, vec3(a), f, ph, t0, t1);
+}
+
+void set_blocked(Engine& e, const bp::object& ids, unsigned mask) {
+    np::ndarray a = as_i64(ids);
+    const long* p = reinterpret_cast<const long*>(a.get_data());
+    for (long k = 0; k < a.shape(0); ++k) e.set_blocked(static_cast<int>(p[k]), mask);
+}
+
+void step(Engine& e, long n) {
+    PyThreadState* st = PyEval_SaveThread();
+    try {
+        e.step(n);
+    } catch (...) {
+        PyEval_RestoreThread(st);
+        throw;
+    }
+    PyEval_RestoreThread(st);
+}
+
+void set_rows(std::vector<Vec3>& dst, const bp::object& o, const char* what) {
+    std::vector<Vec3> v = vec3_rows(o, what);
+    if (v.size() != dst.size()) throw std::invalid_argument(std::string(what) + " must have one row per sphere");
+    dst = v;
+}
+void set_positions(Engine& e, const bp::object& o) { set_rows(e.pos, o, "positions"); e.mark_dirty(); }
+void set_velocities(Engine& e, const bp::object& o) { set_rows(e.vel, o, "velocities"); e.mark_dirty(); }
+void set_angular_velocities(Engine& e, const bp::object& o) { set_rows(e.angvel, o, "angular_velocities"); e.mark_dirty(); }
+
+np::ndarray positions(const Engine& e) { return rows_out(e.pos); }
+np::ndarray velocities(const Engine& e) { return rows_out(e.vel); }
+np::ndarray angular_velocities(const Engine& e) { return rows_out(e.angvel); }
+np::ndarray forces(const Engine& e) { return rows_out(e.force); }
+np::ndarray torques(const Engine& e) { return rows_out(e.torque); }
+np::ndarray radii(const Engine& e) { return vec_out(e.radius); }
+np::ndarray masses(const Engine& e) { return vec_out(e.mass); }
+np::ndarray materials(const Engine& e) { return vec_out(e.material); }
+np::ndarray blocked_masks(const Engine& e) { return vec_out(e.blocked); }
+np::ndarray orientations(const Engine& e) {
+    np::ndarray a = np::zeros(bp::make_tuple(e.orientation.size(), 4), np::dtype::get_builtin<double>());
+    double* p = reinterpret_cast<double*>(a.get_data());
+    for (size_t i = 0; i < e.orientation.size(); ++i)
+        for (int k = 0; k < 4; ++k) p[4 * i + k] = e.orientation[i][k];
+    return a;
+}
+void set_orientations(Engine& e, const bp::object& o) {
+    np::ndarray a = as_f64(o);
+    if (a.get_nd() != 2 || a.shape(1) != 4 || static_cast<size_t>(a.shape(0)) != e.orientation.size())
+        throw std::invalid_argument("orientations must have shape (N, 4)");
+    const double* p = reinterpret_cast<const double*>(a.get_data());
+    for (size_t i = 0; i < e.orientation.size(); ++i)
+        for (int k = 0; k < 4; ++k) e.orientation[i][k] = p[4 * i + k];
+}
+
+bp::dict energy(const Engine& e) {
+    bp::dict d;
+    const auto& en = e.energy;
+    d["kinetic"] = en.kinetic;
+    d["potential"] = en.potential;
+    d["elastic"] = en.elastic;
+    d["damping_dissipated"] = en.damping_dissipated;
+    d["friction_dissipated"] = en.friction_dissipated;
+    d["rolling_dissipated"] = en.rolling_dissipated;
+    d["wall_work"] = en.wall_work;
+    d["constraint_work"] = en.constraint_work;
+    d["initial_total"] = en.initial_total;
+    d["balance_error"] = en.balance_error();
+    return d;
+}
+
+void set_energy_state(Engine& e, const bp::dict& d) {
+    auto& en = e.energy;
+    en.damping_dissipated = bp::extract<double>(d["damping_dissipated"]);
+    en.friction_dissipated = bp::extract<double>(d["friction_dissipated"]);
+    en.rolling_dissipated = bp::extract<double>(d["rolling_dissipated"]);
+    en.wall_work = bp::extract<double>(d["wall_work"]);
+    en.constraint_work = bp::extract<double>(d["constraint_work"]);
+    en.initial_total = bp::extract<double>(d["initial_total"]);
+}
+
+bp::dict contacts(const Engine& e) {
+    const auto pc = e.sphere_contacts();
+    const auto wc = e.wall_contacts();
+    const size_t n = pc.size() + wc.size();
+    std::vector<long> ii(n), jj(n), sliding(n);
+    std::vector<double> overlap(n), fn(n);
+    std::vector<Vec3> normal(n), force(n), ft(n), mr(n), point(n);
+    std::vector<long> flags(n);
+    size_t k = 0;
+    for (const auto& c : pc) {
+        ii[k] = c.i; jj[k] = c.j; normal[k] = c.normal; overlap[k] = c.overlap; fn[k] = c.normal_force;
+        force[k] = c.force_on_i; ft[k] = c.history.tangential_force; mr[k] = c.history.rolling_torque;
+        flags[k] = c.history.flags; sliding[k] = (c.history.flags & 1u) ? 1 : 0; ++k;
+    }
+    for (const auto& c : wc) {
+        ii[k] = c.first; jj[k] = -1 - c.second.wall; normal[k] = c.second.normal; overlap[k] = c.second.overlap;
+        fn[k] = c.second.normal_force; force[k] = c.second.force_on_sphere; ft[k] = c.second.history.tangential_force;
+        mr[k] = c.second.history.rolling_torque; flags[k] = c.second.history.flags; point[k] = c.second.point;
+        sliding[k] = (c.second.history.flags & 1u) ? 1 : 0; ++k;
+    }
+    bp::dict d;
+    d["i"] = vec_out(ii); d["j"] = vec_out(jj); d["normal"] = rows_out(normal); d["overlap"] = vec_out(overlap);
+    d["normal_force"] = vec_out(fn); d["force"] = rows_out(force); d["tangential_force"] = rows_out(ft);
+    d["rolling_torque"] = rows_out(mr); d["flags"] = vec_out(flags); d["sliding"] = vec_out(sliding);
+    d["wall_point"] = rows_out(point);
+    return d;
+}
+
+void restore_contacts(Engine& e, const bp::object& i, const bp::object& j, const bp::object& normal,
+                      const bp::object& ft, const bp::object& mr, const bp::object& flags) {
+    np::ndarray ia = as_i64(i), ja = as_i64(j), fa = as_i64(flags);
+    const std::vector<Vec3> nv = vec3_rows(normal, "normal"), fv = vec3_rows(ft, "tangential_force"),
+                            mv = vec3_rows(mr, "rolling_torque");
+    const long* ip = reinterpret_cast<const long*>(ia.get_data());
+    const long* jp = reinterpret_cast<const long*>(ja.get_data());
+    const long* fp = reinterpret_cast<const long*>(fa.get_data());
+    for (size_t k = 0; k < nv.size(); ++k) {
+        yadeext::contact::ContactHistory h;
+        h.tangential_force = fv[k]; h.rolling_torque = mv[k]; h.flags = static_cast<unsigned>(fp[k]);
+        if (jp[k] >= 0) {
+            e.restore_pair_history(static_cast<int>(ip[k]), static_cast<int>(jp[k]), h);
+        } else {
+            yadeext::engine::WallContactSlot s;
+            s.wall = static_cast<int>(-1 - jp[k]); s.active = 1; s.normal = nv[k]; s.history = h;
+            e.restore_wall_history(static_cast<int>(ip[k]), s);
+        }
+    }
+    e.mark_dirty();
+}
+
+np::ndarray wall_force(const Engine& e, int w) { return vec3_out(e.walls.at(w).force); }
+np::ndarray wall_torque(const Engine& e, int w) { return vec3_out(e.walls.at(w).torque); }
+np::ndarray wall_vertices(const Engine& e, int w) { return rows_out(e.walls.at(w).vertices); }
+np::ndarray wall_triangles(const Engine& e, int w) {
+    const auto& t = e.walls.at(w).triangles;
+    np::ndarray a = np::zeros(bp::make_tuple(t.size(), 3), np::dtype::get_builtin<long>());
+    long* p = reinterpret_cast<long*>(a.get_data());
+    for (size_t k = 0; k < t.size(); ++k) for (int q = 0; q < 3; ++q) p[3 * k + q] = t[k][q];
+    return a;
+}
+bool wall_is_plane(const Engine& e, int w) { return e.walls.at(w).type == yadeext::engine::Wall::Type::Plane; }
+np::ndarray wall_plane_point(const Engine& e, int w) { return vec3_out(e.walls.at(w).point); }
+np::ndarray wall_plane_normal(const Engine& e, int w) { return vec3_out(e.walls.at(w).normal); }
+np::ndarray wall_displacement(const Engine& e, int w) { return vec3_out(e.walls.at(w).displacement); }
+np::ndarray wall_velocity(const Engine& e, int w) { return vec3_out(e.walls.at(w).linear_velocity); }
+double wall_angle(const Engine& e, int w) { return e.walls.at(w).angle; }
+int wall_material(const Engine& e, int w) { return e.walls.at(w).material; }
+
+np::ndarray get_gravity(const Engine& e) { return vec3_out(e.gravity); }
+void set_gravity(Engine& e, const bp::object& g) { e.gravity = vec3(g); }
+int get_integrator(const Engine& e) { return static_cast<int>(e.integrator); }
+void set_integrator(Engine& e, int k) {
+    if (k < 0 || k > 1) throw std::invalid_argument("integrator must be 0 (leapfrog) or 1 (velocity_verlet)");
+    e.integrator = static_cast<yadeext::engine::Integrator>(k);
+}
+int num_spheres(const Engine& e) { return static_cast<int>(e.pos.size()); }
+int num_walls(const Engine& e) { return static_cast<int>(e.walls.size()); }
+
+double edem_factor(double e) { return yadeext::contact::edem_damping_factor(e); }
+double yade_factor(double e) { return yadeext::contact::yade_damping_factor(e); }
+double exact_factor(double e) { return yadeext::contact::exact_damping_factor(e); }
+double restitution_clipped(double f) { return yadeext::contact::hertz_restitution_clipped(f); }
+
+}  // namespace
+
+BOOST_PYTHON_MODULE(_yadeext) {
+    Py_Initialize();
+    np::initialize();
+    g_physics_error = PyErr_NewException("yadeext._yadeext.PhysicsError", PyExc_RuntimeError, nullptr);
+    bp::scope().attr("PhysicsError") = bp::handle<>(bp::borrowed(g_physics_error));
+    bp::register_exception_translator<yadeext::engine::PhysicsError>(&translate_physics);
+    bp::register_exception_translator<std::invalid_argument>(&translate_invalid);
+    bp::register_exception_translator<std::out_of_range>(&translate_range);
+
+    bp::def("edem_damping_factor", &edem_factor);
+    bp::def("yade_damping_factor", &yade_factor);
+    bp::def("exact_damping_factor", &exact_factor);
+    bp::def("hertz_restitution_clipped", &restitution_clipped);
+
+    bp::class_<Engine, boost::noncopyable>("Engine")
+        .def("add_material", &add_material)
+        .def("set_pair", &set_pair)
+        .def("pair_damping_factor", &pair_damping_factor)
+        .def("pair_effective_modulus", &pair_effective_modulus)
+        .def("pair_effective_shear_modulus", &pair_effective_shear_modulus)
+        .def("add_spheres", &add_spheres)
+        .def("add_plane", &add_plane)
+        .def("add_mesh", &add_mesh)
+        .def("set_translation", &set_translation)
+        .def("set_rotation", &set_rotation)
+        .def("set_oscillation", &set_oscillation)
+        .def("set_blocked", &set_blocked)
+        .def("step", &step)
+        .def("refresh_contacts", &Engine::refresh_contacts)
+        .def("rayleigh_time", &Engine::rayleigh_time)
+        .def("positions", &positions)
+        .def("velocities", &velocities)
+        .def("angular_velocities", &angular_velocities)
+        .def("orientations", &orientations)
+        .def("forces", &forces)
+        .def("torques", &torques)
+        .def("radii", &radii)
+        .def("masses", &masses)
+        .def("materials", &materials)
+        .def("blocked_masks", &blocked_masks)
+        .def("set_positions", &set_positions)
+        .def("set_velocities", &set_velocities)
+        .def("set_angular_velocities", &set_angular_velocities)
+        .def("set_orientations", &set_orientations)
+        .def("energy", &energy)
+        .def("set_energy_state", &set_energy_state)
+        .def("contacts", &contacts)
+        .def("restore_contacts", &restore_contacts)
+        .def("wall_force", &wall_force)
+        .def("wall_torque", &wall_torque)
+        .def("wall_vertices", &wall_vertices)
+        .def("wall_triangles", &wall_triangles)
+        .def("wall_is_plane", &wall_is_plane)
+        .def("wall_plane_point", &wall_plane_point)
+        .def("wall_plane_normal", &wall_plane_normal)
+        .def("wall_displacement", &wall_displacement)
+        .def("wall_velocity", &wall_velocity)
+        .def("wall_angle", &wall_angle)
+        .def("wall_material", &wall_material)
+        .def("num_spheres", &num_spheres)
+        .def("num_walls", &num_walls)
+        .add_property("gravity", &get_gravity, &set_gravity)
+        .add_property("integrator", &get_integrator, &set_integrator)
+        .def_readwrite("dt", &Engine::dt)
+        .def_readwrite("skin", &Engine::skin)
+        .def_readwrite("threads", &Engine::threads)
+        .def_readwrite("max_overlap_fraction", &Engine::max_overlap_fraction)
+        .def_readwrite("energy_runaway_factor", &Engine::energy_runaway_factor)
+        .def_readwrite("wall_radius_factor", &Engine::wall_radius_factor)
+        .def_readwrite("time", &Engine::time)
+        .def_readwrite("steps_done", &Engine::steps_done)
+        .def_readonly("neighbour_builds", &Engine::neighbour_builds);
+}
