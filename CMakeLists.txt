@@ -8,7 +8,8 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 # -O3 without -ffast-math: results must stay IEEE-reproducible between runs and thread counts.
-set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG -fno-semantic-interposition")
+set(CMAKE_CXX_VISIBILITY_PRESET hidden)
 option(YADEEXT_NATIVE_ARCH "Tune for the build machine (-march=native)" OFF)
 if(YADEEXT_NATIVE_ARCH)
   add_compile_options(-march=native)
@@ -30,8 +31,12 @@ target_compile_options(yadeext_engine PRIVATE -Wall -Wextra)
 add_library(_yadeext MODULE yade-ext/src/python_module.cpp)
 target_link_libraries(_yadeext PRIVATE yadeext_engine Boost::python${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR}
                       Boost::numpy${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR} Python3::Python Python3::NumPy)
-set_target_properties(_yadeext PROPERTIES PREFIX "" SUFFIX ".so"
-                      LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/yade-ext/python/yadeext)
+set(YADEEXT_MODULE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/yade-ext/python/yadeext CACHE PATH "where _yadeext.so is placed")
+set_target_properties(_yadeext PROPERTIES PREFIX "" SUFFIX ".so" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/module)
+# copy then rename: a running Python that has the old module mapped keeps a valid file
+add_custom_command(TARGET _yadeext POST_BUILD
+  COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:_yadeext> ${YADEEXT_MODULE_DIR}/._yadeext.so.tmp
+  COMMAND ${CMAKE_COMMAND} -E rename ${YADEEXT_MODULE_DIR}/._yadeext.so.tmp ${YADEEXT_MODULE_DIR}/_yadeext.so)
 
 # C++ unit tests (GoogleTest from Debian's googletest / libgtest-dev).
 enable_testing()

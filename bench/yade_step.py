@@ -170,15 +170,14 @@ def make_test_packing(a):
     wall = time.time() - t0
     c = np.array([list(O.bodies[i].state.pos) for i in ids])
     v = np.array([list(O.bodies[i].state.vel) for i in ids])
-    inside = (c - radii[:, None] >= np.array(lo) - 1e-9).all(axis=1) \
-        & (c[:, :2] + radii[:, None] <= np.array(hi[:2]) + 1e-9).all(axis=1)
+    inside = (c >= np.array(lo)).all(axis=1) & (c[:, :2] <= np.array(hi[:2])).all(axis=1)
     ss, sw = count_contacts()
     np.savez(a.make_test_packing, centers=c, radii=radii, lo=np.array(lo), hi=np.array(hi))
     info = {"made": a.make_test_packing, "n": n, "box_lo": lo, "box_hi": hi,
             "settle_steps": nsteps, "settle_wall_s": round(wall, 2),
             "max_speed": float(np.sqrt((v ** 2).sum(1)).max()),
             "mean_speed": float(np.sqrt((v ** 2).sum(1)).mean()),
-            "top_z": float((c[:, 2] + radii).max()), "all_inside": bool(inside.all()),
+            "top_z": float((c[:, 2] + radii).max()), "centres_inside_box": bool(inside.all()),
             "contacts_ss": ss, "contacts_sw": sw}
     print(json.dumps(info))
 

@@ -698,17 +698,20 @@ double Engine::potential_energy() const {
     return pe;
 }
 
+// q <- exp(w dt/2) q to second order, renormalised: |w| dt is ~1e-3 rad or less in DEM, where the
+// error (~(|w| dt)^3) is far below the round-off that the renormalisation removes; avoids sin/cos.
 static inline void rotate_quaternion(std::array<double, 4>& q, const Vec3& w, double dt) {
-    const double a = norm(w) * dt;
-    if (a == 0.0) return;
-    const Vec3 k = (1.0 / norm(w)) * w;
-    const double c = std::cos(0.5 * a), s = std::sin(0.5 * a);
-    const double dw = c, dx = s * k.x, dy = s * k.y, dz = s * k.z;
+    const double hx = 0.5 * dt * w.x, hy = 0.5 * dt * w.y, hz = 0.5 * dt * w.z;
+    const double h2 = hx * hx + hy * hy + hz * hz;
+    if (h2 == 0.0) return;
+    const double dw = 1.0 - 0.5 * h2;
     const std::array<double, 4> o = q;
-    q[0] = dw * o[0] - dx * o[1] - dy * o[2] - dz * o[3];
-    q[1] = dw * o[1] + dx * o[0] + dy * o[3] - dz * o[2];
-    q[2] = dw * o[2] - dx * o[3] + dy * o[0] + dz * o[1];
-    q[3] = dw * o[3] + dx * o[2] - dy * o[1] + dz * o[0];
+    double a = dw * o[0] - hx * o[1] - hy * o[2] - hz * o[3];
+    double b = dw * o[1] + hx * o[0] + hy * o[3] - hz * o[2];
+    double c = dw * o[2] - hx * o[3] + hy * o[0] + hz * o[1];
+    double d = dw * o[3] + hx * o[2] - hy * o[1] + hz * o[0];
+    const double inv = 1.0 / std::sqrt(a * a + b * b + c * c + d * d);
+    q = {a * inv, b * inv, c * inv, d * inv};
 }
 
 // v += a h on free DOFs; blocked DOFs keep their velocity and the constraint's work is booked.
@@ -717,6 +720,11 @@ static inline void rotate_quaternion(std::array<double, 4>& q, const Vec3& w, do
         const unsigned bm = blocked[i];                                                        \
         const Vec3 acc = inv_mass[i] * force[i] + gravity;                                     \
         const Vec3 alpha = inv_inertia[i] * torque[i];                                         \
+        if (bm == 0u) {                                                                        \
+            vel[i] += (h) * acc;                                                               \
+            angvel[i] += (h) * alpha;                                                          \
+            break;                                                                             \
+        }                                                                                      \
         for (int k = 0; k < 3; ++k) {                                                          \
             if (bm & (1u << k)) cw -= mass[i] * comp(acc, k) * comp(vel[i], k) * (h);          \
             else set_comp(vel[i], k, comp(vel[i], k) + comp(acc, k) * (h));                    \
@@ -742,7 +750,9 @@ void Engine::kick_drift(double h_kick, bool drift, bool diagnostics) {
         if (diagnostics) {
             ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
             pe -= mass[i] * dot(gravity, pos[i]);
-            if (!finite(pos[i]) || !finite(vel[i]) || !finite(angvel[i])) bad = std::max(bad, i);
+            // NaN and inf propagate through the sum: one test covers all nine components
+            const double sum = pos[i].x + pos[i].y + pos[i].z + vel[i].x + vel[i].y + vel[i].z + angvel[i].x + angvel[i].y + angvel[i].z;
+            if (!std::isfinite(sum)) bad = std::max(bad, i);
         }
     }
     energy.constraint_work += cw;
@@ -795,12 +805,14 @@ void Engine::step(long nsteps) {
         energy_initialised_ = true;
     }
     for (long s = 0; s < nsteps; ++s) {
+        // energy sums and the NaN/runaway checks every kDiagnosticInterval steps and on the last step
+        const bool diag = ((steps_done + 1) % kDiagnosticInterval == 0) || s + 1 == nsteps;
         if (!forces_valid_) {
             update_walls(time);
             compute_forces();
         }
         if (integrator == Integrator::Leapfrog) {
-            kick_drift(dt, true, true);
+            kick_drift(dt, true, diag);
             time += dt;
             forces_valid_ = false;
         } else {
@@ -808,10 +820,10 @@ void Engine::step(long nsteps) {
             time += dt;
             update_walls(time);
             compute_forces();
-            kick_drift(0.5 * dt, false, true);
+            kick_drift(0.5 * dt, false, diag);
         }
         ++steps_done;
-        check_state(integrator == Integrator::Leapfrog ? "leapfrog step" : "velocity-Verlet step");
+        if (diag) check_state(integrator == Integrator::Leapfrog ? "leapfrog step" : "velocity-Verlet step");
     }
 }
 

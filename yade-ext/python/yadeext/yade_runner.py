@@ -71,11 +71,18 @@ import sys
 import tempfile
 import time
 
-try:
+if __package__:
     from . import scene_description as sd
-except ImportError:  # run as a plain script
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    from yadeext import scene_description as sd
+else:
+    # Run as a plain script (inside YADE's interpreter): load the sibling module by path,
+    # so the yadeext package __init__ (which imports the compiled engine _yadeext) is never
+    # imported into the YADE process.
+    import importlib.util as _ilu
+    _spec = _ilu.spec_from_file_location(
+        "_yadeext_scene_description",
+        os.path.join(os.path.dirname(os.path.abspath(__file__)), "scene_description.py"))
+    sd = _ilu.module_from_spec(_spec)
+    _spec.loader.exec_module(sd)
 
 YADE_PYTHON = os.environ.get("YADEEXT_YADE_PYTHON", "/usr/bin/python3")
 YADE_PYPATH = os.environ.get("YADEEXT_YADE_PYPATH", "/usr/lib/x86_64-linux-gnu/yade-double/py")
@@ -149,8 +156,7 @@ def run_yade(desc, threads=1, timeout=None, workdir=None, keep=False):
     env = dict(os.environ)
     for k in ("PYTHONHOME", "PYTHONSTARTUP", "PYTHONUSERBASE", "VIRTUAL_ENV"):
         env.pop(k, None)
-    pkg_parent = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env["PYTHONPATH"] = YADE_PYPATH + os.pathsep + pkg_parent
+    env["PYTHONPATH"] = YADE_PYPATH  # the script loads scene_description.py by path
     env["OMP_NUM_THREADS"] = str(threads)
     env["PYTHONNOUSERSITE"] = "1"
     cmd = [YADE_PYTHON, os.path.abspath(__file__), scene_path, out_path,

@@ -22,21 +22,24 @@ struct PairParams {
     DampingParams tangential_damping;  // factor 0 disables tangential damping
     FrictionParams friction;
     RollingParams rolling;
+    // derived pair constants (set by make_pair_params)
+    double tangential_stiffness_ratio = 0.0;  // S_t/S_n = 4 G*/E*
+    double tangential_damping_ratio = 0.0;    // c_t/c_n = (f_t/f_n) sqrt(S_t/S_n)
 };
 
 enum HistoryFlags : unsigned { kSliding = 1u, kRollingAtLimit = 2u };
 
 struct ContactHistory {
-    Vec3 tangential_force;  // elastic tangential force on i, N
-    Vec3 rolling_torque;    // model C spring torque on i, N m
+    Vec3 tangential_force{};  // elastic tangential force on i, N
+    Vec3 rolling_torque{};    // model C spring torque on i, N m
     unsigned flags = 0;
 };
 
 struct ContactState {
-    Vec3 normal;
+    Vec3 normal{};
     double overlap = 0.0;
-    Vec3 rel_velocity;
-    Vec3 omega_i, omega_j;
+    Vec3 rel_velocity{};
+    Vec3 omega_i{}, omega_j{};
     double lever_i = 0.0, lever_j = 0.0;
     double effective_radius = 0.0;
     double effective_mass = 0.0;
@@ -46,8 +49,8 @@ struct ContactState {
 };
 
 struct ContactOutput {
-    Vec3 force_i;
-    Vec3 torque_i, torque_j;
+    Vec3 force_i{};
+    Vec3 torque_i{}, torque_j{};
     double normal_force = 0.0;     // N (< 0 only for unclipped damping just before separation)
     double elastic_energy = 0.0;   // stored, J
     double damping_dissipated = 0.0, friction_dissipated = 0.0, rolling_dissipated = 0.0;  // J this step
@@ -68,14 +71,16 @@ YE_HD inline ContactOutput evaluate_contact(const PairParams& p, const ContactSt
 
     // Tangential spring.
     const Vec3 vt = s.rel_velocity - vn * n;
-    const double kt = mindlin_stiffness(p.mindlin, s.effective_radius, s.overlap);
+    // S_t / S_n = 4 G*/E* is a pair constant: S_t = ratio * S_n avoids a second square root
+    const double kt = p.tangential_stiffness_ratio * el.stiffness;
     const Vec3 trial = rotate_into_tangent_plane(h.tangential_force, n) - (kt * s.dt) * vt;
     const FrictionResult fr = coulomb_limit(p.friction, trial, fn, (h.flags & kSliding) != 0u, kt);
     h.tangential_force = fr.elastic_force;
     h.flags = fr.sliding ? (h.flags | kSliding) : (h.flags & ~kSliding);
     Vec3 ft = fr.elastic_force;
     if (!fr.sliding && p.tangential_damping.factor > 0.0) {
-        const double ct = damping_coefficient(p.tangential_damping, kt, s.effective_mass);
+        // c_t = factor sqrt(S_t m*) = (factor_t/factor_n) sqrt(ratio) c_n
+        const double ct = cn * p.tangential_damping_ratio;
         ft -= ct * vt;
         out.damping_dissipated += ct * norm2(vt) * s.dt;
     }

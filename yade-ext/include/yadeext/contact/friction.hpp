@@ -14,7 +14,7 @@ struct FrictionParams {
 };
 
 struct FrictionResult {
-    Vec3 elastic_force;     // capped elastic tangential force
+    Vec3 elastic_force{};     // capped elastic tangential force
     bool sliding = false;
     double dissipated = 0.0;  // J, this step
 };

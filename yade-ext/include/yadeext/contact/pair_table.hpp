@@ -47,6 +47,9 @@ inline PairParams make_pair_params(const Material& a, const Material& b, const P
     p.normal_damping.factor = factor;
     p.normal_damping.clip_attraction = clips_attraction(s.damping_model);
     p.tangential_damping.factor = s.tangential_damping ? factor : 0.0;
+    p.tangential_stiffness_ratio = 4.0 * p.mindlin.effective_shear_modulus / p.hertz.effective_modulus;
+    p.tangential_damping_ratio =
+        factor > 0.0 ? (p.tangential_damping.factor / factor) * std::sqrt(p.tangential_stiffness_ratio) : 0.0;
     p.friction.static_coefficient = s.friction_static;
     p.friction.dynamic_coefficient = s.friction_dynamic;
     p.rolling.model = s.rolling_model;

@@ -29,8 +29,8 @@ struct RollingParams {
 };
 
 struct RollingInput {
-    Vec3 omega_rel;          // omega_i - omega_j, rad/s (twist part removed inside)
-    Vec3 normal;             // unit normal, from j to i
+    Vec3 omega_rel{};          // omega_i - omega_j, rad/s (twist part removed inside)
+    Vec3 normal{};             // unit normal, from j to i
     double normal_force;     // N, >= 0
     double secant_stiffness; // F_n,el / delta, N/m (model C)
     double lever_i, lever_j; // m, centre-to-contact distances (lever_j = 0 for a wall)
@@ -41,7 +41,7 @@ struct RollingInput {
 };
 
 struct RollingResult {
-    Vec3 torque_i, torque_j;
+    Vec3 torque_i{}, torque_j{};
     double stored_energy = 0.0;
     double dissipated = 0.0;  // J this step
 };

@@ -4,15 +4,20 @@
 #include <cmath>
 
 #if defined(__CUDACC__)
-#define YE_HD __host__ __device__
+#define YE_HD __host__ __device__ __forceinline__
+#elif defined(__GNUC__)
+// Kernels are small and called once per contact per step: always inline them into the loop.
+#define YE_HD __attribute__((always_inline))
 #else
 #define YE_HD
 #endif
 
 namespace yadeext {
 
+// Trivially default-constructible (like Eigen's vectors): `Vec3 v;` is uninitialised, `Vec3 v{}` is zero.
+// Struct members that must start at zero are declared with `{}`.
 struct Vec3 {
-    double x = 0.0, y = 0.0, z = 0.0;
+    double x, y, z;
 };
 
 YE_HD inline Vec3 make_vec3(double x, double y, double z) { return Vec3{x, y, z}; }

@@ -42,14 +42,14 @@ struct TimeWindow {
 // Rigid prescribed motion: x(t) = R(axis, w tau_r)(x0 - c) + c + v tau_t + A_s (sin(2 pi f tau_o + phi) - sin phi)
 struct WallMotion {
     bool translating = false;
-    Vec3 velocity;
+    Vec3 velocity{};
     TimeWindow translation_window;
     bool rotating = false;
-    Vec3 center, axis;  // axis unit
+    Vec3 center{}, axis{};  // axis unit
     double angular_speed = 0.0;
     TimeWindow rotation_window;
     bool oscillating = false;
-    Vec3 amplitude;
+    Vec3 amplitude{};
     double frequency_hz = 0.0, phase = 0.0;
     TimeWindow oscillation_window;
 };
@@ -57,28 +57,28 @@ struct WallMotion {
 struct Wall {
     enum class Type { Plane, Mesh } type = Type::Plane;
     int material = 0;
-    Vec3 point0, normal0;                       // plane, reference pose
+    Vec3 point0{}, normal0{};                       // plane, reference pose
     std::vector<Vec3> vertices0;                // mesh, reference pose
     std::vector<std::array<int, 3>> triangles;  // mesh
     WallMotion motion;
     // current pose
-    Vec3 point, normal;
+    Vec3 point{}, normal{};
     std::vector<Vec3> vertices;
-    Vec3 displacement, linear_velocity, angular_velocity;
+    Vec3 displacement{}, linear_velocity{}, angular_velocity{};
     double angle = 0.0;
     // at the last neighbour-list build
-    Vec3 displacement_at_build;
+    Vec3 displacement_at_build{};
     double angle_at_build = 0.0;
     // resultant contact load the spheres put on the wall at the last step (about motion.center)
-    Vec3 force, torque;
+    Vec3 force{}, torque{};
 };
 
 struct WallContactSlot {
     int wall = -1;
     int active = 0;
-    Vec3 normal, point;
+    Vec3 normal{}, point{};
     double overlap = 0.0, normal_force = 0.0;
-    Vec3 force_on_sphere;
+    Vec3 force_on_sphere{};
     ContactHistory history;
 };
 
@@ -116,6 +116,7 @@ public:
     double energy_runaway_factor = 1.5;   // kinetic energy may not exceed this x the energy available
     double wall_radius_factor = 1.0;      // YADE parity: its facets use 2r/3 unless hertzian=True
     static constexpr int kMaxWallContacts = 8;
+    static constexpr long kDiagnosticInterval = 16;  // steps between NaN / energy-runaway checks
 
     // --- running ---
     void step(long n);
