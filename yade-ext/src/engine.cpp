@@ -201,7 +201,7 @@ void Engine::validate() {
     if (skin < 0.0) {
         double rmin = kInf;
         for (double r : radius) rmin = std::min(rmin, r);
-        skin = pos.empty() ? 0.0 : 0.1 * rmin;
+        skin = pos.empty() ? 0.0 : 0.25 * rmin;
     }
     plane_rotates_ = false;
     for (const Wall& w : walls)

@@ -27,16 +27,16 @@ RADIUS_MEAN_M = 0.005
 RADIUS_SPREAD = 0.2            # uniform +-20 %
 BOX_SIZE_M = (0.12, 0.12, 0.25)
 DT_SAFETY = 0.2
-POUR_TIME_S = 0.6
-SETTLE_KE_J = 1e-6
-MAX_SETTLE_S = 1.0
+POUR_TIME_S = 0.4
+SETTLE_KE_J = 1e-5
+MAX_SETTLE_S = 0.6
 FRAMES = 10
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="out/demo", help="output folder (created)")
-    ap.add_argument("--spheres", type=int, default=2000, help="number of spheres (>= 1)")
+    ap.add_argument("--spheres", type=int, default=1000, help="number of spheres (>= 1)")
     ap.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="OpenMP threads (>= 1)")
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args(argv)

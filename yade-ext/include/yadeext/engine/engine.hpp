@@ -109,7 +109,7 @@ public:
     // --- parameters ---
     Vec3 gravity{0.0, 0.0, -9.81};
     double dt = 0.0;
-    double skin = -1.0;  // < 0: 0.1 * smallest radius at the first step
+    double skin = -1.0;  // < 0: 0.25 * smallest radius at the first step
     int threads = 1;
     Integrator integrator = Integrator::Leapfrog;
     double max_overlap_fraction = 0.05;   // of the smaller radius
