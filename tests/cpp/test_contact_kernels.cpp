@@ -59,20 +59,25 @@ TEST(Friction, StaticThenDynamicThenStick) {
     FrictionParams p{0.6, 0.4};
     const double fn = 10.0, kt = 1000.0;
     // below mu_s: sticks
-    FrictionResult r = coulomb_limit(p, Vec3{5.9, 0, 0}, fn, false, kt);
+    const Vec3 zero{0, 0, 0};
+    FrictionResult r = coulomb_limit(p, Vec3{5.9, 0, 0}, zero, fn, false, kt);
     EXPECT_FALSE(r.sliding);
     EXPECT_NEAR(r.elastic_force.x, 5.9, 1e-12);
     // above mu_s: slides and drops to mu_d
-    r = coulomb_limit(p, Vec3{6.1, 0, 0}, fn, false, kt);
+    const Vec3 old{5.9, 0, 0};
+    r = coulomb_limit(p, Vec3{6.1, 0, 0}, old, fn, false, kt);
     EXPECT_TRUE(r.sliding);
     EXPECT_NEAR(r.elastic_force.x, 4.0, 1e-12);
-    EXPECT_NEAR(r.dissipated, (6.1 * 6.1 - 16.0) / (2 * kt), 1e-12);
+    // midpoint work 0.5*(5.9+4.0)*0.2 plus the spring energy released from 5.9 to 4.0
+    EXPECT_NEAR(r.dissipated, (0.5 * (5.9 + 4.0) * 0.2 - 0.5 * (16.0 - 5.9 * 5.9)) / kt, 1e-12);
     // while sliding the limit is mu_d
-    r = coulomb_limit(p, Vec3{4.5, 0, 0}, fn, true, kt);
+    r = coulomb_limit(p, Vec3{4.5, 0, 0}, Vec3{4.0, 0, 0}, fn, true, kt);
     EXPECT_TRUE(r.sliding);
     EXPECT_NEAR(r.elastic_force.x, 4.0, 1e-12);
+    // steady sliding: D = mu_d Fn * slip, slip = (4.5 - 4.0)/kt
+    EXPECT_NEAR(r.dissipated, 4.0 * 0.5 / kt, 1e-12);
     // unloading below mu_d Fn sticks again
-    r = coulomb_limit(p, Vec3{3.9, 0, 0}, fn, true, kt);
+    r = coulomb_limit(p, Vec3{3.9, 0, 0}, Vec3{4.0, 0, 0}, fn, true, kt);
     EXPECT_FALSE(r.sliding);
 }
 

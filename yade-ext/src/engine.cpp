@@ -59,10 +59,8 @@ int Engine::add_sphere(const Vec3& x, double r, int mat, const Vec3& v, const Ve
     inv_inertia.push_back(1.0 / (0.4 * mass_i * r * r));
     material.push_back(mat);
     blocked.push_back(0u);
-    if (energy_initialised_) {  // a sphere inserted mid-run brings its own energy into the balance
+    if (energy_initialised_)  // a sphere inserted mid-run brings its own energy into the balance
         energy.initial_total += 0.5 * mass_i * norm2(v) + 0.5 * 0.4 * mass_i * r * r * norm2(w) - mass_i * dot(gravity, x);
-        energy_floor_ += mass_i * (norm(gravity) * r * 1e-3 + 1e-12);
-    }
     mark_dirty();
     validated_ = false;
     return static_cast<int>(pos.size()) - 1;
@@ -185,12 +183,12 @@ void Engine::validate() {
     if (!(max_overlap_fraction > 0.0)) throw std::invalid_argument("max_overlap_fraction must be > 0");
     if (!(wall_radius_factor > 0.0)) throw std::invalid_argument("wall_radius_factor must be > 0");
     // every material pair that can meet must have interaction parameters
-    std::vector<char> used(pairs.size(), 0);
-    for (int m : material) used[m] = 1;
+    std::vector<int> used(pairs.size(), 0);
+    for (int m : material) ++used[m];
     for (int a = 0; a < pairs.size(); ++a) {
         if (!used[a]) continue;
         for (int b = a; b < pairs.size(); ++b)
-            if (used[b] && !pairs.is_set(a, b))
+            if (used[b] && (b != a || used[a] > 1) && !pairs.is_set(a, b))
                 throw std::invalid_argument("no interaction set for materials '" + pairs.material(a).name + "' and '" +
                                             pairs.material(b).name + "'");
         for (const Wall& w : walls)
@@ -203,6 +201,9 @@ void Engine::validate() {
         for (double r : radius) rmin = std::min(rmin, r);
         skin = pos.empty() ? 0.0 : 0.25 * rmin;
     }
+    // energy of lifting every sphere by 1/1000 of its radius: noise floor of the runaway check
+    energy_floor_ = 0.0;
+    for (size_t i = 0; i < pos.size(); ++i) energy_floor_ += mass[i] * (norm(gravity) * radius[i] * 1e-3 + 1e-12);
     plane_rotates_ = false;
     for (const Wall& w : walls)
         if (w.type == Wall::Type::Plane && w.motion.rotating) plane_rotates_ = true;
@@ -457,8 +458,10 @@ void Engine::rebuild() {
 
 void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& dd, double& fd, double& rd, double& ww) {
     struct Found { int wall; Vec3 p, n; double overlap, dist; };
-    Found found[kMaxWallContacts * 4];
-    int nf = 0;
+    // every touching feature is collected (a fine mesh can put dozens under one sphere) before the
+    // shadow rule picks the real contacts; the buffer is reused per thread
+    static thread_local std::vector<Found> found;
+    found.clear();
     const Vec3 x = pos[i];
     const double r = radius[i];
     for (int c = wc_offset_[i]; c < wc_offset_[i + 1]; ++c) {
@@ -486,11 +489,12 @@ void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& d
                 nrm = (1.0 / norm(fnrm)) * fnrm;
             }
         }
-        if (nf < kMaxWallContacts * 4) found[nf++] = {wc.wall, p, nrm, r - d, d};
+        found.push_back({wc.wall, p, nrm, r - d, d});
     }
+    const int nf = static_cast<int>(found.size());
     // deepest first; a further contact whose point lies on or behind the tangent plane of an accepted
     // one is the same surface seen through a neighbouring triangle (shared edge/vertex, coplanar patch)
-    std::sort(found, found + nf, [](const Found& a, const Found& b) { return a.dist < b.dist; });
+    std::stable_sort(found.begin(), found.end(), [](const Found& a, const Found& b) { return a.dist < b.dist; });
     Found acc[kMaxWallContacts];
     int na = 0;
     const double tol = 1e-9 * r;
@@ -793,12 +797,7 @@ void Engine::step(long nsteps) {
         update_walls(time);
         compute_forces();
         double ke = 0.0;
-        energy_floor_ = 0.0;
-        for (size_t i = 0; i < pos.size(); ++i) {
-            ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
-            // energy of lifting every sphere by 1/1000 of its radius: noise floor of the runaway check
-            energy_floor_ += mass[i] * (norm(gravity) * radius[i] * 1e-3 + 1e-12);
-        }
+        for (size_t i = 0; i < pos.size(); ++i) ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
         energy.kinetic = ke;
         energy.potential = potential_energy();
         energy.initial_total = ke + energy.potential + energy.elastic;
@@ -825,6 +824,7 @@ void Engine::step(long nsteps) {
         ++steps_done;
         if (diag) check_state(integrator == Integrator::Leapfrog ? "leapfrog step" : "velocity-Verlet step");
     }
+    update_walls(time);  // report walls at the same time as the spheres (idempotent for the next step)
 }
 
 // ---------------------------------------------------------------- export

@@ -19,7 +19,8 @@ PyObject* g_physics_error = nullptr;
 
 void translate_physics(const yadeext::engine::PhysicsError& e) { PyErr_SetString(g_physics_error, e.what()); }
 void translate_invalid(const std::invalid_argument& e) { PyErr_SetString(PyExc_ValueError, e.what()); }
-void translate_range(const std::out_of_range& e) { PyErr_SetString(PyExc_IndexError, e.what()); }
+// bad ids are bad input like any other: ValueError, as docs/python_api.md promises
+void translate_range(const std::out_of_range& e) { PyErr_SetString(PyExc_ValueError, e.what()); }
 
 np::ndarray as_f64(const bp::object& o) {
     return np::from_object(o, np::dtype::get_builtin<double>(), np::ndarray::CARRAY);
@@ -197,14 +198,26 @@ bp::dict energy(const Engine& e) {
 }
 
 void set_energy_state(Engine& e, const bp::dict& d) {
-    auto& en = e.energy;
+    yadeext::engine::EnergyTotals en = e.energy;
     en.damping_dissipated = bp::extract<double>(d["damping_dissipated"]);
     en.friction_dissipated = bp::extract<double>(d["friction_dissipated"]);
     en.rolling_dissipated = bp::extract<double>(d["rolling_dissipated"]);
     en.wall_work = bp::extract<double>(d["wall_work"]);
     en.constraint_work = bp::extract<double>(d["constraint_work"]);
     en.initial_total = bp::extract<double>(d["initial_total"]);
+    en.kinetic = bp::extract<double>(d["kinetic"]);
+    en.potential = bp::extract<double>(d["potential"]);
+    en.elastic = bp::extract<double>(d["elastic"]);
+    e.restore_energy(en);
 }
+
+void restore_forces(Engine& e, const bp::object& f, const bp::object& t, bool valid) {
+    std::vector<Vec3> fv = vec3_rows(f, "forces"), tv = vec3_rows(t, "torques");
+    if (fv.size() != e.pos.size() || tv.size() != e.pos.size())
+        throw std::invalid_argument("forces and torques must have one row per sphere");
+    e.restore_forces(fv, tv, valid);
+}
+bool forces_valid(const Engine& e) { return e.forces_valid(); }
 
 bp::dict contacts(const Engine& e) {
     const auto pc = e.sphere_contacts();
@@ -337,6 +350,8 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def("set_orientations", &set_orientations)
         .def("energy", &energy)
         .def("set_energy_state", &set_energy_state)
+        .def("restore_forces", &restore_forces)
+        .def("forces_valid", &forces_valid)
         .def("contacts", &contacts)
         .def("restore_contacts", &restore_contacts)
         .def("wall_force", &wall_force)

@@ -226,7 +226,9 @@ class Scene:
 
     @gravity.setter
     def gravity(self, g):
-        self._e.gravity = _vec3("gravity", g)
+        g = _vec3("gravity", g)
+        self._e.gravity = g
+        self._log.append(("gravity", {"gravity": g.tolist()}))
 
     @property
     def dt(self):
@@ -410,7 +412,9 @@ class Scene:
             orientations=self.orientations, radii=self.radii, material_ids=self.material_ids,
             blocked=self._e.blocked_masks(),
             scalars=np.array([self.time, self.steps, self.dt, self.skin, self._e.threads, self._e.integrator,
-                              self.max_overlap_fraction, self.energy_runaway_factor, self.wall_radius_factor]),
+                              self.max_overlap_fraction, self.energy_runaway_factor, self.wall_radius_factor,
+                              float(self._e.forces_valid())]),
+            forces=self.forces, torques=self.torques,
             energy=np.frombuffer(json.dumps(self.energy()).encode(), dtype=np.uint8),
             contact_i=c["i"], contact_j=c["j"], contact_normal=c["normal"], contact_ft=c["tangential_force"],
             contact_mr=c["rolling_torque"], contact_flags=c["flags"])
@@ -426,7 +430,10 @@ class Scene:
             log = json.loads(bytes(z["log"]).decode())
             scene = cls(gravity=log[0][1]["gravity"])
             for name, kw in log[1:]:
-                getattr(scene, name)(**kw)
+                if name == "gravity":
+                    scene.gravity = kw["gravity"]
+                else:
+                    getattr(scene, name)(**kw)
             ids = np.arange(len(z["radii"]))
             if len(ids):
                 scene._e.add_spheres(np.ascontiguousarray(z["positions"]), np.ascontiguousarray(z["radii"]),
@@ -436,7 +443,7 @@ class Scene:
                 for mask in np.unique(z["blocked"]):
                     if mask:
                         scene._e.set_blocked(ids[z["blocked"] == mask].astype(np.int64), int(mask))
-            t, steps, dt, skin, threads, integ, mof, erf, wrf = z["scalars"]
+            t, steps, dt, skin, threads, integ, mof, erf, wrf, forces_valid = z["scalars"]
             scene._e.dt = float(dt)
             scene._e.skin = float(skin)
             scene._e.threads = int(threads)
@@ -451,13 +458,10 @@ class Scene:
                                       np.ascontiguousarray(z["contact_normal"]), np.ascontiguousarray(z["contact_ft"]),
                                       np.ascontiguousarray(z["contact_mr"]),
                                       np.ascontiguousarray(z["contact_flags"], dtype=np.int64))
-            scene._pending_energy = json.loads(bytes(z["energy"]).decode())
-        scene._e.refresh_contacts() if False else None
-        scene._restore_energy()
+            if len(ids):
+                # velocity Verlet starts a step by kicking with the forces of the last evaluation
+                scene._e.restore_forces(np.ascontiguousarray(z["forces"]), np.ascontiguousarray(z["torques"]),
+                                        bool(forces_valid))
+            if int(steps) > 0:
+                scene._e.set_energy_state(json.loads(bytes(z["energy"]).decode()))
         return scene
-
-    def _restore_energy(self):
-        en = getattr(self, "_pending_energy", None)
-        if en is not None:
-            self._e.set_energy_state(en)
-            self._pending_energy = None

@@ -73,8 +73,9 @@ YE_HD inline ContactOutput evaluate_contact(const PairParams& p, const ContactSt
     const Vec3 vt = s.rel_velocity - vn * n;
     // S_t / S_n = 4 G*/E* is a pair constant: S_t = ratio * S_n avoids a second square root
     const double kt = p.tangential_stiffness_ratio * el.stiffness;
-    const Vec3 trial = rotate_into_tangent_plane(h.tangential_force, n) - (kt * s.dt) * vt;
-    const FrictionResult fr = coulomb_limit(p.friction, trial, fn, (h.flags & kSliding) != 0u, kt);
+    const Vec3 old_force = rotate_into_tangent_plane(h.tangential_force, n);
+    const Vec3 trial = old_force - (kt * s.dt) * vt;
+    const FrictionResult fr = coulomb_limit(p.friction, trial, old_force, fn, (h.flags & kSliding) != 0u, kt);
     h.tangential_force = fr.elastic_force;
     h.flags = fr.sliding ? (h.flags | kSliding) : (h.flags & ~kSliding);
     Vec3 ft = fr.elastic_force;

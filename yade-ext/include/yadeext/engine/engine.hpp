@@ -144,6 +144,13 @@ public:
     void restore_pair_history(int i, int j, const ContactHistory& h) { pending_pairs_.push_back({i, j, h}); }
     void restore_wall_history(int sphere, const WallContactSlot& s) { pending_walls_.push_back({sphere, s}); }
     void mark_dirty() { need_rebuild_ = true; forces_valid_ = false; }
+    // checkpoint restore: the forces of the last evaluation (velocity Verlet kicks with them first),
+    // and the energy books (so the first step does not re-initialise them)
+    void restore_forces(const std::vector<Vec3>& f, const std::vector<Vec3>& t, bool valid) {
+        force = f; torque = t; forces_valid_ = valid;
+    }
+    void restore_energy(const EnergyTotals& e) { energy = e; energy_initialised_ = true; }
+    bool forces_valid() const { return forces_valid_; }
 
 private:
     void validate();
