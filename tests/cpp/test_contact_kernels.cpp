@@ -84,7 +84,8 @@ TEST(Friction, StaticThenDynamicThenStick) {
 TEST(Rolling, ModelAOpposesRollingAndNeverReverses) {
     RollingParams p{RollingModel::ModelA, 0.1, 0.0};
     RollingInput in{};
-    in.omega_rel = Vec3{0.0, 2.0, 0.0};
+    in.omega_i = Vec3{0.0, 2.0, 0.0};
+    in.omega_j = Vec3{0.0, 0.0, 0.0};
     in.normal = Vec3{0, 0, 1};
     in.normal_force = 10.0;
     in.lever_i = 0.01;
@@ -104,7 +105,8 @@ TEST(Rolling, ModelAOpposesRollingAndNeverReverses) {
 TEST(Rolling, ModelCSpringCapsAtPlasticLimit) {
     RollingParams p{RollingModel::ModelC, 0.2, 0.3};
     RollingInput in{};
-    in.omega_rel = Vec3{1.0, 0.0, 0.0};
+    in.omega_i = Vec3{1.0, 0.0, 0.0};
+    in.omega_j = Vec3{0.0, 0.0, 0.0};
     in.normal = Vec3{0, 0, 1};
     in.normal_force = 5.0;
     in.secant_stiffness = 1e5;

@@ -204,9 +204,6 @@ void Engine::validate() {
     // energy of lifting every sphere by 1/1000 of its radius: noise floor of the runaway check
     energy_floor_ = 0.0;
     for (size_t i = 0; i < pos.size(); ++i) energy_floor_ += mass[i] * (norm(gravity) * radius[i] * 1e-3 + 1e-12);
-    plane_rotates_ = false;
-    for (const Wall& w : walls)
-        if (w.type == Wall::Type::Plane && w.motion.rotating) plane_rotates_ = true;
     validated_ = true;
 }
 
@@ -529,7 +526,6 @@ void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& d
         next[a].overlap = acc[a].overlap;
     }
     const bool rot_free = (blocked[i] & 56u) != 56u;
-    const bool tr_free = (blocked[i] & 7u) != 7u;
     for (int a = 0; a < na; ++a) {
         WallContactSlot& sl = next[a];
         const Wall& w = walls[sl.wall];
@@ -545,7 +541,7 @@ void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& d
         cs.omega_i = angvel[i];
         cs.omega_j = w.angular_velocity;
         cs.effective_radius = r * wall_radius_factor;
-        cs.effective_mass = tr_free ? mass[i] : mass[i];
+        cs.effective_mass = mass[i];  // the wall is a fixed body: m* = m (as YADE's m-bar)
         cs.inv_inertia_i = rot_free ? inv_inertia[i] : 0.0;
         cs.inv_inertia_j = 0.0;
         cs.rolling_inertia = 1.4 * mass[i] * r * r;

@@ -83,7 +83,11 @@ YE_HD inline ContactOutput evaluate_contact(const PairParams& p, const ContactSt
         // c_t = factor sqrt(S_t m*) = (factor_t/factor_n) sqrt(ratio) c_n
         const double ct = cn * p.tangential_damping_ratio;
         ft -= ct * vt;
-        out.damping_dissipated += ct * norm2(vt) * s.dt;
+        // elastic + viscous may not exceed the static limit either (as EDEM caps the total)
+        const double cap = p.friction.static_coefficient * (fn > 0.0 ? fn : 0.0);
+        const double f2 = norm2(ft);
+        if (f2 > cap * cap) ft = (cap / std::sqrt(f2)) * ft;
+        out.damping_dissipated -= dot(ft - fr.elastic_force, vt) * s.dt;
     }
     out.friction_dissipated = fr.dissipated;
 
@@ -95,7 +99,8 @@ YE_HD inline ContactOutput evaluate_contact(const PairParams& p, const ContactSt
     // Rolling resistance.
     if (p.rolling.model != RollingModel::None) {
         RollingInput ri;
-        ri.omega_rel = s.omega_i - s.omega_j;
+        ri.omega_i = s.omega_i;
+        ri.omega_j = s.omega_j;
         ri.normal = n;
         ri.normal_force = fn > 0.0 ? fn : 0.0;
         ri.secant_stiffness = s.overlap > 0.0 ? el.force / s.overlap : 0.0;

@@ -12,7 +12,8 @@
 //   k_r = 2.25 k_n mu_r^2 R*^2, k_n = F_n,el/delta the secant normal stiffness (as LIGGGHTS' epsd)
 //   M_spring(t+dt) = rotate(M_spring(t)) - k_r omega_r dt,  |M_spring| <= mu_r R* F_n (plastic limit)
 //   M_damp = -eta_r 2 sqrt(I_r k_r) omega_r while the spring is below the limit, 0 at the limit
-//   I_r = 1 / (1/(I_i + m_i R_i^2) + 1/(I_j + m_j R_j^2))
+//   I_r = 1 / (1/(I_i + m_i r_i^2) + 1/(I_j + m_j r_j^2)) = 1 / (1/(1.4 m_i r_i^2) + ...), r the sphere radius
+//   (as LIGGGHTS' epsd; the engine passes it in)
 //   The torque M = M_spring + M_damp acts on i, -M on j.
 #pragma once
 #include "tangential.hpp"
@@ -29,7 +30,7 @@ struct RollingParams {
 };
 
 struct RollingInput {
-    Vec3 omega_rel{};          // omega_i - omega_j, rad/s (twist part removed inside)
+    Vec3 omega_i{}, omega_j{};  // angular velocities, rad/s (the relative rolling part is taken inside)
     Vec3 normal{};             // unit normal, from j to i
     double normal_force;     // N, >= 0
     double secant_stiffness; // F_n,el / delta, N/m (model C)
@@ -50,7 +51,8 @@ YE_HD inline RollingResult rolling_resistance(const RollingParams& p, const Roll
                                               bool& at_limit) {
     RollingResult r;
     if (p.model == RollingModel::None || p.coefficient <= 0.0) return r;
-    const Vec3 w = in.omega_rel - dot(in.omega_rel, in.normal) * in.normal;
+    const Vec3 rel = in.omega_i - in.omega_j;
+    const Vec3 w = rel - dot(rel, in.normal) * in.normal;
     if (p.model == RollingModel::ModelA) {
         const double wn = norm(w);
         if (wn == 0.0 || in.normal_force <= 0.0) return r;
@@ -61,7 +63,8 @@ YE_HD inline RollingResult rolling_resistance(const RollingParams& p, const Roll
         const double m = scale * p.coefficient * in.normal_force;
         r.torque_i = (-m * in.lever_i) * dir;
         r.torque_j = (m * in.lever_j) * dir;
-        r.dissipated = m * (in.lever_i + in.lever_j) * 0.5 * wn * in.dt;  // |M| |omega_r| dt with mean lever
+        // power the torques take from the bodies: -(M_i . omega_i + M_j . omega_j)
+        r.dissipated = -(dot(r.torque_i, in.omega_i) + dot(r.torque_j, in.omega_j)) * in.dt;
         at_limit = true;
         return r;
     }

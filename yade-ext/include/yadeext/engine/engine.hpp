@@ -186,7 +186,6 @@ private:
     std::vector<PendingPair> pending_pairs_;
     std::vector<PendingWall> pending_walls_;
     double build_skin_ = 0.0;
-    bool plane_rotates_ = false;
 };
 
 }  // namespace yadeext::engine
