@@ -22,13 +22,13 @@ Conventions used throughout
   stated: the runs are a few thousand steps each, and the whole file takes a few seconds.
 
 Findings (see the test docstrings; numbers are in the report of the task that added this file)
-* leapfrog and velocity_verlet give identical rebounds: the Verlet variant also feeds the
+* leapfrog and velocity_verlet give the same rebounds (to 1e-13): the Verlet variant also feeds the
   half-step velocity v(t+dt/2) into the damping force, so the restitution error is first order
   in dt for both (e = 0.1, EDEM form: -3.9 % at 100 steps per contact, -0.37 % at 1000).
-* test_coulomb_bound_with_tangential_damping (xfail, strict): with tangential damping on, the
-  viscous tangential force is added on top of a spring force that is below mu F_n, and is not
-  capped, so |F_t| exceeds mu F_n early in a sliding impact: +19 % friction impulse at e = 0.5
-  (converged in dt; not a discretisation effect).
+* test_coulomb_bound_with_tangential_damping: before commit 1ef3768 the viscous tangential force
+  was added on top of a spring force below mu F_n without a cap (as YADE's Mindlin law does), so
+  |F_t| exceeded mu F_n early in a sliding impact: +19 % friction impulse at e = 0.5, converged
+  in dt.  The total (spring + damping) is now capped at mu_s F_n; the test guards that.
 """
 
 import functools
@@ -537,7 +537,8 @@ def _check_spin_sliding(rows, dr):
     * friction impulse J_t / J_t,rigid in [1 - 0.03 chi, 1 + 1e-3].  Coulomb caps it from above
       (1e-3: O(dt)).  From below, the spring needs time to build up to mu F_n, and with e = 0.5
       the damped normal force (~ delta^(1/4) at first) leads it; the lost impulse scales with
-      the time to saturate, i.e. with 1/|w0| ~ chi (measured 2.0..2.4 % x chi);
+      the time to saturate, i.e. with 1/|w0| ~ chi (measured 2.0..2.4 % x chi without tangential
+      damping, <= 1e-4 with it: the capped viscous term puts the force on the cap at once);
     * spin change: the same bracket times the lever factor [1 - delta_max/R, 1];
     * beta: the impulse deficit shifts beta by deficit x chi, so |beta - (chi - 1)| <=
       0.03 chi^2 + delta_max/R + 1e-3.
@@ -554,18 +555,19 @@ def _check_spin_sliding(rows, dr):
         assert abs(r["beta"] - r["ref_beta"]) <= 0.03 * chi ** 2 + dr + 1e-3, r
 
 
+@pytest.mark.parametrize("tangential_damping", [True, False])
 @pytest.mark.parametrize("mat", ["al_alloy", "nylon"])
-def test6_spinning_sphere_on_plane(mat):
-    """Gross-sliding regime against rigid-body theory (see _check_spin_sliding), run with
-    tangential_damping=False: the rigid-body theory is pure Coulomb friction, and the engine's
-    viscous tangential force is not bounded by mu F_n (test_coulomb_bound_with_tangential_damping).
+def test6_spinning_sphere_on_plane(mat, tangential_damping):
+    """Gross-sliding regime against rigid-body theory (see _check_spin_sliding), with the default
+    tangential damping and without it (pure Coulomb spring, the closest to the rigid-body model).
     Trends: in gross sliding the rebound spin grows with the initial spin (slope 1), and it is
-    always below it (friction brakes the spin; the elastic recoil can reverse it); v_t' never exceeds the
-    Coulomb value mu (1+e) v_n (+1e-3) and approaches it (within 3 %) once sliding; beta is monotone (-1 -> 0) in gross sliding and
-    stays in [-0.1, 0.6] for chi >= 1.4 (rigid body: 0; the Mindlin spring reverses the contact
-    point, beta > 0, Maw et al. 1976); e_n = 0.5 within 1 %.
+    always below it (friction brakes the spin; the elastic recoil can reverse it); v_t' never
+    exceeds the Coulomb value mu (1+e) v_n (+1e-3) and approaches it (within 3 %) once sliding;
+    beta is monotone (-1 -> 0) in gross sliding and stays in [-0.1, 0.6] for chi >= 1.4 (rigid
+    body: 0; the Mindlin spring reverses the contact point, beta > 0, Maw et al. 1976; the
+    tangential damping shrinks the reversal); e_n = 0.5 within 1 %.
     """
-    rows = _t6(mat, False)
+    rows = _t6(mat, tangential_damping)
     _check_spin_sliding(rows, _max_overlap_ratio(mat, T6_R, T6_VN))
     om = np.array([r["omega"] for r in rows])
     vt = np.array([r["vt"] for r in rows])
@@ -578,26 +580,21 @@ def test6_spinning_sphere_on_plane(mat):
     assert np.all(np.diff(beta[chi <= 0.7]) < 0)  # chi decreases along the list
     assert np.all((beta[chi >= 1.4] > -0.1) & (beta[chi >= 1.4] < 0.6))
     assert beta.max() > 0.0
-    # the default (tangential damping on) damps the recoil, but stays in the same loose band
-    beta_td = np.array([r["beta"] for r in _t6(mat, True)])
-    assert np.all((beta_td[chi >= 1.4] > -0.1) & (beta_td[chi >= 1.4] < 0.6))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "tangential damping is added on top of the (capped) spring force and is not itself capped, "
-    "so |F_t| > mu F_n early in a sliding impact: friction impulse +19 % of mu J_n at e = 0.5 "
-    "(contact_law.hpp: ft -= ct*vt when the spring is below the limit; same as YADE's Mindlin law, "
-    "unlike LAMMPS, which caps spring + damping)"))
-def test_coulomb_bound_with_tangential_damping():
-    """Minimal reproduction: Al alloy sphere, R = 0.1 m, v_n = 0.2 m/s, spin 21 rad/s (test 6,
-    chi = 0.2: gross sliding), e = 0.5, mu = 0.4, default tangential damping.  Coulomb requires
-    the tangential impulse to be <= mu x normal impulse; tolerance 1 % (as in test 6).
-    Measured J_t/(mu J_n), 'exact': 1.192 / 1.189 / 1.195 at 250 / 1000 / 4000 steps per contact
-    (converged: a model effect, not dt); 'edem': 1.169; without tangential damping 0.996 ('exact')
-    and 1.031 ('edem', whose normal force turns tensile: friction uses F_n+, the normal impulse F_n)."""
+@pytest.mark.parametrize("n", [250, 1000, 4000])
+def test_coulomb_bound_with_tangential_damping(n):
+    """Regression (fixed in 1ef3768): Al alloy sphere, R = 0.1 m, v_n = 0.2 m/s, spin 21 rad/s
+    (test 6 at chi = 0.2: gross sliding), e = 0.5, mu = 0.4, default tangential damping, clipped
+    ('exact') normal force.  Coulomb: tangential impulse <= mu x normal impulse.  Tolerance
+    1e-3 either way: with spring + damping capped at mu F_n the force sits on the cap from the
+    first contact step (measured 1.0000 at every n).  Before the fix: 1.192 / 1.189 / 1.195 at
+    250 / 1000 / 4000 steps per contact -- a model effect, not dt.
+    (The 'edem' form gives 1.034 here, by design: its normal force turns tensile before
+    separation, and friction uses F_n+ while the normal impulse integrates F_n.)"""
     vel, _ = sphere_plane("al_alloy", T6_R, (0.0, 0.0, -T6_VN), omega=(0.0, 21.0, 0.0), e=T6_E,
-                          mu=T6_MU, tangential_damping=True)
-    assert abs(vel[0]) / (T6_MU * (T6_VN + vel[2])) < 1.01
+                          mu=T6_MU, tangential_damping=True, n=n)
+    assert abs(abs(vel[0]) / (T6_MU * (T6_VN + vel[2])) - 1.0) < 1e-3
 
 
 # ---------------------------------------------------------------------------------------------
@@ -622,18 +619,19 @@ def test7_two_spheres_counter_rotating(mat):
         assert abs(-vel[0, 0] / T7_V / T7_E - 1.0) < 0.01 and abs(vel[0, 0] + vel[1, 0]) < 1e-12
 
 
+@pytest.mark.parametrize("tangential_damping", [True, False])
 @pytest.mark.parametrize("mat", ["al_alloy", "copper"])
-def test7_two_spheres_co_rotating(mat):
+def test7_two_spheres_co_rotating(mat, tangential_damping):
     """Variant with an analytic limit: both spheres spin +omega, so the contact slips at 2 R omega.
     Rigid-body theory for two identical spheres equals the sphere-plane one at v_n = v (each
     sphere's speed): gross sliding for R omega >= 3.5 mu (1+e) v (omega >= 4.2 rad/s), with
-    v_t' = mu (1+e) v and omega' = omega - 2.5 mu (1+e) v / R.  Same tolerances as test 6
-    (tangential_damping=False for the same reason); the two spheres stay antisymmetric
-    (v_t equal and opposite, omega' equal) within 1e-9."""
+    v_t' = mu (1+e) v and omega' = omega - 2.5 mu (1+e) v / R.  Same tolerances as test 6, with
+    and without tangential damping; the two spheres stay antisymmetric (v_t equal and opposite,
+    omega' equal) within 1e-9."""
     results = []
     for w in T7_OMEGA:
         vel, om = sphere_pair(mat, T7_R, T7_R, (T7_V, 0, 0), (-T7_V, 0, 0), (0, w, 0), (0, w, 0),
-                              e=T7_E, mu=T7_MU, tangential_damping=False)
+                              e=T7_E, mu=T7_MU, tangential_damping=tangential_damping)
         assert abs(vel[0, 2] + vel[1, 2]) < 1e-9 * T7_V and abs(om[0, 1] - om[1, 1]) < 1e-9 * w
         ref = an.oblique_impact_rigid(T7_V, 0.0, T7_MU, T7_E, T7_R, omega0=w)
         results.append(dict(omega0=w, chi=3.5 * T7_MU * (1 + T7_E) * T7_V / (T7_R * w), vt=vel[0, 2],
@@ -653,8 +651,9 @@ def test7_two_spheres_co_rotating(mat):
 # Test 8: spinning sphere (R1 = 0.1 m) against a much heavier one (R2 = 0.5 m, rho2 = 1000 rho1)
 # ---------------------------------------------------------------------------------------------
 
+@pytest.mark.parametrize("tangential_damping", [True, False])
 @pytest.mark.parametrize("mat", ["al_alloy", "nylon"])
-def test8_sphere_on_heavy_sphere(mat):
+def test8_sphere_on_heavy_sphere(mat, tangential_damping):
     """rho2 = 1000 rho1 exceeds add_material's density bound (1e5), and with m2/m1 = 1.25e5 the
     paper's second sphere is a fixed body to 1e-5, so it is blocked (all six DOFs).  Same
     rigid-body limit as test 6 (the curvature changes R* and the stiffness, not the impulses):
@@ -665,7 +664,7 @@ def test8_sphere_on_heavy_sphere(mat):
     results = []
     for w in T6_OMEGA:
         vel, om = sphere_pair(mat, R1, R2, (T6_VN, 0, 0), (0, 0, 0), (0, w, 0), (0, 0, 0),
-                              e=T6_E, mu=T6_MU, tangential_damping=False, fix_second=True)
+                              e=T6_E, mu=T6_MU, tangential_damping=tangential_damping, fix_second=True)
         assert np.all(vel[1] == 0) and np.all(om[1] == 0)
         assert abs(-vel[0, 0] / T6_VN / T6_E - 1.0) < 0.01
         ref = an.oblique_impact_rigid(T6_VN, 0.0, T6_MU, T6_E, R1, omega0=w)
