@@ -7,7 +7,7 @@ Each test states its tolerance and why.  Run with
 1. energy conservation of an elastic, frictionless gas (1000 spheres, 1e5 velocity-Verlet steps);
 2. static/dynamic Coulomb friction of a sphere (rotation blocked) on a tilted plane;
 3. rolling resistance, model A and model C, below/above the tilt threshold;
-4. energy books (balance_error) of a damped frictional pile that settles;
+4. energy books (balance_error) of a damped frictional pile that settles, and of single impacts;
 5. a normal impact with rolling resistance on creates no spin.
 
 Scale of all single-sphere cases: R = 5 mm, rho = 2500 kg/m^3, E = 1e8 Pa, nu = 0.3 (dt = 0.2 x the
@@ -122,12 +122,12 @@ def _rolling_acceleration(theta, mu_r, delta, lever_in_resistance):
 def test_elastic_frictionless_gas_conserves_energy():
     # 1000 spheres (R = 1 mm, E = 1e8 Pa) at 5 % solid fraction in a closed box mesh, no gravity,
     # Gaussian velocities (0.1 m/s per component), e = 1 (no damping), mu_s = 0 (no tangential force).
-    # 1e5 velocity-Verlet steps of 0.2 x the Rayleigh time (0.55 s, ~17 steps per impact at the rms
-    # approach speed, thousands of sphere-sphere and sphere-wall impacts).
-    # Tolerance 0.1 % (from the issue) on max_t |KE + U_el - E0| / E0, sampled 100 times.  Observed on
-    # three seeds: 0.5e-4 .. 1.0e-4 (10x margin); the error is the integrator's at the Hertz contact onset
-    # (F ~ delta^1.5 is not smooth at delta = 0); it grows to ~7e-4 with dt = 0.3 x T_R and falls below 2e-5
-    # with 0.1 x T_R.  Run time ~11 s, so it stays in the default suite.
+    # 1e5 velocity-Verlet steps of 0.2 x the Rayleigh time (0.55 s, ~20 steps per impact at the rms
+    # approach speed, thousands of sphere-sphere and sphere-wall impacts; the final velocities are
+    # decorrelated from the initial ones, correlation -0.04).
+    # Tolerance 0.1 % (from the issue) on max_t |KE + U_el - E0| / E0, sampled 100 times.  Observed:
+    # 9.2e-5 (seed 1; seeds 2, 3: 4.9e-5, 9.9e-5), a 10x margin.  The error is the integrator's at the Hertz
+    # contact onset (F ~ delta^1.5 is not smooth at delta = 0): with dt = 0.3 x T_R it grows to 3-7e-4.  Run time 11-18 s on one core, so it stays in the default suite (no 'long' marker).
     n, r, rho = 1000, 1e-3, 2500.0
     rng = np.random.default_rng(1)
     box = (n * 4.0 / 3.0 * math.pi * r ** 3 / 0.05) ** (1.0 / 3.0)
@@ -171,11 +171,11 @@ MU_S, MU_D = 0.5, 0.4
 
 
 def test_static_friction_holds_just_below_atan_mu_s():
-    # theta = atan(mu_s) - 0.5 deg: the tangential load m g sin is 2.2 % below mu_s m g cos -> must stick.
+    # theta = atan(mu_s) - 0.5 deg: the tangential load m g sin is 2.1 % below mu_s m g cos -> must stick.
     # Tolerance: during the 0.5 s hold the load does not change, so the sphere may not move by more than
-    # 5 % of its whole elastic tangential deflection u = F_t/k_t (0.66 um here); any slip would be larger.
+    # 5 % of its whole elastic tangential deflection u = F_t/k_t (0.68 um here); any slip would be larger.
     # Observed: 1.4e-9 m (0.2 % of u).  Over the ramp the total displacement is elastic: <= 1.5 u
-    # (incremental Mindlin spring with a slowly changing overlap, not exactly F_t/k_t).
+    # (incremental Mindlin spring with a slowly changing overlap, not exactly F_t/k_t; observed 0.98 u).
     theta = math.atan(MU_S) - math.radians(0.5)
     run = _incline_run(theta, MU_S, MU_D, block_rotation=True)
     u_el, _ = _tangential_deflection(theta)
@@ -218,6 +218,9 @@ def test_rolling_model_A_rests_below_threshold():
     # theta = atan(mu_r) - 0.5 deg.  A resting sphere has no rolling elasticity in model A, so as in the
     # friction test it may not move by more than 5 % of the tangential spring's elastic deflection during
     # the 0.5 s hold, and its speed must have died out (< 1e-7 m/s, i.e. < u_el per second).
+    # Observed: the current engine creeps at a constant 2.5 g sin(theta) dt = 6.1e-5 m/s (3.0e-5 m in the
+    # hold = 226 u_el; halves with dt, same with leapfrog).  A private build whose model-A cap also counts
+    # the contact's own friction torque of the step rests: 2.2e-10 m (0.16 % of u_el), 4e-19 m/s.
     theta = math.atan(MU_R) - math.radians(0.5)
     run = _incline_run(theta, MU_ROLL_SLIDE, MU_ROLL_SLIDE, rolling_model="A", mu_r=MU_R)
     u_el, _ = _tangential_deflection(theta)
@@ -234,7 +237,7 @@ def test_rolling_model_A_rolls_above_threshold():
     # theta = atan(mu_r) + 0.5 deg: rolls with a = g (sin - mu_r cos)/(1 + k R^2/L^2) (0.0614 m/s^2).
     # Tolerance 1 %: the net drive sin - mu_r cos is only 8 % of sin here, so 1 % of a is 0.08 % of the
     # torques -- tight enough to see a wrong lever arm (delta/R ~ 4e-4 changes a by 0.4 % for model C).
-    # Observed: 2e-4.
+    # Observed: 1e-12 against this lever-exact value.
     theta = math.atan(MU_R) + math.radians(0.5)
     run = _incline_run(theta, MU_ROLL_SLIDE, MU_ROLL_SLIDE, rolling_model="A", mu_r=MU_R)
     _, delta = _tangential_deflection(theta)
@@ -254,8 +257,8 @@ def test_rolling_model_C_creeps_a_bounded_distance_below_threshold():
     # the sphere by phi = M/k_r, M = F_t L: the centre creeps x_C = phi L + u_el
     # ~ tan(theta) delta / (2.25 mu_r^2) + u_el (6.8e-6 m here) and then stops.
     # Tolerances: total creep <= 1.5 x_C (incremental spring built while delta changes slightly during the
-    # ramp; observed ~1.0 x_C); during the hold it must have stopped: moves < 5 % of x_C
-    # (observed 1 %, the tail of the damped rolling oscillation) and final speed < 1e-7 m/s.
+    # ramp; observed 0.999 x_C); during the hold it must have stopped: moves < 5 % of x_C
+    # (observed 1.9 %, the tail of the damped rolling oscillation) and final speed < 1e-7 m/s (observed 1e-17).
     theta = math.atan(MU_R) - math.radians(0.5)
     run = _incline_run(theta, MU_ROLL_SLIDE, MU_ROLL_SLIDE, rolling_model="C", mu_r=MU_R, eta_r=0.3)
     u_el, delta = _tangential_deflection(theta)
@@ -271,7 +274,8 @@ def test_rolling_model_C_creeps_a_bounded_distance_below_threshold():
 def test_rolling_model_C_rolls_above_threshold():
     # theta = atan(mu_r) + 0.5 deg: at its plastic limit model C gives M = mu_r R F_n, so
     # a = g (sin - mu_r (R/L) cos)/(1 + k R^2/L^2) (0.4 % below the rigid-body value, see the helper).
-    # Tolerance 1 % as for model A.  Observed: ~1e-3 against the lever-exact value.
+    # Tolerance 1 % as for model A.  Observed: 2e-12 against the lever-exact value (the rigid-body
+    # formula of analytic.sphere_on_incline would be off by -0.43 %, still inside 1 %).
     theta = math.atan(MU_R) + math.radians(0.5)
     run = _incline_run(theta, MU_ROLL_SLIDE, MU_ROLL_SLIDE, rolling_model="C", mu_r=MU_R, eta_r=0.3)
     _, delta = _tangential_deflection(theta)
@@ -313,16 +317,20 @@ def test_settling_pile_energy_books_close(rolling_model):
     # 300 polydisperse spheres (e = 0.5, mu_s = 0.5, mu_d = 0.4, rolling none/A/C) dropped into an open box
     # settle in 0.3 s; the walls do not move and nothing is blocked, so initial KE + PE must equal
     # KE + PE + U_el + damping + friction + rolling dissipation.
-    # Tolerance: |balance_error| <= 3 % of the dissipated energy.  With friction booked as force x slip
-    # (mu_d F_n |du_slip|) this closes to 0.5 - 1.3 % at dt = 0.2 T_R (0.6 % at 0.1 T_R, sign changes with
-    # dt: integrator error of the dissipation sums), so 3 % leaves 2x margin and still catches a booking
-    # that is wrong by a few per cent.
+    # Tolerance: |balance_error| <= 2 % of the dissipated energy.  Observed (engine built 10:57, with the
+    # midpoint friction booking): -0.09 % (none), +0.28 % (A), +0.39 % (C) at dt = 0.2 T_R; -0.6 .. -1.1 % at
+    # 0.1 T_R.  The residual is the sum of two known, opposite book-keeping errors (see the single-impact
+    # tests below): damping booked with the half-step velocity (+3.5 % of a normal impact's loss at 0.2 T_R,
+    # first order in dt) and the tangential spring energy |F_t|^2/(2 S_t(delta)) changing with the overlap
+    # without booked work (about -3 % of the friction loss of a sliding impact, not vanishing with dt).
+    # 2 % is 5x the observed value at this dt and still catches a wrong booking by far: the former
+    # (|F_trial|^2 - |F_cap|^2)/(2 S_t) friction booking gave 13 - 17 % here.
     en = _settle_pile(rolling_model)
     diss = en["damping_dissipated"] + en["friction_dissipated"] + en["rolling_dissipated"]
     assert en["kinetic"] < 1e-3 * diss, "the pile did not settle"
     assert en["wall_work"] == 0.0 and en["constraint_work"] == 0.0
     ratio = en["balance_error"] / diss
-    assert abs(ratio) < 0.03, (
+    assert abs(ratio) < 0.02, (
         f"balance_error = {en['balance_error']:.3e} J = {ratio:.2%} of the dissipated {diss:.3e} J "
         f"(damping {en['damping_dissipated']:.3e}, friction {en['friction_dissipated']:.3e}, "
         f"rolling {en['rolling_dissipated']:.3e})")
@@ -330,8 +338,9 @@ def test_settling_pile_energy_books_close(rolling_model):
 
 def test_frictionless_impact_books_no_friction_dissipation():
     # Minimal form of the books check: one sphere hits a plane obliquely (v = (1, 0, -0.2) m/s) with
-    # mu_s = 0 and e = 1.  No tangential force can act, so friction_dissipated must stay 0 (it is a sum of
-    # non-negative terms) and the balance error is the integrator's ~2e-5 of KE.
+    # mu_s = 0 and e = 1.  No tangential force can act, so friction_dissipated must stay 0 and the balance
+    # error is the integrator's ~2e-5 of KE.  (The former (|F_trial|^2 - |F_cap|^2)/(2 S_t) booking
+    # recorded 0.41 KE0 of friction loss here, halving with dt; fixed in friction.hpp at 10:56.)
     # Tolerance: friction_dissipated <= 1e-9 x KE0 (round-off), |balance_error| <= 1e-3 x KE0.
     s = ye.Scene(gravity=(0.0, 0.0, 0.0))
     mat = s.add_material("g", density=2500.0, young_modulus=1e8, poisson_ratio=0.3)
@@ -348,6 +357,35 @@ def test_frictionless_impact_books_no_friction_dissipation():
         f"friction_dissipated = {en['friction_dissipated'] / ke0:.3e} KE0 with mu = 0 "
         f"(KE after/before = {en['kinetic'] / ke0:.6f})")
     assert abs(en["balance_error"]) <= 1e-3 * ke0
+
+
+def _damped_normal_impact_books(safety):
+    s = ye.Scene(gravity=(0.0, 0.0, 0.0))
+    mat = s.add_material("g", density=2500.0, young_modulus=5e7, poisson_ratio=0.3)
+    s.set_interaction(mat, mat, restitution=0.5, friction_static=0.5)
+    r, v0 = 2e-3, 0.3
+    s.add_spheres([[0.0, 0.0, 1.0001 * r]], r, material=mat, velocities=[[0.0, 0.0, -v0]])
+    s.add_plane((0, 0, 0), (0, 0, 1), mat)
+    s.integrator = "velocity_verlet"
+    s.dt = s.rayleigh_time_step(safety)
+    s.run(duration=2e-3)
+    en = s.energy()
+    loss = 0.5 * s.masses[0] * v0 ** 2 - en["kinetic"]
+    assert s.contacts()["i"].size == 0
+    return en["damping_dissipated"] / loss - 1.0
+
+
+def test_damping_books_of_a_normal_impact_converge():
+    # Frictionless-in-effect normal impact (e = 0.5, v_t = 0): all the lost kinetic energy is viscous, so
+    # damping_dissipated must equal KE_in - KE_out.  The engine books F_damp . v dt with the half-step
+    # velocity the force was computed from, a first-order error: observed +3.5 % at dt = 0.2 T_R,
+    # +1.6 % at 0.1 T_R (+0.77 % at 0.05 T_R).  Tolerances: <= 5 % at 0.2 T_R, and halving dt must at least
+    # shrink the error by 0.6x (first order gives 0.5x; a second-order booking would pass with 0.25x).
+    err_02 = _damped_normal_impact_books(0.2)
+    err_01 = _damped_normal_impact_books(0.1)
+    assert abs(err_02) < 0.05, f"damping booked {err_02:+.2%} off the true loss at dt = 0.2 T_R"
+    assert abs(err_01) < 0.6 * abs(err_02) or abs(err_01) < 1e-3, (
+        f"damping booking does not converge: {err_02:+.3%} (0.2 T_R) -> {err_01:+.3%} (0.1 T_R)")
 
 
 # ---------------------------------------------------------------------------
@@ -383,10 +421,10 @@ def _normal_impact_on_tilted_plane(rolling_model):
 def test_normal_impact_with_rolling_keeps_no_spin(rolling_model):
     # Normal impact of a sphere (v0 = 0.5 m/s) on a tilted plane, e = 0.5 ("exact" damping), mu_s = 0.5,
     # rolling resistance on.  The relative rolling velocity is 0 throughout, so the rolling torque must be 0.
-    # Tolerances: spin |w| R <= 1e-9 v0 (round-off only; observed exactly 0); tangential velocity
+    # Tolerances: spin |w| R <= 1e-9 v0 (round-off only; observed |w| ~ 1e-14 rad/s); tangential velocity
     # <= 1e-9 v0; the outgoing velocity equals the run without rolling resistance to 1e-12 relative
     # (the model must be inert, not just small), and the restitution is within 1.5 % of 0.5
-    # (discretisation at ~35 steps per contact; observed 0.2 - 0.5 % over dt and impact phase).
+    # (discretisation at ~35 steps per contact; observed 0.57 % here, 0.2 - 0.6 % over dt and impact phase).
     s, n, v0, spin = _normal_impact_on_tilted_plane(rolling_model)
     ref, _, _, spin_ref = _normal_impact_on_tilted_plane("none")
     assert s.contacts()["i"].size == 0, "still in contact: run longer"
@@ -403,7 +441,7 @@ def test_bouncing_sphere_and_head_on_pair_keep_no_spin(rolling_model):
     # (a) a sphere dropped from 2 R onto a level floor bounces under gravity until it rests (0.3 s);
     # (b) two spheres collide head-on along a generic direction (no gravity).  Impacts are normal, so the
     # rolling models and friction must not spin anything up.  Tolerance: |w| R <= 1e-9 x the impact speed
-    # (round-off only; observed exactly 0).
+    # (round-off only; observed exactly 0 on the floor, 6e-15 rad/s for the pair).
     s, mat = _impact_scene(rolling_model, gravity=(0.0, 0.0, -G))
     s.add_spheres([[0.0, 0.0, 3.0 * R_BALL]], R_BALL, material=mat)
     s.add_plane((0, 0, 0), (0, 0, 1), mat)

@@ -101,6 +101,8 @@ YE_HD inline ContactOutput evaluate_contact(const PairParams& p, const ContactSt
         RollingInput ri;
         ri.omega_i = s.omega_i;
         ri.omega_j = s.omega_j;
+        ri.tangential_torque_i = out.torque_i;
+        ri.tangential_torque_j = out.torque_j;
         ri.normal = n;
         ri.normal_force = fn > 0.0 ? fn : 0.0;
         ri.secant_stiffness = s.overlap > 0.0 ? el.force / s.overlap : 0.0;

@@ -3,10 +3,11 @@
 // Model A (constant directional torque; EDEM "type A", Zhou et al. 1999):
 //   M_i = -mu_r F_n R_i omega_r/|omega_r|,  M_j = +mu_r F_n R_j omega_r/|omega_r|
 //   R_i, R_j are the lever arms (centre to contact point). A torque that is constant in magnitude
-//   overshoots omega_r = 0 within one step and makes a resting sphere chatter; here its magnitude is
-//   capped at the value that brings omega_r to zero in this step for this contact alone
-//   (|d omega_r| <= |omega_r|), which lets a sphere rest below the rolling threshold. Approximate:
-//   other contacts on the same sphere are not considered in the cap.
+//   overshoots omega_r = 0 within one step and makes a resting sphere chatter or creep; here the
+//   direction and cap use the rolling velocity predicted at the end of the step from this contact's
+//   tangential-force torque (omega + I^-1 T_t dt), and the magnitude is capped at the value that
+//   brings that prediction to zero, which lets a sphere rest below the rolling threshold.
+//   Approximate: torques from other contacts on the same sphere are not in the prediction.
 //
 // Model C (elastic-plastic spring-dashpot, EPSD; Ai et al. 2011, Powder Technol. 206:269):
 //   k_r = 2.25 k_n mu_r^2 R*^2, k_n = F_n,el/delta the secant normal stiffness (as LIGGGHTS' epsd)
@@ -31,6 +32,7 @@ struct RollingParams {
 
 struct RollingInput {
     Vec3 omega_i{}, omega_j{};  // angular velocities, rad/s (the relative rolling part is taken inside)
+    Vec3 tangential_torque_i{}, tangential_torque_j{};  // this contact's friction torques (model A prediction)
     Vec3 normal{};             // unit normal, from j to i
     double normal_force;     // N, >= 0
     double secant_stiffness; // F_n,el / delta, N/m (model C)
@@ -54,9 +56,12 @@ YE_HD inline RollingResult rolling_resistance(const RollingParams& p, const Roll
     const Vec3 rel = in.omega_i - in.omega_j;
     const Vec3 w = rel - dot(rel, in.normal) * in.normal;
     if (p.model == RollingModel::ModelA) {
-        const double wn = norm(w);
+        const Vec3 pred = rel + (in.dt * in.inv_inertia_i) * in.tangential_torque_i -
+                          (in.dt * in.inv_inertia_j) * in.tangential_torque_j;
+        const Vec3 wp = pred - dot(pred, in.normal) * in.normal;
+        const double wn = norm(wp);
         if (wn == 0.0 || in.normal_force <= 0.0) return r;
-        const Vec3 dir = (1.0 / wn) * w;
+        const Vec3 dir = (1.0 / wn) * wp;
         double scale = 1.0;
         const double dw = p.coefficient * in.normal_force * (in.lever_i * in.inv_inertia_i + in.lever_j * in.inv_inertia_j) * in.dt;
         if (dw > wn) scale = wn / dw;
