@@ -504,9 +504,19 @@ void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& d
                                std::to_string(kMaxWallContacts) + ") at " + fmt_step(steps_done, time));
         acc[na++] = found[k];
     }
+    // overlap limit first, so that an error leaves this sphere's slots untouched
+    for (int a = 0; a < na; ++a)
+        if (acc[a].overlap > max_overlap_fraction * r)
+            throw PhysicsError("overlap of sphere " + std::to_string(i) + " with wall " + std::to_string(acc[a].wall) + " is " +
+                               std::to_string(acc[a].overlap / r) + " of its radius (limit max_overlap_fraction = " +
+                               std::to_string(max_overlap_fraction) + ") at " + fmt_step(steps_done, time) +
+                               ": time step too large, walls too fast, or material too soft");
     // match with the previous step's slots (same wall, most aligned normal) to keep histories
     const int s0 = ws_offset_[i], s1 = ws_offset_[i + 1];
-    WallContactSlot next[kMaxWallContacts];
+    // histories are copied out before the slots are rewritten in place (a match may come from any slot);
+    // a union keeps the buffer uninitialised (ContactHistory zero-initialises its members)
+    union HistBuf { ContactHistory h; HistBuf() {} };
+    HistBuf hist[kMaxWallContacts];
     bool used[kMaxWallContacts] = {false};
     for (int a = 0; a < na; ++a) {
         int best = -1;
@@ -516,18 +526,21 @@ void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& d
             const double dd2 = dot(ws_[s].normal, acc[a].n);
             if (dd2 > best_dot) { best_dot = dd2; best = s; }
         }
-        next[a] = WallContactSlot{};
-        if (best >= 0) { next[a].history = ws_[best].history; used[best - s0] = true; }
-        next[a].wall = acc[a].wall;
-        next[a].active = 1;
-        next[a].normal = acc[a].n;
-        next[a].point = acc[a].p;
-        next[a].overlap = acc[a].overlap;
+        if (best >= 0) { hist[a].h = ws_[best].history; used[best - s0] = true; }
+        else hist[a].h = ContactHistory{};
     }
     const bool rot_free = (blocked[i] & 56u) != 56u;
-    const bool tr_free = (blocked[i] & 7u) != 7u;
+    const Vec3 vi = vel[i], wi = angvel[i];
+    const double mi = mass[i];
+    const double iii = rot_free ? inv_inertia[i] : 0.0;
     for (int a = 0; a < na; ++a) {
-        WallContactSlot& sl = next[a];
+        WallContactSlot& sl = ws_[s0 + a];
+        sl.wall = acc[a].wall;
+        sl.active = 1;
+        sl.normal = acc[a].n;
+        sl.point = acc[a].p;
+        sl.overlap = acc[a].overlap;
+        sl.history = hist[a].h;
         const Wall& w = walls[sl.wall];
         const contact::PairParams& pp = pairs.get(material[i], w.material);
         contact::ContactState cs;
@@ -537,14 +550,14 @@ void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& d
         cs.lever_j = 0.0;
         const Vec3 branch = (-cs.lever_i) * sl.normal;
         const Vec3 vw = wall_velocity_at(w, sl.point);
-        cs.rel_velocity = vel[i] + cross(angvel[i], branch) - vw;
-        cs.omega_i = angvel[i];
+        cs.rel_velocity = vi + cross(wi, branch) - vw;
+        cs.omega_i = wi;
         cs.omega_j = w.angular_velocity;
         cs.effective_radius = r * wall_radius_factor;
-        cs.effective_mass = tr_free ? mass[i] : mass[i];
-        cs.inv_inertia_i = rot_free ? inv_inertia[i] : 0.0;
+        cs.effective_mass = mi;
+        cs.inv_inertia_i = iii;
         cs.inv_inertia_j = 0.0;
-        cs.rolling_inertia = 1.4 * mass[i] * r * r;
+        cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? 1.4 * mi * r * r : 0.0;
         cs.dt = dt;
         const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
         f += o.force_i;
@@ -556,13 +569,11 @@ void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& d
         ww += dot(o.force_i, vw) * dt;
         sl.normal_force = o.normal_force;
         sl.force_on_sphere = o.force_i;
-        if (sl.overlap > max_overlap_fraction * r)
-            throw PhysicsError("overlap of sphere " + std::to_string(i) + " with wall " + std::to_string(sl.wall) + " is " +
-                               std::to_string(sl.overlap / r) + " of its radius (limit max_overlap_fraction = " +
-                               std::to_string(max_overlap_fraction) + ") at " + fmt_step(steps_done, time) +
-                               ": time step too large, walls too fast, or material too soft");
+        sl.torque_on_sphere = o.torque_i;
     }
-    for (int s = s0; s < s1; ++s) ws_[s] = (s - s0 < na) ? next[s - s0] : WallContactSlot{};
+    // inactive slots are kept all-zero
+    for (int s = s0 + na; s < s1; ++s)
+        if (ws_[s].active) ws_[s] = WallContactSlot{};
 }
 
 void Engine::compute_forces() {

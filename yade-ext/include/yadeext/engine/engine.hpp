@@ -78,7 +78,7 @@ struct WallContactSlot {
     int active = 0;
     Vec3 normal{}, point{};
     double overlap = 0.0, normal_force = 0.0;
-    Vec3 force_on_sphere{};
+    Vec3 force_on_sphere{}, torque_on_sphere{};
     ContactHistory history;
 };
 
