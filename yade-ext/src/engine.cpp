@@ -152,6 +152,7 @@ void Engine::set_blocked(int s, unsigned mask) {
     if (mask > 63u) throw std::invalid_argument("blocked DOF mask must be in [0, 63]");
     blocked[s] = mask;
     forces_valid_ = false;
+    hot_dirty_ = true;
 }
 
 double Engine::max_radius() const {
@@ -364,12 +365,9 @@ void Engine::rebuild() {
         for (int i = 0; i < n; ++i)
             for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) rev_pair_[fill[nl_j_[k]]++] = k;
     }
-    pair_force_.assign(m, {});
-    pair_torque_i_.assign(m, {});
-    pair_torque_j_.assign(m, {});
-    pair_normal_.assign(m, {});
-    pair_overlap_.assign(m, 0.0);
-    pair_fn_.assign(m, 0.0);
+    pair_out_.assign(m, PairOut{});
+    pair_aux_.assign(m, PairAux{});
+    pair_live_.assign(m, 1);  // carried / restored histories of non-touching pairs are cleared on the next pass
 
     // wall candidates
     std::vector<WallCandidate> cand;
@@ -455,7 +453,7 @@ void Engine::rebuild() {
 
 // ---------------------------------------------------------------- forces
 
-void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& dd, double& fd, double& rd, double& ww) {
+void Engine::sphere_wall_contacts(int i, double& el, double& dd, double& fd, double& rd, double& ww) {
     struct Found { int wall; Vec3 p, n; double overlap, dist; };
     Found found[kMaxWallContacts * 4];
     int nf = 0;
@@ -560,8 +558,6 @@ void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& d
         cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? 1.4 * mi * r * r : 0.0;
         cs.dt = dt;
         const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
-        f += o.force_i;
-        t += o.torque_i;
         el += o.elastic_energy;
         dd += o.damping_dissipated;
         fd += o.friction_dissipated;
@@ -574,139 +570,6 @@ void Engine::sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& d
     // inactive slots are kept all-zero
     for (int s = s0 + na; s < s1; ++s)
         if (ws_[s].active) ws_[s] = WallContactSlot{};
-}
-
-void Engine::compute_forces() {
-    if (needs_rebuild()) rebuild();
-    const int n = static_cast<int>(pos.size());
-    const int m = static_cast<int>(nl_j_.size());
-    const contact::PairParams* table = pairs.data();
-    const int nmat = pairs.size();
-    double el = 0, dd = 0, fd = 0, rd = 0;
-    int bad_pair = -1;
-    // 1. sphere-sphere contacts, one per neighbour-list entry
-#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd)
-    {
-        int my_bad = -1;
-#pragma omp for schedule(static)
-        for (int i = 0; i < n; ++i) {
-            for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
-                const int j = nl_j_[k];
-                const Vec3 d = pos[i] - pos[j];
-                const double dist2 = norm2(d);
-                const double rs = radius[i] + radius[j];
-                ContactHistory& h = nl_hist_[k];
-                if (dist2 >= rs * rs) {
-                    h = ContactHistory{};
-                    pair_force_[k] = {};
-                    pair_torque_i_[k] = {};
-                    pair_torque_j_[k] = {};
-                    pair_overlap_[k] = 0.0;
-                    pair_fn_[k] = 0.0;
-                    continue;
-                }
-                const double dist = std::sqrt(dist2);
-                contact::ContactState cs;
-                cs.normal = (1.0 / dist) * d;
-                cs.overlap = rs - dist;
-                cs.lever_i = radius[i] - 0.5 * cs.overlap;
-                cs.lever_j = radius[j] - 0.5 * cs.overlap;
-                const Vec3 ci = vel[i] + cross(angvel[i], (-cs.lever_i) * cs.normal);
-                const Vec3 cj = vel[j] + cross(angvel[j], cs.lever_j * cs.normal);
-                cs.rel_velocity = ci - cj;
-                cs.omega_i = angvel[i];
-                cs.omega_j = angvel[j];
-                cs.effective_radius = radius[i] * radius[j] / rs;
-                const double imi = (blocked[i] & 7u) == 7u ? 0.0 : inv_mass[i];
-                const double imj = (blocked[j] & 7u) == 7u ? 0.0 : inv_mass[j];
-                cs.effective_mass = (imi + imj) > 0.0 ? 1.0 / (imi + imj) : 0.5 * (mass[i] + mass[j]);
-                cs.inv_inertia_i = (blocked[i] & 56u) == 56u ? 0.0 : inv_inertia[i];
-                cs.inv_inertia_j = (blocked[j] & 56u) == 56u ? 0.0 : inv_inertia[j];
-                const double ri2 = 1.4 * mass[i] * radius[i] * radius[i], rj2 = 1.4 * mass[j] * radius[j] * radius[j];
-                cs.rolling_inertia = ri2 * rj2 / (ri2 + rj2);
-                cs.dt = dt;
-                const contact::ContactOutput o = contact::evaluate_contact(table[material[i] * nmat + material[j]], cs, h);
-                pair_force_[k] = o.force_i;
-                pair_torque_i_[k] = o.torque_i;
-                pair_torque_j_[k] = o.torque_j;
-                pair_normal_[k] = cs.normal;
-                pair_overlap_[k] = cs.overlap;
-                pair_fn_[k] = o.normal_force;
-                el += o.elastic_energy;
-                dd += o.damping_dissipated;
-                fd += o.friction_dissipated;
-                rd += o.rolling_dissipated;
-                if (cs.overlap > max_overlap_fraction * std::min(radius[i], radius[j]) && my_bad < 0) my_bad = k;
-            }
-        }
-        if (my_bad >= 0) {
-#pragma omp critical
-            if (bad_pair < 0 || my_bad < bad_pair) bad_pair = my_bad;
-        }
-    }
-    (void)m;
-    if (bad_pair >= 0) {
-        const int j = nl_j_[bad_pair];
-        const int i = static_cast<int>(std::upper_bound(nl_offset_.begin(), nl_offset_.end(), bad_pair) - nl_offset_.begin()) - 1;
-        throw PhysicsError("overlap of spheres " + std::to_string(i) + " and " + std::to_string(j) + " is " +
-                           std::to_string(pair_overlap_[bad_pair] / std::min(radius[i], radius[j])) +
-                           " of the smaller radius (limit max_overlap_fraction = " + std::to_string(max_overlap_fraction) +
-                           ") at " + fmt_step(steps_done, time) + ": time step too large or impact too fast for this stiffness");
-    }
-    // 2. gather per sphere (fixed order) and add wall contacts
-    double ww = 0.0;
-    std::string wall_error;
-#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ww)
-    {
-#pragma omp for schedule(static)
-        for (int i = 0; i < n; ++i) {
-            Vec3 f{}, t{};
-            for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
-                f += pair_force_[k];
-                t += pair_torque_i_[k];
-            }
-            for (int q = rev_offset_[i]; q < rev_offset_[i + 1]; ++q) {
-                const int k = rev_pair_[q];
-                f -= pair_force_[k];
-                t += pair_torque_j_[k];
-            }
-            if (wc_offset_[i] != wc_offset_[i + 1]) {
-                try {
-                    sphere_wall_contacts(i, f, t, el, dd, fd, rd, ww);
-                } catch (const std::exception& e) {
-#pragma omp critical
-                    if (wall_error.empty()) wall_error = e.what();
-                }
-            }
-            force[i] = f;
-            torque[i] = t;
-        }
-    }
-    if (!wall_error.empty()) throw PhysicsError(wall_error);
-    // 3. wall resultants (serial, fixed order)
-    for (Wall& w : walls) { w.force = {}; w.torque = {}; }
-    for (int i = 0; i < n; ++i)
-        for (int s = ws_offset_[i]; s < ws_offset_[i + 1]; ++s) {
-            const WallContactSlot& sl = ws_[s];
-            if (!sl.active) continue;
-            Wall& w = walls[sl.wall];
-            w.force -= sl.force_on_sphere;
-            w.torque -= cross(sl.point - (w.motion.center + w.displacement), sl.force_on_sphere);
-        }
-    energy.elastic = el;
-    energy.damping_dissipated += dd;
-    energy.friction_dissipated += fd;
-    energy.rolling_dissipated += rd;
-    energy.wall_work += ww;
-    forces_valid_ = true;
-}
-
-// ---------------------------------------------------------------- integration
-
-double Engine::potential_energy() const {
-    double pe = 0.0;
-    for (size_t i = 0; i < pos.size(); ++i) pe -= mass[i] * dot(gravity, pos[i]);
-    return pe;
 }
 
 // q <- exp(w dt/2) q to second order, renormalised: |w| dt is ~1e-3 rad or less in DEM, where the
@@ -726,11 +589,11 @@ static inline void rotate_quaternion(std::array<double, 4>& q, const Vec3& w, do
 }
 
 // v += a h on free DOFs; blocked DOFs keep their velocity and the constraint's work is booked.
-#define YE_KICK(i, h, cw)                                                                      \
+#define kick_one(i, F, T, h, cw)                                                               \
     do {                                                                                       \
         const unsigned bm = blocked[i];                                                        \
-        const Vec3 acc = inv_mass[i] * force[i] + gravity;                                     \
-        const Vec3 alpha = inv_inertia[i] * torque[i];                                         \
+        const Vec3 acc = inv_mass[i] * (F) + gravity;                                          \
+        const Vec3 alpha = inv_inertia[i] * (T);                                               \
         if (bm == 0u) {                                                                        \
             vel[i] += (h) * acc;                                                               \
             angvel[i] += (h) * alpha;                                                          \
@@ -739,10 +602,202 @@ static inline void rotate_quaternion(std::array<double, 4>& q, const Vec3& w, do
         for (int k = 0; k < 3; ++k) {                                                          \
             if (bm & (1u << k)) cw -= mass[i] * comp(acc, k) * comp(vel[i], k) * (h);          \
             else set_comp(vel[i], k, comp(vel[i], k) + comp(acc, k) * (h));                    \
-            if (bm & (8u << k)) cw -= comp(torque[i], k) * comp(angvel[i], k) * (h);           \
+            if (bm & (8u << k)) cw -= comp((T), k) * comp(angvel[i], k) * (h);                 \
             else set_comp(angvel[i], k, comp(angvel[i], k) + comp(alpha, k) * (h));            \
         }                                                                                      \
     } while (0)
+void Engine::refresh_hot() {
+    const size_t n = pos.size();
+    hot_.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+        SphereHot& h = hot_[i];
+        h.radius = radius[i];
+        h.mass = mass[i];
+        h.inv_mass = (blocked[i] & 7u) == 7u ? 0.0 : inv_mass[i];
+        h.inv_inertia = (blocked[i] & 56u) == 56u ? 0.0 : inv_inertia[i];
+        h.roll2 = 1.4 * mass[i] * radius[i] * radius[i];
+        h.material = material[i];
+    }
+    hot_dirty_ = false;
+}
+
+// One parallel region: (1) sphere-sphere contacts per neighbour-list row and wall contacts per sphere,
+// (2) after a barrier, the fixed-order gather per sphere, fused with kick + drift when integrating.
+void Engine::force_pass(bool integrate, double h_kick, bool diag) {
+    if (needs_rebuild()) rebuild();
+    if (hot_dirty_ || hot_.size() != pos.size()) refresh_hot();
+    const int n = static_cast<int>(pos.size());
+    const contact::PairParams* const table = pairs.data();
+    const int nmat = pairs.size();
+    const Vec3* const P = pos.data();
+    const Vec3* const V = vel.data();
+    const Vec3* const W = angvel.data();
+    const SphereHot* const H = hot_.data();
+    const int* const off = nl_offset_.data();
+    const int* const nj = nl_j_.data();
+    const int* const roff = rev_offset_.data();
+    const int* const rpair = rev_pair_.data();
+    const int* const wcoff = wc_offset_.data();
+    const int* const wsoff = ws_offset_.data();
+    ContactHistory* const hist = nl_hist_.data();
+    PairOut* const out = pair_out_.data();
+    PairAux* const aux = pair_aux_.data();
+    unsigned char* const live = pair_live_.data();
+    const double step_dt = dt, lim = max_overlap_fraction;
+    const bool have_build = pos_at_build_.size() == pos.size();
+    double el = 0, dd = 0, fd = 0, rd = 0, ww = 0, ke = 0, pe = 0, cw = 0, max_d2 = 0.0;
+    int bad = -1, bad_pair = -1;
+    std::string wall_error;
+#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ww, ke, pe, cw) reduction(max : max_d2, bad)
+    {
+        int my_bad = -1;
+#pragma omp for schedule(static) nowait
+        for (int i = 0; i < n; ++i) {
+            const Vec3 xi = P[i], vi = V[i], wi = W[i];
+            const SphereHot hi = H[i];
+            const contact::PairParams* const row = table + hi.material * nmat;
+            const int k1 = off[i + 1];
+            for (int k = off[i]; k < k1; ++k) {
+                const int j = nj[k];
+                const Vec3 d = xi - P[j];
+                const double dist2 = norm2(d);
+                const SphereHot& hj = H[j];
+                const double rs = hi.radius + hj.radius;
+                if (dist2 >= rs * rs) {
+                    if (live[k]) {  // left contact: clear once, then the entry stays all-zero
+                        hist[k] = ContactHistory{};
+                        out[k] = PairOut{};
+                        aux[k] = PairAux{};
+                        live[k] = 0;
+                    }
+                    continue;
+                }
+                const double dist = std::sqrt(dist2);
+                contact::ContactState cs;
+                cs.normal = (1.0 / dist) * d;
+                cs.overlap = rs - dist;
+                cs.lever_i = hi.radius - 0.5 * cs.overlap;
+                cs.lever_j = hj.radius - 0.5 * cs.overlap;
+                const Vec3 wj = W[j];
+                const Vec3 ci = vi + cross(wi, (-cs.lever_i) * cs.normal);
+                const Vec3 cj = V[j] + cross(wj, cs.lever_j * cs.normal);
+                cs.rel_velocity = ci - cj;
+                cs.omega_i = wi;
+                cs.omega_j = wj;
+                cs.effective_radius = hi.radius * hj.radius / rs;
+                const double ims = hi.inv_mass + hj.inv_mass;
+                cs.effective_mass = ims > 0.0 ? 1.0 / ims : 0.5 * (hi.mass + hj.mass);
+                cs.inv_inertia_i = hi.inv_inertia;
+                cs.inv_inertia_j = hj.inv_inertia;
+                const contact::PairParams& pp = row[hj.material];
+                cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? hi.roll2 * hj.roll2 / (hi.roll2 + hj.roll2) : 0.0;
+                cs.dt = step_dt;
+                const contact::ContactOutput o = contact::evaluate_contact(pp, cs, hist[k]);
+                out[k].f = o.force_i;
+                out[k].ti = o.torque_i;
+                out[k].tj = o.torque_j;
+                aux[k].normal = cs.normal;
+                aux[k].overlap = cs.overlap;
+                aux[k].fn = o.normal_force;
+                live[k] = 1;
+                el += o.elastic_energy;
+                dd += o.damping_dissipated;
+                fd += o.friction_dissipated;
+                rd += o.rolling_dissipated;
+                if (cs.overlap > lim * std::min(hi.radius, hj.radius) && my_bad < 0) my_bad = k;
+            }
+            if (wcoff[i] != wcoff[i + 1]) {
+                try {
+                    sphere_wall_contacts(i, el, dd, fd, rd, ww);
+                } catch (const std::exception& e) {
+#pragma omp critical
+                    if (wall_error.empty()) wall_error = e.what();
+                }
+            }
+        }
+        if (my_bad >= 0) {
+#pragma omp critical
+            if (bad_pair < 0 || my_bad < bad_pair) bad_pair = my_bad;
+        }
+#pragma omp barrier
+        if (bad_pair < 0 && wall_error.empty()) {
+            const WallContactSlot* const slots = ws_.data();
+#pragma omp for schedule(static) nowait
+            for (int i = 0; i < n; ++i) {
+                Vec3 f{}, t{};
+                const int k1 = off[i + 1];
+                for (int k = off[i]; k < k1; ++k) {
+                    f += out[k].f;
+                    t += out[k].ti;
+                }
+                const int q1 = roff[i + 1];
+                for (int q = roff[i]; q < q1; ++q) {
+                    const int k = rpair[q];
+                    f -= out[k].f;
+                    t += out[k].tj;
+                }
+                const int s1 = wsoff[i + 1];
+                for (int s = wsoff[i]; s < s1 && slots[s].active; ++s) {  // active slots come first, in contact order
+                    f += slots[s].force_on_sphere;
+                    t += slots[s].torque_on_sphere;
+                }
+                force[i] = f;
+                torque[i] = t;
+                if (!integrate) continue;
+                kick_one(i, f, t, h_kick, cw);
+                pos[i] += step_dt * vel[i];
+                rotate_quaternion(orientation[i], angvel[i], step_dt);
+                if (have_build) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
+                if (diag) {
+                    ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
+                    pe -= mass[i] * dot(gravity, pos[i]);
+                    const double sum = pos[i].x + pos[i].y + pos[i].z + vel[i].x + vel[i].y + vel[i].z + angvel[i].x + angvel[i].y + angvel[i].z;
+                    if (!std::isfinite(sum)) bad = std::max(bad, i);
+                }
+            }
+        }
+    }
+    if (bad_pair >= 0) {
+        const int j = nl_j_[bad_pair];
+        const int i = static_cast<int>(std::upper_bound(nl_offset_.begin(), nl_offset_.end(), bad_pair) - nl_offset_.begin()) - 1;
+        throw PhysicsError("overlap of spheres " + std::to_string(i) + " and " + std::to_string(j) + " is " +
+                           std::to_string(pair_aux_[bad_pair].overlap / std::min(radius[i], radius[j])) +
+                           " of the smaller radius (limit max_overlap_fraction = " + std::to_string(max_overlap_fraction) +
+                           ") at " + fmt_step(steps_done, time) + ": time step too large or impact too fast for this stiffness");
+    }
+    if (!wall_error.empty()) throw PhysicsError(wall_error);
+    // wall resultants (serial, fixed order: slots are stored by sphere)
+    for (Wall& w : walls) { w.force = {}; w.torque = {}; }
+    for (const WallContactSlot& sl : ws_) {
+        if (!sl.active) continue;
+        Wall& w = walls[sl.wall];
+        w.force -= sl.force_on_sphere;
+        w.torque -= cross(sl.point - (w.motion.center + w.displacement), sl.force_on_sphere);
+    }
+    energy.elastic = el;
+    energy.damping_dissipated += dd;
+    energy.friction_dissipated += fd;
+    energy.rolling_dissipated += rd;
+    energy.wall_work += ww;
+    forces_valid_ = true;
+    if (integrate) {
+        energy.constraint_work += cw;
+        max_displacement2_ = max_d2;
+        if (diag) {
+            energy.kinetic = ke;
+            energy.potential = pe;
+            nonfinite_sphere_ = bad;
+        }
+    }
+}
+
+// ---------------------------------------------------------------- integration
+
+double Engine::potential_energy() const {
+    double pe = 0.0;
+    for (size_t i = 0; i < pos.size(); ++i) pe -= mass[i] * dot(gravity, pos[i]);
+    return pe;
+}
 
 // One pass over the spheres: kick (h_kick), optionally drift, and the per-step diagnostics.
 void Engine::kick_drift(double h_kick, bool drift, bool diagnostics) {
@@ -752,7 +807,7 @@ void Engine::kick_drift(double h_kick, bool drift, bool diagnostics) {
     const bool have_build = pos_at_build_.size() == pos.size();
 #pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : ke, pe, cw) reduction(max : max_d2, bad)
     for (int i = 0; i < n; ++i) {
-        YE_KICK(i, h_kick, cw);
+        kick_one(i, force[i], torque[i], h_kick, cw);
         if (drift) {
             pos[i] += dt * vel[i];
             rotate_quaternion(orientation[i], angvel[i], dt);
@@ -818,15 +873,20 @@ void Engine::step(long nsteps) {
     for (long s = 0; s < nsteps; ++s) {
         // energy sums and the NaN/runaway checks every kDiagnosticInterval steps and on the last step
         const bool diag = ((steps_done + 1) % kDiagnosticInterval == 0) || s + 1 == nsteps;
-        if (!forces_valid_) {
-            update_walls(time);
-            compute_forces();
-        }
         if (integrator == Integrator::Leapfrog) {
-            kick_drift(dt, true, diag);
+            if (!forces_valid_) {
+                update_walls(time);
+                force_pass(true, dt, diag);
+            } else {
+                kick_drift(dt, true, diag);
+            }
             time += dt;
             forces_valid_ = false;
         } else {
+            if (!forces_valid_) {
+                update_walls(time);
+                compute_forces();
+            }
             kick_drift(0.5 * dt, true, false);
             time += dt;
             update_walls(time);
@@ -846,8 +906,8 @@ std::vector<Engine::PairView> Engine::sphere_contacts() const {
     if (static_cast<int>(nl_offset_.size()) != n + 1) return out;
     for (int i = 0; i < n; ++i)
         for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k)
-            if (pair_overlap_[k] > 0.0)
-                out.push_back({i, nl_j_[k], pair_normal_[k], pair_overlap_[k], pair_fn_[k], pair_force_[k], nl_hist_[k]});
+            if (pair_aux_[k].overlap > 0.0)
+                out.push_back({i, nl_j_[k], pair_aux_[k].normal, pair_aux_[k].overlap, pair_aux_[k].fn, pair_out_[k].f, nl_hist_[k]});
     return out;
 }
 

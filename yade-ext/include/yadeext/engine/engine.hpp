@@ -143,15 +143,18 @@ public:
     // restoring a checkpoint: histories matched after the next rebuild
     void restore_pair_history(int i, int j, const ContactHistory& h) { pending_pairs_.push_back({i, j, h}); }
     void restore_wall_history(int sphere, const WallContactSlot& s) { pending_walls_.push_back({sphere, s}); }
-    void mark_dirty() { need_rebuild_ = true; forces_valid_ = false; }
+    void mark_dirty() { need_rebuild_ = true; forces_valid_ = false; hot_dirty_ = true; }
 
 private:
     void validate();
     void update_walls(double t);
     bool needs_rebuild() const;
     void rebuild();
-    void compute_forces();
-    void sphere_wall_contacts(int i, Vec3& f, Vec3& t, double& el, double& dd, double& fd, double& rd, double& ww);
+    void compute_forces() { force_pass(false, 0.0, false); }
+    // forces at the current state; with integrate, fused with kick (h_kick) + drift + diagnostics per sphere
+    void force_pass(bool integrate, double h_kick, bool diag);
+    void refresh_hot();
+    void sphere_wall_contacts(int i, double& el, double& dd, double& fd, double& rd, double& ww);
     void kick_drift(double h_kick, bool drift, bool diagnostics);
     void check_state(const char* where);
     double potential_energy() const;
@@ -164,8 +167,15 @@ private:
     std::vector<int> nl_offset_, nl_j_;
     std::vector<ContactHistory> nl_hist_;
     std::vector<int> rev_offset_, rev_pair_;  // pairs where a sphere is j
-    std::vector<Vec3> pair_force_, pair_torque_i_, pair_torque_j_, pair_normal_;
-    std::vector<double> pair_overlap_, pair_fn_;
+    struct PairOut { Vec3 f{}, ti{}, tj{}; };                       // read by the gather
+    struct PairAux { Vec3 normal{}; double overlap = 0.0, fn = 0.0; };  // export / error reports only
+    std::vector<PairOut> pair_out_;
+    std::vector<PairAux> pair_aux_;
+    std::vector<unsigned char> pair_live_;  // entry not all-zero (in contact last pass, or fresh from a rebuild)
+    // per-sphere constants of the pair loop (refreshed when spheres or blocked masks change)
+    struct SphereHot { double radius, mass, inv_mass, inv_inertia, roll2; int material; };
+    std::vector<SphereHot> hot_;
+    bool hot_dirty_ = true;
     std::vector<Vec3> pos_at_build_;
     // wall candidates and contact slots, CSR by sphere
     struct WallCandidate { int sphere, wall, tri; };
