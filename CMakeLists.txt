@@ -8,7 +8,8 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 # -O3 without -ffast-math: results must stay IEEE-reproducible between runs and thread counts.
-set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG -fno-semantic-interposition")
+# -fno-math-errno changes no result (sqrt stays IEEE sqrt); it only drops the errno call path after each sqrt.
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG -fno-semantic-interposition -fno-math-errno")
 set(CMAKE_CXX_VISIBILITY_PRESET hidden)
 option(YADEEXT_NATIVE_ARCH "Tune for the build machine (-march=native)" OFF)
 if(YADEEXT_NATIVE_ARCH)
