@@ -449,11 +449,12 @@ void Engine::rebuild() {
     pos_at_build_ = pos;
     max_displacement2_ = 0.0;
     need_rebuild_ = false;
+    pair_const_dirty_ = true;
 }
 
 // ---------------------------------------------------------------- forces
 
-void Engine::sphere_wall_contacts(int i, double& el, double& dd, double& fd, double& rd, double& ww) {
+void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ww) {
     struct Found { int wall; Vec3 p, n; double overlap, dist; };
     Found found[kMaxWallContacts * 4];
     int nf = 0;
@@ -557,6 +558,7 @@ void Engine::sphere_wall_contacts(int i, double& el, double& dd, double& fd, dou
         cs.inv_inertia_j = 0.0;
         cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? 1.4 * mi * r * r : 0.0;
         cs.dt = dt;
+        cs.want_energy = want_energy;
         const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
         el += o.elastic_energy;
         dd += o.damping_dissipated;
@@ -619,13 +621,33 @@ void Engine::refresh_hot() {
         h.material = material[i];
     }
     hot_dirty_ = false;
+    pair_const_dirty_ = true;
+}
+
+void Engine::refresh_pair_const() {
+    const int n = static_cast<int>(pos.size());
+    pair_const_.resize(nl_j_.size());
+    const SphereHot* const H = hot_.data();
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (int i = 0; i < n; ++i)
+        for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
+            const SphereHot& hi = H[i];
+            const SphereHot& hj = H[nl_j_[k]];
+            const double rs = hi.radius + hj.radius;
+            const double ims = hi.inv_mass + hj.inv_mass;
+            pair_const_[k].radius = hi.radius * hj.radius / rs;
+            pair_const_[k].mass = ims > 0.0 ? 1.0 / ims : 0.5 * (hi.mass + hj.mass);
+        }
+    pair_const_dirty_ = false;
 }
 
 // One parallel region: (1) sphere-sphere contacts per neighbour-list row and wall contacts per sphere,
 // (2) after a barrier, the fixed-order gather per sphere, fused with kick + drift when integrating.
-void Engine::force_pass(bool integrate, double h_kick, bool diag) {
+void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_energy) {
     if (needs_rebuild()) rebuild();
     if (hot_dirty_ || hot_.size() != pos.size()) refresh_hot();
+    if (pair_const_dirty_ || pair_const_.size() != nl_j_.size()) refresh_pair_const();
+    const PairConst* const PC = pair_const_.data();
     const int n = static_cast<int>(pos.size());
     const contact::PairParams* const table = pairs.data();
     const int nmat = pairs.size();
@@ -684,14 +706,14 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag) {
                 cs.rel_velocity = ci - cj;
                 cs.omega_i = wi;
                 cs.omega_j = wj;
-                cs.effective_radius = hi.radius * hj.radius / rs;
-                const double ims = hi.inv_mass + hj.inv_mass;
-                cs.effective_mass = ims > 0.0 ? 1.0 / ims : 0.5 * (hi.mass + hj.mass);
+                cs.effective_radius = PC[k].radius;
+                cs.effective_mass = PC[k].mass;
                 cs.inv_inertia_i = hi.inv_inertia;
                 cs.inv_inertia_j = hj.inv_inertia;
                 const contact::PairParams& pp = row[hj.material];
                 cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? hi.roll2 * hj.roll2 / (hi.roll2 + hj.roll2) : 0.0;
                 cs.dt = step_dt;
+                cs.want_energy = want_energy;
                 const contact::ContactOutput o = contact::evaluate_contact(pp, cs, hist[k]);
                 out[k].f = o.force_i;
                 out[k].ti = o.torque_i;
@@ -708,7 +730,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag) {
             }
             if (wcoff[i] != wcoff[i + 1]) {
                 try {
-                    sphere_wall_contacts(i, el, dd, fd, rd, ww);
+                    sphere_wall_contacts(i, want_energy, el, dd, fd, rd, ww);
                 } catch (const std::exception& e) {
 #pragma omp critical
                     if (wall_error.empty()) wall_error = e.what();
@@ -774,7 +796,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag) {
         w.force -= sl.force_on_sphere;
         w.torque -= cross(sl.point - (w.motion.center + w.displacement), sl.force_on_sphere);
     }
-    energy.elastic = el;
+    if (want_energy) energy.elastic = el;
     energy.damping_dissipated += dd;
     energy.friction_dissipated += fd;
     energy.rolling_dissipated += rd;
@@ -876,7 +898,7 @@ void Engine::step(long nsteps) {
         if (integrator == Integrator::Leapfrog) {
             if (!forces_valid_) {
                 update_walls(time);
-                force_pass(true, dt, diag);
+                force_pass(true, dt, diag, diag);
             } else {
                 kick_drift(dt, true, diag);
             }
@@ -890,7 +912,7 @@ void Engine::step(long nsteps) {
             kick_drift(0.5 * dt, true, false);
             time += dt;
             update_walls(time);
-            compute_forces();
+            compute_forces(diag);
             kick_drift(0.5 * dt, false, diag);
         }
         ++steps_done;

@@ -46,13 +46,14 @@ struct ContactState {
     double inv_inertia_i = 0.0, inv_inertia_j = 0.0;
     double rolling_inertia = 0.0;
     double dt = 0.0;
+    bool want_energy = true;  // false: elastic_energy is left at 0 (the dissipated energies are always computed)
 };
 
 struct ContactOutput {
     Vec3 force_i{};
     Vec3 torque_i{}, torque_j{};
     double normal_force = 0.0;     // N (< 0 only for unclipped damping just before separation)
-    double elastic_energy = 0.0;   // stored, J
+    double elastic_energy = 0.0;   // stored, J (0 unless ContactState::want_energy)
     double damping_dissipated = 0.0, friction_dissipated = 0.0, rolling_dissipated = 0.0;  // J this step
 };
 
@@ -113,8 +114,10 @@ YE_HD inline ContactOutput evaluate_contact(const PairParams& p, const ContactSt
         out.rolling_dissipated = rr.dissipated;
         out.elastic_energy += rr.stored_energy;
     }
-    out.elastic_energy += el.energy;
-    if (kt > 0.0) out.elastic_energy += norm2(h.tangential_force) / (2.0 * kt);
+    if (s.want_energy) {
+        out.elastic_energy += el.energy;
+        if (kt > 0.0) out.elastic_energy += norm2(h.tangential_force) / (2.0 * kt);
+    }
     return out;
 }
 

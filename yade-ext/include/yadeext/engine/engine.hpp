@@ -150,11 +150,13 @@ private:
     void update_walls(double t);
     bool needs_rebuild() const;
     void rebuild();
-    void compute_forces() { force_pass(false, 0.0, false); }
-    // forces at the current state; with integrate, fused with kick (h_kick) + drift + diagnostics per sphere
-    void force_pass(bool integrate, double h_kick, bool diag);
+    void compute_forces(bool want_energy = true) { force_pass(false, 0.0, false, want_energy); }
+    // forces at the current state; with integrate, fused with kick (h_kick) + drift + diagnostics per sphere.
+    // The stored elastic energy (energy.elastic) is only evaluated with want_energy.
+    void force_pass(bool integrate, double h_kick, bool diag, bool want_energy);
     void refresh_hot();
-    void sphere_wall_contacts(int i, double& el, double& dd, double& fd, double& rd, double& ww);
+    void refresh_pair_const();
+    void sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ww);
     void kick_drift(double h_kick, bool drift, bool diagnostics);
     void check_state(const char* where);
     double potential_energy() const;
@@ -176,6 +178,10 @@ private:
     struct SphereHot { double radius, mass, inv_mass, inv_inertia, roll2; int material; };
     std::vector<SphereHot> hot_;
     bool hot_dirty_ = true;
+    // per neighbour-list entry constants: effective radius and mass (refreshed after rebuilds and hot_ refreshes)
+    struct PairConst { double radius, mass; };
+    std::vector<PairConst> pair_const_;
+    bool pair_const_dirty_ = true;
     std::vector<Vec3> pos_at_build_;
     // wall candidates and contact slots, CSR by sphere
     struct WallCandidate { int sphere, wall, tri; };
