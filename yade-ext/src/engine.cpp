@@ -489,7 +489,18 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
     }
     // deepest first; a further contact whose point lies on or behind the tangent plane of an accepted
     // one is the same surface seen through a neighbouring triangle (shared edge/vertex, coplanar patch)
-    std::sort(found, found + nf, [](const Found& a, const Found& b) { return a.dist < b.dist; });
+    // (nf <= 16: the same stable insertion sort that std::sort runs on so few elements, without the call)
+    if (nf > 16) {
+        std::sort(found, found + nf, [](const Found& a, const Found& b) { return a.dist < b.dist; });
+    } else {
+        for (int k = 1; k < nf; ++k) {
+            if (!(found[k].dist < found[k - 1].dist)) continue;
+            const Found v = found[k];
+            int q = k;
+            for (; q > 0 && v.dist < found[q - 1].dist; --q) found[q] = found[q - 1];
+            found[q] = v;
+        }
+    }
     Found acc[kMaxWallContacts];
     int na = 0;
     const double tol = 1e-9 * r;
