@@ -593,12 +593,19 @@ static inline void rotate_quaternion(std::array<double, 4>& q, const Vec3& w, do
     if (h2 == 0.0) return;
     const double dw = 1.0 - 0.5 * h2;
     const std::array<double, 4> o = q;
-    double a = dw * o[0] - hx * o[1] - hy * o[2] - hz * o[3];
-    double b = dw * o[1] + hx * o[0] + hy * o[3] - hz * o[2];
-    double c = dw * o[2] - hx * o[3] + hy * o[0] + hz * o[1];
-    double d = dw * o[3] + hx * o[2] - hy * o[1] + hz * o[0];
-    const double inv = 1.0 / std::sqrt(a * a + b * b + c * c + d * d);
-    q = {a * inv, b * inv, c * inv, d * inv};
+    // a = dw o0 - hx o1 - hy o2 - hz o3, b = dw o1 + hx o0 + hy o3 - hz o2,
+    // c = dw o2 - hx o3 + hy o0 + hz o1, d = dw o3 + hx o2 - hy o1 + hz o0,
+    // as (a, b) and (c, d) pairs: x - y*z == x + y*(-z) exactly, and the sums keep their left-to-right order
+    typedef double v2d __attribute__((vector_size(16)));
+    const v2d ab = (v2d{dw, dw} * v2d{o[0], o[1]} + v2d{hx, hx} * v2d{-o[1], o[0]}) + v2d{hy, hy} * v2d{-o[2], o[3]} +
+                   v2d{hz, hz} * v2d{-o[3], -o[2]};
+    const v2d cd = (v2d{dw, dw} * v2d{o[2], o[3]} + v2d{hx, hx} * v2d{-o[3], o[2]}) + v2d{hy, hy} * v2d{o[0], -o[1]} +
+                   v2d{hz, hz} * v2d{o[1], o[0]};
+    const v2d ab2 = ab * ab, cd2 = cd * cd;
+    const double inv = 1.0 / std::sqrt(ab2[0] + ab2[1] + cd2[0] + cd2[1]);
+    const v2d vi = v2d{inv, inv};
+    const v2d qab = ab * vi, qcd = cd * vi;
+    q = {qab[0], qab[1], qcd[0], qcd[1]};
 }
 
 // v += a h on free DOFs; blocked DOFs keep their velocity and the constraint's work is booked.
