@@ -686,9 +686,10 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     const double step_dt = dt, lim = max_overlap_fraction;
     const bool have_build = pos_at_build_.size() == pos.size();
     double el = 0, dd = 0, fd = 0, rd = 0, ww = 0, ke = 0, pe = 0, cw = 0, max_d2 = 0.0;
+    double wel = 0, wdd = 0, wfd = 0, wrd = 0;  // wall-contact energies, summed apart as before the fusion
     int bad = -1, bad_pair = -1;
     std::string wall_error;
-#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ww, ke, pe, cw) reduction(max : max_d2, bad)
+#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ww, ke, pe, cw, wel, wdd, wfd, wrd) reduction(max : max_d2, bad)
     {
         int my_bad = -1;
 #pragma omp for schedule(static) nowait
@@ -748,7 +749,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
             }
             if (wcoff[i] != wcoff[i + 1]) {
                 try {
-                    sphere_wall_contacts(i, want_energy, el, dd, fd, rd, ww);
+                    sphere_wall_contacts(i, want_energy, wel, wdd, wfd, wrd, ww);
                 } catch (const std::exception& e) {
 #pragma omp critical
                     if (wall_error.empty()) wall_error = e.what();
@@ -814,6 +815,10 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
         w.force -= sl.force_on_sphere;
         w.torque -= cross(sl.point - (w.motion.center + w.displacement), sl.force_on_sphere);
     }
+    el += wel;
+    dd += wdd;
+    fd += wfd;
+    rd += wrd;
     if (want_energy) energy.elastic = el;
     energy.damping_dissipated += dd;
     energy.friction_dissipated += fd;
