@@ -18,10 +18,13 @@ from .geometry_primitives import open_box_mesh
 # ---- parameters (SI) ----------------------------------------------------------------------------
 PARTICLE = dict(name="hematite", density=2600.0, young_modulus=0.24e9, poisson_ratio=0.3)  # seed Table 2
 WALL = dict(name="steel", density=7850.0, young_modulus=100e9, poisson_ratio=0.3)          # seed Table 2
-# seed Table 5 (restitution 0.3 particle-particle; the conclusions say 0.1 -- conflict recorded in docs/)
+# Illustrative, not calibrated: restitution 0.3 particle-particle and 0.1 particle-steel as seed Table 5
+# (its conclusions say 0.1 for both -- conflict recorded in docs/seed_data.md); wall friction 0.56/0.46
+# from Table 5 read as static/dynamic friction (the conclusions call 0.46 "rolling resistance").
+# Particle friction and rolling resistance are placeholders until the calibration issue.
 PP = dict(restitution=0.3, friction_static=0.5, friction_dynamic=0.5, rolling_model="C", rolling_friction=0.1,
           rolling_damping=0.3)
-PW = dict(restitution=0.3, friction_static=0.56, friction_dynamic=0.46, rolling_model="C", rolling_friction=0.1,
+PW = dict(restitution=0.1, friction_static=0.56, friction_dynamic=0.46, rolling_model="C", rolling_friction=0.1,
           rolling_damping=0.3)
 RADIUS_MEAN_M = 0.005
 RADIUS_SPREAD = 0.2            # uniform +-20 %
@@ -31,6 +34,32 @@ POUR_TIME_S = 0.4
 SETTLE_KE_J = 1e-5
 MAX_SETTLE_S = 0.6
 FRAMES = 10
+
+
+def write_side_view(scene, path):
+    """PNG of the settled fill seen along y (circles to scale, coloured by height)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import EllipseCollection
+    pos, r = scene.positions, scene.radii
+    fig, ax = plt.subplots(figsize=(5, 6), dpi=120)
+    order = np.argsort(pos[:, 1])
+    col = EllipseCollection(2 * r[order], 2 * r[order], 0, units="xy", offsets=pos[order][:, [0, 2]],
+                            transOffset=ax.transData, cmap="viridis", edgecolors="k", linewidths=0.2)
+    col.set_array(pos[order, 2])
+    ax.add_collection(col)
+    ax.set_xlim(0, BOX_SIZE_M[0])
+    ax.set_ylim(0, max(float((pos[:, 2] + r).max()) * 1.1, 0.01))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+    ax.set_title(f"{scene.num_spheres} spheres settled, t = {scene.time:.2f} s")
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
 
 
 def main(argv=None):
@@ -87,6 +116,7 @@ def main(argv=None):
                   particle_steps_per_s=scene.num_spheres * scene.steps / wall_s, settled=bool(settled),
                   fill_height_m=float((pos[:, 2] + scene.radii).max()), energy=scene.energy(),
                   neighbour_builds=scene.neighbour_builds, vtk_series=os.path.join(a.out, "spheres.pvd"))
+    result["plot_png"] = write_side_view(scene, os.path.join(a.out, "side_view.png"))
     tmp = os.path.join(a.out, ".result.json.tmp")
     with open(tmp, "w") as f:
         json.dump(result, f, indent=2)
