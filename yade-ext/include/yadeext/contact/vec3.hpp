@@ -4,7 +4,7 @@
 #include <cmath>
 
 #if defined(__CUDACC__)
-#define YE_HD __host__ __device__ __forceinline__
+#define YE_HD __host__ __device__
 #elif defined(__GNUC__)
 // Kernels are small and called once per contact per step: always inline them into the loop.
 #define YE_HD __attribute__((always_inline))

@@ -1,0 +1,611 @@
+// Adhesive normal contact models: JKR (hysteretic), DMT (as YADE's Mindlin law), and the two
+// adhesive-distance models of Rocky DEM (constant, linear). Plain parameter struct, pure YE_HD
+// functions, the one bit of history (JKR "attached") passed explicitly. No engine dependency.
+//
+// Units SI. Notation: delta = overlap (> 0 in contact, < 0 is a surface gap g = -delta), R = R*
+// (effective radius), E = E* (effective modulus, HertzParams::effective_modulus), w = work of
+// adhesion (J/m^2; energy per unit area needed to separate the two surfaces). Forces are signed
+// with the engine's convention: > 0 repulsive, < 0 attractive (acting along n on body i).
+//
+// Models (AdhesionModel):
+//   None     : Hertz alone (hertz.hpp).
+//   Jkr      : Johnson, Kendall & Roberts (1971), Proc. R. Soc. A 324:301, on its stable branch,
+//              hysteretic as in LAMMPS `pair granular jkr` / EDEM JKR v2: no force until delta >= 0,
+//              then the JKR branch until delta < delta_break (displacement or force control).
+//   Dmt      : F = (4/3) E sqrt(R) delta^1.5 - 2 pi w R for delta >= 0, 0 for delta < 0, as YADE
+//              2023.02a Law2_ScGeom_MindlinPhys_Mindlin(includeAdhesion=True) (adhesionForce = 4 pi R gamma
+//              with YADE's per-surface gamma = w/2).
+//   Constant : Rocky "constant adhesion": an attraction F_a = force_fraction m_ref |g| whenever the gap is
+//              below the adhesive distance d_a (-delta < d_a), touching or not.
+//   Linear   : Rocky "linear adhesion" (its equation is not public). Implemented as MercuryDPM's
+//              reversible adhesion with f_max = k_c d_a: F_a = k_c (d_a + delta) for -d_a < delta < 0,
+//              F_a = k_c d_a for delta >= 0, k_c = stiffness_fraction k_ref, k_ref = (4/3) E sqrt(R d_a).
+//   For Constant and Linear the attraction is added to the Hertz repulsion: F = F_hertz - F_a.
+//
+// JKR on the stable branch, in the scaled variable u = sqrt(a / a_c) >= 1 (v = u - 1 >= 0):
+//   a_c^3 = pi w R^2 / (8 E)         contact radius where d(delta)/da = 0 (end of the stable branch)
+//   delta_s = a_c^2 / R = (pi^2 w^2 R / (64 E^2))^(1/3)
+//   a = a_c u^2,  delta = delta_s (u^4 - 4u),  P = pi w R (u^6/6 - u^3)
+//   [ P(a) = 4Ea^3/(3R) - sqrt(8 pi w E a^3) and delta(a) = a^2/R - sqrt(2 pi w a / E) rewritten ]
+//   Landmarks: u = 1       : delta_c = -3 delta_s = -(3/4)(pi^2 w^2 R/E^2)^(1/3), P = -(5/6) pi w R
+//                            (displacement-controlled break, a^3 = a0^3/36)
+//              u^3 = 3     : delta_f = -3^(1/3) delta_s, P = -(3/2) pi w R (minimum of P: force-controlled
+//                            pull-off, a^3 = a0^3/4)
+//              u^3 = 4     : delta = 0, P = -(4/3) pi w R = -(8/9) x pull-off (the jump on first contact)
+//              u^3 = 6     : P = 0, a0^3 = 9 pi w R^2 / (2E) (zero-load radius)
+//   Greenwood (1997), Proc. R. Soc. A 453:1277; Thornton & Ning (1998), Powder Technol. 99:154.
+#pragma once
+#include <cfloat>
+#include <cmath>
+#include <stdexcept>
+
+#include "hertz.hpp"
+#include "vec3.hpp"
+
+namespace yadeext::contact {
+
+enum class AdhesionModel : int { None = 0, Jkr = 1, Dmt = 2, Constant = 3, Linear = 4 };
+
+// Where a JKR contact breaks on retreat.
+//   Displacement: at the end of the stable branch, delta_c (dP/d(delta) -> -inf there), force -(5/6) pi w R.
+//                 What a DEM contact does when its overlap is driven by the motion (Thornton & Ning 1998).
+//   Force       : at the minimum of P, delta_f = -3^(1/3) delta_s, force -(3/2) pi w R (LAMMPS
+//                 `pair granular jkr`: pull-off distance (3 pi^2 gamma^2 R / (16 E^2))^(1/3), gamma = w/2).
+enum class JkrBreak : int { Displacement = 0, Force = 1 };
+
+// History bit for the JKR "attached" flag, meant for ContactHistory::flags (next to kSliding = 1 and
+// kRollingAtLimit = 2 in contact_law.hpp).
+constexpr unsigned kAdhesionAttached = 4u;
+
+struct AdhesionParams {
+    AdhesionModel model = AdhesionModel::None;
+    double work_of_adhesion = 0.0;   // w, J/m^2 (Jkr, Dmt); from a per-surface energy use work_of_adhesion()
+    JkrBreak break_control = JkrBreak::Displacement;  // Jkr only
+    double adhesive_distance = 0.0;  // d_a, m (Constant, Linear): adhesion acts while the gap -delta < d_a
+    double force_fraction = 0.0;     // Constant: F_a = force_fraction m_ref |g|, dimensionless
+    double stiffness_fraction = 0.0; // Linear: k_c = stiffness_fraction k_ref, dimensionless
+};
+
+// ---------------------------------------------------------------------------------------------------------
+// Host helpers: surface-energy conventions and the Rocky inputs.
+
+// How a tabulated surface energy is meant.
+//   PerSurface    : gamma, the energy of ONE free surface; w = 2 gamma (Dupre, like surfaces). EDEM's JKR
+//                   "surface energy", LAMMPS's jkr/dmt `cohesion` (pull-off 3 pi gamma R) and YADE's
+//                   `gamma` (adhesionForce = 4 pi R gamma) are all this.
+//   WorkOfAdhesion: the value is already w (= 2 gamma), as in Johnson, Kendall & Roberts (1971).
+enum class SurfaceEnergyConvention : int { PerSurface = 0, WorkOfAdhesion = 1 };
+
+// w [J/m^2] from a surface energy [J/m^2] given in `convention`.
+inline double work_of_adhesion(double surface_energy, SurfaceEnergyConvention convention) {
+    if (!(surface_energy >= 0.0) || !std::isfinite(surface_energy))
+        throw std::invalid_argument("surface energy must be finite and >= 0");
+    return convention == SurfaceEnergyConvention::PerSurface ? 2.0 * surface_energy : surface_energy;
+}
+
+// w [J/m^2] between two different materials from their per-surface energies gamma_1, gamma_2 [J/m^2]:
+// w = 2 sqrt(gamma_1 gamma_2) (Girifalco-Good / Berthelot geometric mean; LAMMPS mixes `cohesion`
+// geometrically). Equals 2 gamma for like materials.
+inline double pair_work_of_adhesion(double gamma_1, double gamma_2) {
+    if (!(gamma_1 >= 0.0) || !(gamma_2 >= 0.0) || !std::isfinite(gamma_1) || !std::isfinite(gamma_2))
+        throw std::invalid_argument("surface energies must be finite and >= 0");
+    return 2.0 * std::sqrt(gamma_1 * gamma_2);
+}
+
+// AdhesionParams from Rocky's per-interaction inputs: adhesive distance [mm] (the seed's Table 5/6 column)
+// and Rocky's "Adhesive Fraction" [-]. For Constant the fraction is force_fraction (multiple of the
+// reference weight m_ref |g|), for Linear it is stiffness_fraction (k_c / k_ref). The seed gives neither
+// the model nor the fraction (docs/seed_data.md, conflict 7): both must be assumed or calibrated.
+inline AdhesionParams rocky_distance_adhesion(AdhesionModel model, double adhesive_distance_mm,
+                                              double adhesive_fraction) {
+    if (model != AdhesionModel::Constant && model != AdhesionModel::Linear)
+        throw std::invalid_argument("Rocky adhesive distance applies to the constant and linear models only");
+    if (!(adhesive_distance_mm >= 0.0) || !std::isfinite(adhesive_distance_mm))
+        throw std::invalid_argument("adhesive distance must be finite and >= 0");
+    if (!(adhesive_fraction >= 0.0) || !std::isfinite(adhesive_fraction))
+        throw std::invalid_argument("adhesive fraction must be finite and >= 0");
+    AdhesionParams p;
+    p.model = model;
+    p.adhesive_distance = 1e-3 * adhesive_distance_mm;
+    if (model == AdhesionModel::Constant) p.force_fraction = adhesive_fraction;
+    else p.stiffness_fraction = adhesive_fraction;
+    return p;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// JKR primitives. All take (w, R, E) explicitly; w > 0, R > 0, E > 0 unless stated.
+
+struct JkrScales {
+    double contact_radius = 0.0;  // a_c = (pi w R^2 / (8E))^(1/3), m
+    double overlap = 0.0;         // delta_s = a_c^2 / R, m (delta_c = -3 delta_s)
+    double force = 0.0;           // pi w R, N (pull-off under force control is 1.5 of it)
+};
+
+// The scales above (Johnson et al. 1971; Greenwood 1997).
+YE_HD inline JkrScales jkr_scales(double w, double R, double E) {
+    JkrScales s;
+    s.force = M_PI * w * R;
+    s.contact_radius = std::cbrt(s.force * R / (8.0 * E));
+    s.overlap = s.contact_radius * s.contact_radius / R;  // a few ulp; delta_c itself is refined in jkr_delta_c
+    return s;
+}
+
+// JKR force from the contact radius a [m]: P = 4 E a^3 / (3R) - sqrt(8 pi w E a^3) [N] (JKR 1971, eq. as
+// in Johnson 1985 sec. 5.5). Valid on both branches; the engine uses the stable branch a >= a_c only.
+YE_HD inline double jkr_force_from_radius(double w, double R, double E, double a) {
+    return 4.0 * E * a * a * a / (3.0 * R) - std::sqrt(8.0 * M_PI * w * E * a * a * a);
+}
+
+// JKR overlap from the contact radius a [m]: delta = a^2/R - sqrt(2 pi w a / E) [m] (JKR 1971).
+YE_HD inline double jkr_overlap_from_radius(double w, double R, double E, double a) {
+    return a * a / R - std::sqrt(2.0 * M_PI * w * a / E);
+}
+
+// Dimensionless core solver. Solves g(v) = v^2 (6 + 4v + v^2) = e for v >= 0, where
+//   e = (delta - delta_c) / delta_s >= 0   and   u = 1 + v = sqrt(a / a_c)
+// (delta = delta_s (u^4 - 4u) rewritten about u = 1, so the root is well conditioned right down to
+// delta_c: relative condition number of v in e is 1/(v g'/g), between 1/4 and 1/2).
+// Method: Halley's iteration v -= 2 g g' / (2 g'^2 - g g'') (cubic convergence) inside a bracket.
+// Start at the upper bound min(sqrt(e/6), sqrt(1 + sqrt e) - 1) (from g >= 6v^2 and g >= (v^2+2v)^2), at
+// most 13.5% above the root for every e (and the root is above 2 sqrt(e)/(sqrt6 + sqrt(6 + 4 sqrt e)), from
+// g <= (sqrt6 v + v^2)^2, so [start/2, 2 start] brackets it even after rounding). Two steps bring the
+// relative error below 1e-10 and the third to rounding, where the loop stops (a step below 1e-6 v leaves
+// an error below (1e-6)^3, so no extra step is spent to confirm it). A step that leaves the bracket is
+// replaced by bisection and the loop is capped at 80 steps: convergence is guaranteed whatever the
+// rounding. The test counts the steps over e in [1e-300, 1e300] (at most 3) and checks v to 4 eps.
+// e <= 0 (i.e. delta <= delta_c) returns 0; e = +inf returns +inf; NaN propagates.
+// `iterations`, when given, receives the number of steps taken.
+YE_HD inline double jkr_solve_excess(double e, int* iterations = nullptr) {
+    if (iterations) *iterations = 0;
+    if (e != e || e == INFINITY) return e;
+    if (!(e > 0.0)) return 0.0;
+    const double r = std::sqrt(e);
+    // g = (v^2 + 2v)^2 + 2v^2: for huge e, v = sqrt(1 + sqrt e) - 1 to relative 1/(2 v^2); avoids overflow
+    if (e > 1e300) return r / (std::sqrt(1.0 + r) + 1.0);
+    double v = std::fmin(0.40824829046386302 * r, r / (std::sqrt(1.0 + r) + 1.0));  // 0.408.. = 1/sqrt(6)
+    double lo = 0.5 * v, hi = 2.0 * v;  // a bracket with room for the rounding of the start
+    int it = 0;
+    while (it < 80) {
+        ++it;
+        const double g = v * v * (6.0 + v * (4.0 + v)) - e;
+        if (g == 0.0) break;
+        if (g > 0.0) hi = v; else lo = v;
+        const double d1 = v * (12.0 + v * (12.0 + 4.0 * v));  // g'
+        const double d2 = 12.0 + v * (24.0 + 12.0 * v);       // g''
+        const double inv = 1.0 / d1;
+        const double q = g * inv;                             // Newton step
+        const double step = q / (1.0 - 0.5 * q * d2 * inv);  // Halley, without overflow for huge e
+        const double vn = v - step;
+        if (!(vn >= lo && vn <= hi)) { v = 0.5 * (lo + hi); continue; }  // safeguard: bisection
+        v = vn;
+        if (std::fabs(step) <= 1e-6 * v) break;  // the error left is ~ (1e-6)^3: at rounding
+    }
+    if (iterations) *iterations = it;
+    return v;
+}
+
+namespace detail {
+// Error-free product a b = p + e (fma), and a double-double product (ah + al)(bh + bl) to ~1e-32 relative.
+YE_HD inline void two_prod(double a, double b, double& p, double& e) {
+    p = a * b;
+    e = std::fma(a, b, -p);
+}
+YE_HD inline void dd_mul(double ah, double al, double bh, double bl, double& ph, double& pl) {
+    double p, e;
+    two_prod(ah, bh, p, e);
+    e += ah * bl + al * bh;
+    ph = p + e;
+    pl = e - (ph - p);
+}
+constexpr double kPiLo = 1.2246467991473532e-16;  // pi - M_PI
+}  // namespace detail
+
+// delta_c = -3 delta_s [m], rounded correctly (to ~0.5 ulp) although the double delta_s = y = s.overlap is a
+// few ulp off: one Newton correction of 64 E^2 delta_s^3 = pi^2 w^2 R, whose residual is evaluated in
+// double-double (fma), gives delta_s = y (1 + t) to ~1e-30, and -3 y (1 + t) is then rounded once.
+// This is the model's break overlap (jkr_break_overlap) and the anchor of the branch (jkr_excess): the
+// force there is exactly -(5/6) pi w R, and the branch differs from the exact one by a shift of delta of
+// at most ~0.5 ulp of delta_c.
+YE_HD inline double jkr_delta_c(double w, double R, double E, const JkrScales& s) {
+    using detail::dd_mul;
+    const double y = s.overlap;
+    double e2h, e2l, y2h, y2l, y3h, y3l, ah, al, ph, pl, p2h, p2l, bh, bl;
+    detail::two_prod(E, E, e2h, e2l);
+    detail::two_prod(y, y, y2h, y2l);
+    dd_mul(y2h, y2l, y, 0.0, y3h, y3l);
+    dd_mul(e2h, e2l, y3h, y3l, ah, al);  // E^2 y^3 (x 64 below, exact)
+    dd_mul(M_PI, detail::kPiLo, w, 0.0, ph, pl);
+    dd_mul(ph, pl, ph, pl, p2h, p2l);
+    dd_mul(p2h, p2l, R, 0.0, bh, bl);    // pi^2 w^2 R
+    const double resid = (64.0 * ah - bh) + (64.0 * al - bl);
+    const double t = -resid / (192.0 * e2h * y2h * y);  // delta_s = y (1 + t)
+    const double p3 = -3.0 * y;
+    return p3 + (std::fma(-3.0, y, -p3) - 3.0 * y * t);
+}
+
+// Scaled excess e = (delta - delta_c)/delta_s [-], the input of jkr_solve_excess. Near the break (e < 1)
+// delta - delta_c is formed exactly against the correctly rounded delta_c (jkr_delta_c): e = 0 exactly at
+// the model's break overlap and e >= 0 exactly when delta >= delta_c. Elsewhere e = delta/delta_s + 3
+// (relative error ~1e-16, harmless there).
+YE_HD inline double jkr_excess(double w, double R, double E, double overlap, const JkrScales& s) {
+    const double y = s.overlap;
+    const double e0 = (overlap + 3.0 * y) / y;
+    if (!(e0 < 1.0)) return e0;
+    return (overlap - jkr_delta_c(w, R, E, s)) / y;
+}
+
+// A point of the stable branch, from the overlap.
+struct JkrPoint {
+    double contact_radius = 0.0;  // a, m
+    double u = 1.0;               // sqrt(a / a_c)
+    double v = 0.0;               // u - 1
+    JkrScales scales;
+};
+
+// Branch point from the scales and the excess e (jkr_excess); e < 0 (below delta_c) is clamped to the
+// end of the branch, a = a_c.
+YE_HD inline JkrPoint jkr_point_from_excess(const JkrScales& s, double e) {
+    JkrPoint p;
+    p.scales = s;
+    p.v = jkr_solve_excess(e < 0.0 ? 0.0 : e);
+    p.u = 1.0 + p.v;
+    p.contact_radius = s.contact_radius * p.u * p.u;
+    return p;
+}
+
+// Stable-branch point for overlap delta [m]: solves delta = a^2/R - sqrt(2 pi w a/E) for a >= a_c with
+// jkr_solve_excess. Valid for delta_c <= delta < inf; delta < delta_c is clamped to delta_c (a = a_c).
+YE_HD inline JkrPoint jkr_point(double w, double R, double E, double overlap) {
+    const JkrScales s = jkr_scales(w, R, E);
+    return jkr_point_from_excess(s, jkr_excess(w, R, E, overlap, s));
+}
+
+// Contact radius a [m] on the stable branch (a >= a_c) for overlap delta [m], delta_c <= delta < inf.
+// w <= 0 gives the Hertz radius sqrt(R delta) (0 for delta <= 0).
+YE_HD inline double jkr_contact_radius(double w, double R, double E, double overlap) {
+    if (!(w > 0.0)) return overlap > 0.0 ? std::sqrt(R * overlap) : 0.0;
+    return jkr_point(w, R, E, overlap).contact_radius;
+}
+
+// JKR force [N] of a branch point: P = pi w R (u^6/6 - u^3) (= jkr_force_from_radius(a)).
+YE_HD inline double jkr_force_at(const JkrPoint& p) {
+    const double u3 = p.u * p.u * p.u;
+    return p.scales.force * u3 * (u3 / 6.0 - 1.0);
+}
+
+// JKR force [N] on the stable branch for overlap delta [m] (delta >= delta_c; no hysteresis logic here).
+YE_HD inline double jkr_force(double w, double R, double E, double overlap) {
+    if (!(w > 0.0)) return hertz_normal(HertzParams{E}, R, overlap).force;
+    return jkr_force_at(jkr_point(w, R, E, overlap));
+}
+
+// Tangent stiffness dP/d(delta) [N/m] on the stable branch:
+//   dP/d(delta) = 2 E a (u^3 - 3)/(u^3 - 1)   [ (dP/du)/(d delta/du) = 8 E a_c u^2 (u^3-3)/(4(u^3-1)) ]
+// -> 2 E a (Hertz) for large overlap, 0 at the force minimum (u^3 = 3), negative between delta_c and
+// delta_f, -inf at delta_c. Not usable for damping or time steps; see jkr_damping_stiffness.
+YE_HD inline double jkr_tangent_stiffness(double w, double R, double E, double overlap) {
+    if (!(w > 0.0)) return hertz_normal(HertzParams{E}, R, overlap).stiffness;
+    const JkrPoint p = jkr_point(w, R, E, overlap);
+    const double u3m1 = p.v * (3.0 + p.v * (3.0 + p.v));  // u^3 - 1 without cancellation
+    return 2.0 * E * p.contact_radius * (u3m1 - 2.0) / u3m1;
+}
+
+// Stiffness to use for viscous damping (c = f sqrt(S m*), damping.hpp) and for the Mindlin tangential
+// stiffness (S_t = (4G*/E*) S = 8 G* a): S = 2 E a [N/m], the Hertz S_n = 2E sqrt(R delta) with the JKR
+// contact radius. Positive and finite along the whole attached branch, continuous with Hertz as w -> 0.
+// LAMMPS `pair granular` with cohesive models allows only damping models proportional to m* a
+// (viscoelastic) or constant (velocity, mass_velocity), never the Tsuji form sqrt(m* F/delta).
+YE_HD inline double jkr_damping_stiffness(double E, double contact_radius) { return 2.0 * E * contact_radius; }
+
+// Overlap [m] at which an attached JKR contact breaks on retreat (negative: a gap):
+//   Displacement: delta_c = -(3/4) (pi^2 w^2 R / E^2)^(1/3) = -3 delta_s
+//   Force       : delta_f = -3^(1/3) delta_s = -(3 pi^2 w^2 R / (64 E^2))^(1/3)
+// 0 for w <= 0.
+YE_HD inline double jkr_break_overlap(double w, double R, double E, JkrBreak control) {
+    if (!(w > 0.0)) return 0.0;
+    const JkrScales s = jkr_scales(w, R, E);
+    return control == JkrBreak::Displacement ? jkr_delta_c(w, R, E, s) : -std::cbrt(3.0) * s.overlap;
+}
+
+// Pull-off force magnitude F_c = (3/2) pi w R [N] (force-controlled, JKR 1971).
+YE_HD inline double jkr_pulloff_force(double w, double R) { return 1.5 * M_PI * w * R; }
+
+// Force [N] at the break point (signed, tensile): -(5/6) pi w R (displacement), -(3/2) pi w R (force).
+YE_HD inline double jkr_break_force(double w, double R, JkrBreak control) {
+    return (control == JkrBreak::Displacement ? -5.0 / 6.0 : -1.5) * M_PI * w * R;
+}
+
+// h(u) = u^10/15 - 2u^7/3 + u^4 - 2/5, the scaled integral of P d(delta) from u = 1; in powers of v = u - 1
+// for v <= 1/2 (h = -5v^2 - ..., no cancellation near delta_c), in u otherwise.
+YE_HD inline double jkr_energy_poly(double v) {
+    if (v <= 0.5) {
+        return v * v * (-5.0 + v * (-34.0 / 3.0 + v * (-25.0 / 3.0 + v * (14.0 / 5.0 + v * (28.0 / 3.0 +
+               v * (22.0 / 3.0 + v * (3.0 + v * (2.0 / 3.0 + v / 15.0))))))));
+    }
+    const double u = 1.0 + v, u3 = u * u * u, u4 = u3 * u;
+    return u4 * (1.0 + u3 * (-2.0 / 3.0 + u3 / 15.0)) - 0.4;
+}
+
+// Work of the JKR force along the stable branch from delta_c [J]:
+//   U(delta) = integral_{delta_c}^{delta} P d(delta') = pi w R delta_s h(u),
+// from P = pi w R (u^6/6 - u^3), d(delta) = delta_s (4u^3 - 4) du (closed form, exact).
+// U(delta_c) = 0; U decreases until P = 0 (u^3 = 6), then grows like the Hertz energy.
+YE_HD inline double jkr_energy(double w, double R, double E, double overlap) {
+    if (!(w > 0.0)) return hertz_normal(HertzParams{E}, R, overlap).energy;
+    const JkrPoint p = jkr_point(w, R, E, overlap);
+    return p.scales.force * p.scales.overlap * jkr_energy_poly(p.v);
+}
+
+// Energy lost per approach-retreat cycle [J] (area of the hysteresis loop): the contact forms at
+// delta = 0 and breaks at delta_break, and the force is path-independent in between, so
+//   Delta E = integral_{delta_break}^{0} (-P) d(delta) = U(delta_break) - U(0)
+//           = pi w R delta_s [h(u_break) - h(4^(1/3))],  u_break = 1 (displacement) or 3^(1/3) (force)
+//           = 4.2098 pi w R delta_s (displacement), 2.0791 pi w R delta_s (force).
+YE_HD inline double jkr_loop_energy(const JkrScales& s, JkrBreak control) {
+    const double vb = control == JkrBreak::Displacement ? 0.0 : std::cbrt(3.0) - 1.0;
+    return s.force * s.overlap * (jkr_energy_poly(vb) - jkr_energy_poly(std::cbrt(4.0) - 1.0));
+}
+YE_HD inline double jkr_hysteresis_energy(double w, double R, double E, JkrBreak control) {
+    if (!(w > 0.0)) return 0.0;
+    return jkr_loop_energy(jkr_scales(w, R, E), control);
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Normal-force result shared by all models.
+
+struct AdhesiveNormal {
+    double force = 0.0;              // elastic normal force incl. adhesion, N (> 0 repulsive)
+    double repulsive_force = 0.0;    // elastic repulsion alone, N: Hertz (Dmt, distance models), 4Ea^3/(3R) (Jkr)
+    double adhesive_force = 0.0;     // attraction magnitude, N (>= 0): force = repulsive_force - adhesive_force
+    double pulloff_force = 0.0;      // F_c for the Coulomb load, N: 1.5 pi w R (Jkr), 2 pi w R (Dmt), else 0
+    double damping_stiffness = 0.0;  // S [N/m] for c = f sqrt(S m*) and S_t = (4G*/E*) S; 0 when not touching
+    double contact_radius = 0.0;     // a, m (0 when not touching)
+    double energy = 0.0;             // potential of the normal force, J (0 when not interacting; may be < 0)
+    double released = 0.0;           // energy freed this call (JKR break), J: book it as dissipated
+    bool touching = false;           // a contact area exists: tangential and rolling springs act; else reset them
+    bool interacting = false;        // some normal force acts (or may: JKR attached); false: the pair is inert
+};
+
+// Hertz alone (AdhesionModel::None), as hertz.hpp: touching for delta > 0.
+YE_HD inline AdhesiveNormal plain_hertz_normal(const HertzParams& h, double R, double overlap) {
+    AdhesiveNormal r;
+    if (overlap <= 0.0) return r;
+    const HertzResult el = hertz_normal(h, R, overlap);
+    r.force = r.repulsive_force = el.force;
+    r.damping_stiffness = el.stiffness;
+    r.contact_radius = std::sqrt(R * overlap);
+    r.energy = el.energy;
+    r.touching = r.interacting = true;
+    return r;
+}
+
+// JKR with hysteresis (the state machine). `attached` is the history flag (kAdhesionAttached), updated:
+//   not attached: no force while delta < 0; at delta >= 0 it attaches and the force jumps onto the
+//                 branch (P(0) = -(4/3) pi w R = -(8/9) x 1.5 pi w R).
+//   attached    : force = JKR branch (jkr_force) while delta >= delta_break (jkr_break_overlap for
+//                 p.break_control); at delta < delta_break it detaches, no force, and
+//                 released = jkr_hysteresis_energy is returned once.
+// energy = U(delta) - U(0) (potential with its zero at the formation point, delta = 0): 0 at formation,
+// jkr_hysteresis_energy at the break, so energy + cumulative released = work done on the contact.
+// damping_stiffness = 2 E a (jkr_damping_stiffness). Equation refs as above (JKR 1971; LAMMPS jkr).
+YE_HD inline AdhesiveNormal jkr_normal(const AdhesionParams& p, const HertzParams& h, double R, double overlap,
+                                       bool& attached) {
+    const double w = p.work_of_adhesion;
+    if (!(w > 0.0)) {
+        attached = overlap > 0.0;
+        return plain_hertz_normal(h, R, overlap);
+    }
+    AdhesiveNormal r;
+    if (!attached && !(overlap >= 0.0)) return r;  // approaching: nothing before physical contact
+    const double E = h.effective_modulus;
+    const JkrScales s = jkr_scales(w, R, E);
+    const double e = jkr_excess(w, R, E, overlap, s);
+    if (attached) {
+        // e < 0 exactly when overlap < jkr_break_overlap(Displacement) (see jkr_excess)
+        const bool broken = p.break_control == JkrBreak::Displacement ? e < 0.0 : overlap < -std::cbrt(3.0) * s.overlap;
+        if (broken) {
+            attached = false;
+            r.released = jkr_loop_energy(s, p.break_control);
+            return r;
+        }
+    }
+    attached = true;
+    const JkrPoint q = jkr_point_from_excess(s, e);
+    const double a = q.contact_radius;
+    const double u3 = q.u * q.u * q.u;
+    r.repulsive_force = q.scales.force * u3 * u3 / 6.0;  // 4 E a^3 / (3R)
+    r.adhesive_force = q.scales.force * u3;              // sqrt(8 pi w E a^3)
+    r.force = jkr_force_at(q);
+    r.pulloff_force = jkr_pulloff_force(w, R);
+    r.damping_stiffness = jkr_damping_stiffness(E, a);
+    r.contact_radius = a;
+    r.energy = q.scales.force * q.scales.overlap * (jkr_energy_poly(q.v) - jkr_energy_poly(std::cbrt(4.0) - 1.0));
+    r.touching = r.interacting = true;
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// DMT, YADE parity (Law2_ScGeom_MindlinPhys_Mindlin with includeAdhesion, 2023.02a).
+
+// DMT adhesion force F_ad = 2 pi w R [N] (YADE: adhesionForce = 4 pi R gamma, gamma = w/2; LAMMPS dmt:
+// 4 pi gamma R with its per-surface `cohesion`).
+YE_HD inline double dmt_adhesion_force(double w, double R) { return 2.0 * M_PI * w * R; }
+
+// F = (4/3) E sqrt(R) delta^1.5 - 2 pi w R for delta >= 0 (YADE keeps the interaction at uN = 0 and erases
+// it at uN < 0), nothing for delta < 0. Damping stiffness = Hertz S_n = 2 E sqrt(R delta) (YADE: kn =
+// 1.5 kno uN^0.5): only the elastic part sets the damping (LIGGGHTS; LAMMPS issue 4180 for the NaN
+// otherwise). energy = (8/15) E sqrt(R) delta^2.5 - F_ad delta (YADE normElastEnergy with adhesion).
+// Conservative: no hysteresis, no history.
+YE_HD inline AdhesiveNormal dmt_normal(const AdhesionParams& p, const HertzParams& h, double R, double overlap) {
+    AdhesiveNormal r;
+    if (!(overlap >= 0.0)) return r;
+    const HertzResult el = hertz_normal(h, R, overlap);
+    const double fad = dmt_adhesion_force(p.work_of_adhesion, R);
+    r.repulsive_force = el.force;
+    r.adhesive_force = fad;
+    r.force = el.force - fad;
+    r.pulloff_force = fad;
+    r.damping_stiffness = el.stiffness;
+    r.contact_radius = std::sqrt(R * overlap);
+    r.energy = el.energy - fad * overlap;
+    r.touching = r.interacting = true;
+    return r;
+}
+
+// YADE's damped DMT normal force: total = elastic + viscous (elastic = Hertz - F_ad, viscous = damping force,
+// both signed > 0 repulsive), except that when the total is tensile the viscous part is capped in
+// magnitude at F_ad (YADE: "limit viscous component to the max adhesive force"). [N]
+YE_HD inline double dmt_damped_normal_yade(double elastic, double viscous, double adhesion_force) {
+    if (elastic + viscous < 0.0 && std::fabs(viscous) > adhesion_force)
+        viscous = viscous > 0.0 ? adhesion_force : -adhesion_force;
+    return elastic + viscous;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Adhesive-distance models (Rocky semantics: adhesion whenever the gap g = -delta < d_a, touching or not).
+
+// Reference mass for the constant model [kg]: the smaller of the two masses for a particle pair, so that
+// force_fraction = 1 holds the lighter particle against its own weight (Rocky: "fraction 1: adhesion equals
+// weight"); for a wall (or any body without mass: m_j <= 0 or infinite) the particle's mass m_i.
+YE_HD inline double adhesion_reference_mass(double m_i, double m_j) {
+    if (!(m_j > 0.0) || !(m_j < INFINITY)) return m_i;
+    return m_i < m_j ? m_i : m_j;
+}
+
+// Constant model, attraction magnitude [N]: F_a = force_fraction m_ref |g| for -delta < d_a (strict: off at
+// a gap of exactly d_a), 0 beyond. m_ref [kg] from adhesion_reference_mass, |g| [m/s^2] the scene's gravity
+// magnitude (Rocky scales with the particle's gravity force; a zero-g scene must pass a nominal 9.81).
+YE_HD inline double constant_adhesion_force(const AdhesionParams& p, double overlap, double reference_mass,
+                                            double gravity_magnitude) {
+    if (!(-overlap < p.adhesive_distance)) return 0.0;
+    return p.force_fraction * reference_mass * gravity_magnitude;
+}
+
+// Reference loading stiffness of the pair for the linear model [N/m]: k_ref = (4/3) E sqrt(R d_a), the
+// secant stiffness F_hertz(d_a)/d_a of the pair's Hertz law at an overlap equal to the adhesive distance.
+// (This choice is ours: Rocky's linear-model equation is not public.) With it the maximum attraction is
+// k_c d_a = stiffness_fraction x F_hertz(delta = d_a).
+YE_HD inline double linear_adhesion_reference_stiffness(double E, double R, double adhesive_distance) {
+    return (4.0 / 3.0) * E * std::sqrt(R * adhesive_distance);
+}
+
+// Linear model, attraction magnitude [N] (MercuryDPM ReversibleAdhesiveInteraction with f_max = k_c d_a):
+//   F_a = k_c d_a             delta >= 0
+//   F_a = k_c (d_a + delta)   -d_a < delta < 0   (vanishes continuously at the gap d_a)
+//   F_a = 0                   delta <= -d_a
+// k_c = stiffness_fraction x k_ref [N/m], k_ref from linear_adhesion_reference_stiffness (or the caller's own).
+YE_HD inline double linear_adhesion_force(const AdhesionParams& p, double overlap, double reference_stiffness) {
+    const double da = p.adhesive_distance;
+    if (!(-overlap < da)) return 0.0;
+    const double kc = p.stiffness_fraction * reference_stiffness;
+    return overlap >= 0.0 ? kc * da : kc * (da + overlap);
+}
+
+// Potential of the linear attraction [J] (zero at the gap d_a): -k_c (d_a + delta)^2 / 2 in the gap,
+// -k_c d_a^2/2 - k_c d_a delta in contact.
+YE_HD inline double linear_adhesion_energy(const AdhesionParams& p, double overlap, double reference_stiffness) {
+    const double da = p.adhesive_distance;
+    if (!(-overlap < da)) return 0.0;
+    const double kc = p.stiffness_fraction * reference_stiffness;
+    if (overlap >= 0.0) return -0.5 * kc * da * da - kc * da * overlap;
+    const double s = da + overlap;
+    return -0.5 * kc * s * s;
+}
+
+// Hertz plus an adhesive-distance attraction F_a (Constant or Linear): force = F_hertz - F_a.
+// touching for delta > 0 (damping stiffness = Hertz S_n; no damping across a gap), interacting while
+// -delta < d_a. energy = Hertz energy + potential of F_a (constant: -F_a (d_a + delta)).
+YE_HD inline AdhesiveNormal distance_adhesion_normal(const AdhesionParams& p, const HertzParams& h, double R,
+                                                     double overlap, double reference_mass,
+                                                     double gravity_magnitude) {
+    AdhesiveNormal r = plain_hertz_normal(h, R, overlap);
+    if (!(-overlap < p.adhesive_distance)) return r;
+    double fa = 0.0, ua = 0.0;
+    if (p.model == AdhesionModel::Constant) {
+        fa = constant_adhesion_force(p, overlap, reference_mass, gravity_magnitude);
+        ua = -fa * (p.adhesive_distance + overlap);
+    } else {
+        const double kref = linear_adhesion_reference_stiffness(h.effective_modulus, R, p.adhesive_distance);
+        fa = linear_adhesion_force(p, overlap, kref);
+        ua = linear_adhesion_energy(p, overlap, kref);
+    }
+    r.adhesive_force = fa;
+    r.force = r.repulsive_force - fa;
+    r.energy += ua;
+    r.interacting = true;
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Dispatcher and the Coulomb load.
+
+// Normal force for any model. Pass: the pair's AdhesionParams and HertzParams, R* and the overlap as for
+// hertz_normal, m_ref = adhesion_reference_mass(m_i, m_j) and |g| (Constant only; otherwise ignored), and the
+// JKR history flag (left false by the other models).
+YE_HD inline AdhesiveNormal adhesive_normal(const AdhesionParams& p, const HertzParams& h, double R, double overlap,
+                                            double reference_mass, double gravity_magnitude, bool& attached) {
+    switch (p.model) {
+        case AdhesionModel::Jkr: return jkr_normal(p, h, R, overlap, attached);
+        case AdhesionModel::Dmt: attached = false; return dmt_normal(p, h, R, overlap);
+        case AdhesionModel::Constant:
+        case AdhesionModel::Linear:
+            attached = false;
+            return distance_adhesion_normal(p, h, R, overlap, reference_mass, gravity_magnitude);
+        case AdhesionModel::None: break;
+    }
+    attached = false;
+    return plain_hertz_normal(h, R, overlap);
+}
+
+// JKR Coulomb load [N]: N = |F_ne + 2 F_c|, F_ne the elastic JKR force (no damping), F_c = 1.5 pi w R
+// (Thornton 1991, J. Phys. D 24:1942; LAMMPS gran_normal_fncrit_cohesive). Equals F_c at force-controlled
+// pull-off, (5/3) pi w R at delta = 0, F_ne + 2F_c > 0 along the whole branch.
+YE_HD inline double jkr_coulomb_load(double elastic_force, double pulloff_force) {
+    return std::fabs(elastic_force + 2.0 * pulloff_force);
+}
+
+// DMT Coulomb load as YADE [N]: N = F_ad + |F_n|, F_n the total normal force after damping (YADE:
+// maxFs = tan(phi) (adhesionForce + |normalForce|)). In compression it is the Hertz part plus the damping,
+// in net tension it becomes 2 F_ad - F_hertz - damping.
+YE_HD inline double dmt_coulomb_load_yade(double adhesion_force, double total_normal_force) {
+    return adhesion_force + std::fabs(total_normal_force);
+}
+
+// Adhesive-distance Coulomb load [N]: the repulsive elastic (Hertz) part alone, N = F_hertz >= 0. The
+// attraction is a separate body force between the surfaces that does not press them together here (our
+// choice; Rocky does not publish it), so friction vanishes across a gap and does not grow with the pull;
+// damping is left out like LAMMPS's F_ne.
+YE_HD inline double distance_coulomb_load(double repulsive_force) { return repulsive_force > 0.0 ? repulsive_force : 0.0; }
+
+// The normal load to use in mu N (friction.hpp's coulomb_limit) for any model:
+//   None: max(F_total, 0) (as now); Jkr: jkr_coulomb_load(force, pulloff_force) while touching;
+//   Dmt: dmt_coulomb_load_yade(pulloff_force, F_total) while touching; Constant/Linear: distance_coulomb_load.
+// F_total = r.force + damping force (what the engine applies), N.
+YE_HD inline double adhesive_coulomb_load(const AdhesionParams& p, const AdhesiveNormal& r, double total_normal_force) {
+    switch (p.model) {
+        case AdhesionModel::Jkr:
+            if (!(p.work_of_adhesion > 0.0)) break;
+            return r.touching ? jkr_coulomb_load(r.force, r.pulloff_force) : 0.0;
+        case AdhesionModel::Dmt: return r.touching ? dmt_coulomb_load_yade(r.pulloff_force, total_normal_force) : 0.0;
+        case AdhesionModel::Constant:
+        case AdhesionModel::Linear: return distance_coulomb_load(r.repulsive_force);
+        case AdhesionModel::None: break;
+    }
+    return total_normal_force > 0.0 ? total_normal_force : 0.0;
+}
+
+// How far beyond contact [m, >= 0] a pair must be tracked (kept in the neighbour / interaction list):
+//   Jkr: |jkr_break_overlap| for p.break_control (grows like R^(1/3) w^(2/3) E^(-2/3): use the largest R* of
+//        the scene for a global margin); Constant/Linear: d_a; None/Dmt: 0.
+YE_HD inline double max_interaction_gap(const AdhesionParams& p, double R, double E) {
+    switch (p.model) {
+        case AdhesionModel::Jkr: return -jkr_break_overlap(p.work_of_adhesion, R, E, p.break_control);
+        case AdhesionModel::Constant:
+        case AdhesionModel::Linear: return p.adhesive_distance > 0.0 ? p.adhesive_distance : 0.0;
+        case AdhesionModel::Dmt:
+        case AdhesionModel::None: break;
+    }
+    return 0.0;
+}
+
+}  // namespace yadeext::contact
