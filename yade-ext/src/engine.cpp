@@ -202,6 +202,7 @@ void Engine::validate() {
         for (double r : radius) rmin = std::min(rmin, r);
         skin = pos.empty() ? 0.0 : 0.25 * rmin;
     }
+    max_gap_ = pairs.max_interaction_gap(max_radius());
     // energy of lifting every sphere by 1/1000 of its radius: noise floor of the runaway check
     energy_floor_ = 0.0;
     for (size_t i = 0; i < pos.size(); ++i) energy_floor_ += mass[i] * (norm(gravity) * radius[i] * 1e-3 + 1e-12);
@@ -271,7 +272,8 @@ void Engine::rebuild() {
     ++neighbour_builds;
     build_skin_ = skin;
     const double rmax = max_radius();
-    const double cell = std::max(2.0 * rmax + skin, 1e-12);
+    const double gap = max_gap_;  // adhesion acting across a gap: detection reaches that far too
+    const double cell = std::max(2.0 * rmax + skin + gap, 1e-12);
     const double inv_cell = 1.0 / cell;
     uint64_t tsize = 1;
     while (tsize < 2ull * static_cast<uint64_t>(std::max(n, 1))) tsize <<= 1;
@@ -315,7 +317,7 @@ void Engine::rebuild() {
                 for (int s = cell_start[b[q]]; s < cell_start[b[q] + 1]; ++s) {
                     const int j = sorted[s];
                     if (j <= i) continue;
-                    const double reach = radius[i] + radius[j] + skin;
+                    const double reach = radius[i] + radius[j] + skin + gap;
                     if (norm2(pos[i] - pos[j]) < reach * reach) {
                         if (out) out[c] = j;
                         ++c;
@@ -375,7 +377,7 @@ void Engine::rebuild() {
         w.angle_at_build = w.angle;
         if (w.type == Wall::Type::Plane) {
             for (int i = 0; i < n; ++i)
-                if (dot(pos[i] - w.point, w.normal) < radius[i] + skin) cand.push_back({i, wi, -1});
+                if (dot(pos[i] - w.point, w.normal) < radius[i] + skin + gap) cand.push_back({i, wi, -1});
             continue;
         }
         const int nt = static_cast<int>(w.triangles.size());
@@ -385,7 +387,7 @@ void Engine::rebuild() {
             const Vec3& a = w.vertices[w.triangles[t][0]];
             const Vec3& b = w.vertices[w.triangles[t][1]];
             const Vec3& c = w.vertices[w.triangles[t][2]];
-            const double inflate = rmax + skin;
+            const double inflate = rmax + skin + gap;
             const Vec3 lo{std::min({a.x, b.x, c.x}) - inflate, std::min({a.y, b.y, c.y}) - inflate, std::min({a.z, b.z, c.z}) - inflate};
             const Vec3 hi{std::max({a.x, b.x, c.x}) + inflate, std::max({a.y, b.y, c.y}) + inflate, std::max({a.z, b.z, c.z}) + inflate};
             const int64_t x0 = static_cast<int64_t>(std::floor(lo.x * inv_cell)), x1 = static_cast<int64_t>(std::floor(hi.x * inv_cell));
@@ -395,7 +397,7 @@ void Engine::rebuild() {
             auto test = [&](int i) {
                 int feature;
                 const Vec3 p = closest_point_on_triangle(pos[i], a, b, c, feature);
-                const double reach = radius[i] + skin;
+                const double reach = radius[i] + skin + gap;
                 if (norm2(pos[i] - p) < reach * reach) per_tri[t].push_back({i, wi, t});
             };
             if (ncells > n) {
@@ -452,7 +454,8 @@ void Engine::rebuild() {
 
 // ---------------------------------------------------------------- forces
 
-void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ww) {
+void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ad,
+                                  double& ww) {
     struct Found { int wall; Vec3 p, n; double overlap, dist; };
     // every touching feature is collected (a fine mesh can put dozens under one sphere) before the
     // shadow rule picks the real contacts; the buffer is reused per thread
@@ -465,9 +468,15 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         const Wall& w = walls[wc.wall];
         Vec3 p, nrm;
         double d;
+        const contact::PairParams& pw = pairs.get(material[i], w.material);
+        // adhesive pairs interact across a gap up to their interaction distance
+        const double reach = pw.adhesion.model == contact::AdhesionModel::None
+                                 ? r
+                                 : r + contact::max_interaction_gap(pw.adhesion, r * wall_radius_factor,
+                                                                    pw.hertz.effective_modulus);
         if (wc.tri < 0) {
             d = dot(x - w.point, w.normal);
-            if (d >= r) continue;
+            if (d >= reach) continue;
             nrm = w.normal;
             p = x - d * nrm;
         } else {
@@ -476,7 +485,7 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
             p = closest_point_on_triangle(x, w.vertices[tr[0]], w.vertices[tr[1]], w.vertices[tr[2]], feature);
             const Vec3 dv = x - p;
             const double d2 = norm2(dv);
-            if (d2 >= r * r) continue;
+            if (d2 >= reach * reach) continue;
             d = std::sqrt(d2);
             if (d > 0.0) {
                 nrm = (1.0 / d) * dv;
@@ -571,9 +580,12 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? 1.4 * mi * r * r : 0.0;
         cs.dt = dt;
         cs.want_energy = want_energy;
+        cs.reference_mass = mi;  // constant adhesive-distance model: the particle's weight against a wall
+        cs.gravity_magnitude = gravity_magnitude_;
         const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
         el += o.elastic_energy;
         dd += o.damping_dissipated;
+        ad += o.adhesion_dissipated;
         fd += o.friction_dissipated;
         rd += o.rolling_dissipated;
         ww += dot(o.force_i, vw) * dt;
@@ -656,6 +668,13 @@ void Engine::refresh_pair_const() {
             const double ims = hi.inv_mass + hj.inv_mass;
             pair_const_[k].radius = hi.radius * hj.radius / rs;
             pair_const_[k].mass = ims > 0.0 ? 1.0 / ims : 0.5 * (hi.mass + hj.mass);
+            // interaction cut-off: contact, or the adhesion range of an adhesive pair
+            const contact::PairParams& pp = pairs.get(hi.material, hj.material);
+            double cut = rs;
+            if (pp.adhesion.model != contact::AdhesionModel::None)
+                cut += contact::max_interaction_gap(pp.adhesion, pair_const_[k].radius, pp.hertz.effective_modulus);
+            pair_const_[k].cut2 = cut * cut;
+            pair_const_[k].reference_mass = contact::adhesion_reference_mass(hi.mass, hj.mass);
         }
     pair_const_dirty_ = false;
 }
@@ -687,10 +706,11 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     const double step_dt = dt, lim = max_overlap_fraction;
     const bool have_build = pos_at_build_.size() == pos.size();
     double el = 0, dd = 0, fd = 0, rd = 0, ww = 0, ke = 0, pe = 0, cw = 0, max_d2 = 0.0;
-    double wel = 0, wdd = 0, wfd = 0, wrd = 0;  // wall-contact energies, summed apart as before the fusion
+    double wel = 0, wdd = 0, wfd = 0, wrd = 0, ad = 0;  // wall-contact energies, summed apart as before the fusion
+    gravity_magnitude_ = norm(gravity) > 0.0 ? norm(gravity) : 9.81;  // constant adhesion in a zero-g scene
     int bad = -1, bad_pair = -1;
     std::string wall_error;
-#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ww, ke, pe, cw, wel, wdd, wfd, wrd) reduction(max : max_d2, bad)
+#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ad, ww, ke, pe, cw, wel, wdd, wfd, wrd) reduction(max : max_d2, bad)
     {
         int my_bad = -1;
 #pragma omp for schedule(static) nowait
@@ -705,7 +725,8 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 const double dist2 = norm2(d);
                 const SphereHot& hj = H[j];
                 const double rs = hi.radius + hj.radius;
-                if (dist2 >= rs * rs) {
+                // an attached JKR neck beyond the cut-off is evaluated once more: it breaks and books its loop energy
+                if (dist2 >= PC[k].cut2 && !(hist[k].flags & contact::kAdhesionAttached)) {
                     if (live[k]) {  // left contact: clear once, then the entry stays all-zero
                         hist[k] = ContactHistory{};
                         out[k] = PairOut{};
@@ -734,6 +755,8 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? hi.roll2 * hj.roll2 / (hi.roll2 + hj.roll2) : 0.0;
                 cs.dt = step_dt;
                 cs.want_energy = want_energy;
+                cs.reference_mass = PC[k].reference_mass;
+                cs.gravity_magnitude = gravity_magnitude_;
                 const contact::ContactOutput o = contact::evaluate_contact(pp, cs, hist[k]);
                 out[k].f = o.force_i;
                 out[k].ti = o.torque_i;
@@ -746,11 +769,12 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 dd += o.damping_dissipated;
                 fd += o.friction_dissipated;
                 rd += o.rolling_dissipated;
+                ad += o.adhesion_dissipated;
                 if (cs.overlap > lim * std::min(hi.radius, hj.radius) && my_bad < 0) my_bad = k;
             }
             if (wcoff[i] != wcoff[i + 1]) {
                 try {
-                    sphere_wall_contacts(i, want_energy, wel, wdd, wfd, wrd, ww);
+                    sphere_wall_contacts(i, want_energy, wel, wdd, wfd, wrd, ad, ww);
                 } catch (const std::exception& e) {
 #pragma omp critical
                     if (wall_error.empty()) wall_error = e.what();
@@ -824,6 +848,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     energy.damping_dissipated += dd;
     energy.friction_dissipated += fd;
     energy.rolling_dissipated += rd;
+    energy.adhesion_dissipated += ad;
     energy.wall_work += ww;
     forces_valid_ = true;
     if (integrate) {
@@ -881,12 +906,20 @@ void Engine::check_state(const char* where) {
         throw PhysicsError(std::string("non-finite position or velocity of sphere ") + std::to_string(nonfinite_sphere_) +
                            " after " + where + " at " + fmt_step(steps_done, time) +
                            ": the simulation diverged (time step too large?)");
-    const double available = energy.initial_total + energy.wall_work + energy.constraint_work - energy.potential;
-    if (energy.kinetic > energy_runaway_factor * std::max(available, 0.0) + energy_floor_) {
+    // what the kinetic energy may be at most: initial + external work - potential - (negative) stored
+    // energy; an adhesive potential is negative near contact and can feed the kinetic energy
+    const double available = energy.initial_total + energy.wall_work + energy.constraint_work - energy.potential -
+                             std::min(energy.elastic, 0.0);
+    // the books are sampled at slightly different instants (leapfrog: kinetic at the half step), so allow
+    // 1e-3 of the energies in play on top of the floor; a real runaway outgrows both
+    const double in_play = energy.kinetic + std::fabs(energy.elastic) + std::fabs(energy.wall_work) +
+                           std::fabs(energy.constraint_work) + std::fabs(energy.potential - initial_potential_) +
+                           std::fabs(energy.initial_total - initial_potential_);
+    if (energy.kinetic > energy_runaway_factor * std::max(available, 0.0) + energy_floor_ + 1e-3 * in_play) {
         std::ostringstream os;
         os << "energy runaway at " << fmt_step(steps_done, time) << ": kinetic energy " << energy.kinetic
            << " J exceeds " << energy_runaway_factor << " x the energy available (" << available
-           << " J: initial + work of walls and constraints - potential); the time step is too large or a contact is unstable";
+           << " J: initial + work of walls and constraints - potential - adhesive potential); the time step is too large or a contact is unstable";
         throw PhysicsError(os.str());
     }
 }
@@ -909,6 +942,7 @@ void Engine::step(long nsteps) {
         energy.kinetic = ke;
         energy.potential = potential_energy();
         energy.initial_total = ke + energy.potential + energy.elastic;
+        initial_potential_ = energy.potential;
         energy_initialised_ = true;
     }
     for (long s = 0; s < nsteps; ++s) {
@@ -948,7 +982,8 @@ std::vector<Engine::PairView> Engine::sphere_contacts() const {
     if (static_cast<int>(nl_offset_.size()) != n + 1) return out;
     for (int i = 0; i < n; ++i)
         for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k)
-            if (pair_aux_[k].overlap > 0.0)
+            // touching, or an adhesive pair acting across a gap (JKR neck in tension, adhesive distance)
+            if (pair_aux_[k].overlap > 0.0 || norm2(pair_out_[k].f) > 0.0 || (nl_hist_[k].flags & contact::kAdhesionAttached))
                 out.push_back({i, nl_j_[k], pair_aux_[k].normal, pair_aux_[k].overlap, pair_aux_[k].fn, pair_out_[k].f, nl_hist_[k]});
     return out;
 }

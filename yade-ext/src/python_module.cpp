@@ -1,5 +1,6 @@
 // Boost.Python bindings of the native engine. Arrays cross as NumPy float64/int arrays (copies);
 // the time loop (Engine::step) runs with the GIL released.
+#define BOOST_PYTHON_MAX_ARITY 20  // set_pair takes 17 arguments
 #include <boost/python.hpp>
 #include <boost/python/numpy.hpp>
 
@@ -75,7 +76,8 @@ int add_material(Engine& e, const std::string& name, double rho, double E, doubl
 }
 
 void set_pair(Engine& e, int a, int b, double restitution, double mu_s, double mu_d, int rolling_model, double mu_r,
-              double eta_r, int damping_model, bool tangential_damping) {
+              double eta_r, int damping_model, bool tangential_damping, int adhesion_model, double work_of_adhesion,
+              int jkr_break, double adhesive_distance, double force_fraction, double stiffness_fraction) {
     yadeext::contact::PairSpec s;
     s.restitution = restitution;
     s.friction_static = mu_s;
@@ -85,7 +87,14 @@ void set_pair(Engine& e, int a, int b, double restitution, double mu_s, double m
     s.rolling_damping = eta_r;
     s.damping_model = static_cast<yadeext::contact::DampingModel>(damping_model);
     s.tangential_damping = tangential_damping;
+    s.adhesion.model = static_cast<yadeext::contact::AdhesionModel>(adhesion_model);
+    s.adhesion.work_of_adhesion = work_of_adhesion;
+    s.adhesion.break_control = static_cast<yadeext::contact::JkrBreak>(jkr_break);
+    s.adhesion.adhesive_distance = adhesive_distance;
+    s.adhesion.force_fraction = force_fraction;
+    s.adhesion.stiffness_fraction = stiffness_fraction;
     e.pairs.set_pair(a, b, s);
+    e.pairs_changed();
 }
 
 double pair_damping_factor(Engine& e, int a, int b) { return e.pairs.get(a, b).normal_damping.factor; }
@@ -190,6 +199,7 @@ bp::dict energy(const Engine& e) {
     d["damping_dissipated"] = en.damping_dissipated;
     d["friction_dissipated"] = en.friction_dissipated;
     d["rolling_dissipated"] = en.rolling_dissipated;
+    d["adhesion_dissipated"] = en.adhesion_dissipated;
     d["wall_work"] = en.wall_work;
     d["constraint_work"] = en.constraint_work;
     d["initial_total"] = en.initial_total;
@@ -202,6 +212,7 @@ void set_energy_state(Engine& e, const bp::dict& d) {
     en.damping_dissipated = bp::extract<double>(d["damping_dissipated"]);
     en.friction_dissipated = bp::extract<double>(d["friction_dissipated"]);
     en.rolling_dissipated = bp::extract<double>(d["rolling_dissipated"]);
+    if (d.has_key("adhesion_dissipated")) en.adhesion_dissipated = bp::extract<double>(d["adhesion_dissipated"]);
     en.wall_work = bp::extract<double>(d["wall_work"]);
     en.constraint_work = bp::extract<double>(d["constraint_work"]);
     en.initial_total = bp::extract<double>(d["initial_total"]);
@@ -297,6 +308,11 @@ void set_integrator(Engine& e, int k) {
 int num_spheres(const Engine& e) { return static_cast<int>(e.pos.size()); }
 int num_walls(const Engine& e) { return static_cast<int>(e.walls.size()); }
 
+double pair_interaction_gap(Engine& e, int a, int b, double R) {
+    const auto& p = e.pairs.get(a, b);
+    return yadeext::contact::max_interaction_gap(p.adhesion, R, p.hertz.effective_modulus);
+}
+
 double edem_factor(double e) { return yadeext::contact::edem_damping_factor(e); }
 double yade_factor(double e) { return yadeext::contact::yade_damping_factor(e); }
 double exact_factor(double e) { return yadeext::contact::exact_damping_factor(e); }
@@ -323,6 +339,7 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def("set_pair", &set_pair)
         .def("pair_damping_factor", &pair_damping_factor)
         .def("pair_effective_modulus", &pair_effective_modulus)
+        .def("pair_interaction_gap", &pair_interaction_gap)
         .def("pair_effective_shear_modulus", &pair_effective_shear_modulus)
         .def("add_spheres", &add_spheres)
         .def("add_plane", &add_plane)

@@ -13,6 +13,9 @@ from .progress import ProgressLine
 
 ROLLING_MODELS = {"none": 0, "A": 1, "C": 2}
 DAMPING_MODELS = {"edem": 0, "yade": 1, "exact": 2}
+ADHESION_MODELS = {"none": 0, "jkr": 1, "dmt": 2, "constant": 3, "linear": 4}
+JKR_BREAKS = {"displacement": 0, "force": 1}
+SURFACE_ENERGY_CONVENTIONS = ("per_surface", "work_of_adhesion")
 INTEGRATORS = {"leapfrog": 0, "velocity_verlet": 1}
 _DOF_BITS = {"x": 1, "y": 2, "z": 4, "X": 8, "Y": 16, "Z": 32}
 
@@ -109,7 +112,17 @@ class Scene:
         raise ValueError(f"material id {mid} out of range")
 
     def set_interaction(self, a, b, restitution, friction_static, friction_dynamic=None, rolling_model="none",
-                        rolling_friction=0.0, rolling_damping=0.0, damping_model="edem", tangential_damping=True):
+                        rolling_friction=0.0, rolling_damping=0.0, damping_model="edem", tangential_damping=True,
+                        adhesion_model="none", work_of_adhesion=None, surface_energy=None,
+                        surface_energy_convention=None, jkr_break="displacement", adhesive_distance=0.0,
+                        adhesive_force_fraction=0.0, adhesive_stiffness_fraction=0.0):
+        """Contact parameters of a material pair. Adhesion (docs/models.md):
+        - "jkr" / "dmt": give work_of_adhesion w [J/m^2], or surface_energy gamma with
+          surface_energy_convention="per_surface" (w = 2 gamma, as EDEM, LAMMPS and YADE's gamma) or
+          "work_of_adhesion" (w = gamma); jkr_break "displacement" (default) or "force" (as LAMMPS);
+        - "constant" / "linear": adhesive_distance [m] (Rocky semantics: acts while the gap is below it)
+          and adhesive_force_fraction (constant: F = fraction x weight) or adhesive_stiffness_fraction
+          (linear: k_c = fraction x the Hertz secant stiffness at an overlap of adhesive_distance)."""
         ia, ib = self.material_id(a), self.material_id(b)
         w = f"interaction '{self.material_name(ia)}'-'{self.material_name(ib)}'"
         e = _check_range("restitution", restitution, 0, 1, lo_open=True, where=w)
@@ -121,16 +134,62 @@ class Scene:
         etar = _check_range("rolling_damping", rolling_damping, 0, 1, where=w)
         if damping_model not in DAMPING_MODELS:
             raise ValueError(f"{w}: damping_model = {damping_model!r}; allowed: {sorted(DAMPING_MODELS)}")
+        if adhesion_model not in ADHESION_MODELS:
+            raise ValueError(f"{w}: adhesion_model = {adhesion_model!r}; allowed: {sorted(ADHESION_MODELS)}")
+        if jkr_break not in JKR_BREAKS:
+            raise ValueError(f"{w}: jkr_break = {jkr_break!r}; allowed: {sorted(JKR_BREAKS)}")
+        wadh = 0.0
+        if adhesion_model in ("jkr", "dmt"):
+            if (work_of_adhesion is None) == (surface_energy is None):
+                raise ValueError(f"{w}: adhesion_model {adhesion_model!r} needs exactly one of work_of_adhesion "
+                                 f"[J/m^2] or surface_energy (with surface_energy_convention)")
+            if work_of_adhesion is not None:
+                if surface_energy_convention is not None:
+                    raise ValueError(f"{w}: surface_energy_convention applies to surface_energy, not work_of_adhesion")
+                wadh = _check_range("work_of_adhesion [J/m^2]", work_of_adhesion, 0, 1e4, lo_open=True, where=w)
+            else:
+                if surface_energy_convention not in SURFACE_ENERGY_CONVENTIONS:
+                    raise ValueError(f"{w}: surface_energy needs surface_energy_convention in "
+                                     f"{SURFACE_ENERGY_CONVENTIONS} (EDEM/LAMMPS/YADE use 'per_surface': w = 2 gamma)")
+                gamma = _check_range("surface_energy [J/m^2]", surface_energy, 0, 1e4, lo_open=True, where=w)
+                wadh = 2.0 * gamma if surface_energy_convention == "per_surface" else gamma
+        elif work_of_adhesion is not None or surface_energy is not None:
+            raise ValueError(f"{w}: work_of_adhesion/surface_energy need adhesion_model 'jkr' or 'dmt'")
+        dist = _check_range("adhesive_distance [m]", adhesive_distance, 0, 1.0, where=w)
+        ffrac = _check_range("adhesive_force_fraction", adhesive_force_fraction, 0, 1e3, where=w)
+        kfrac = _check_range("adhesive_stiffness_fraction", adhesive_stiffness_fraction, 0, 1e3, where=w)
+        if adhesion_model in ("constant", "linear"):
+            if dist <= 0:
+                raise ValueError(f"{w}: adhesion_model {adhesion_model!r} needs adhesive_distance > 0 [m]")
+            if adhesion_model == "constant" and kfrac:
+                raise ValueError(f"{w}: adhesive_stiffness_fraction belongs to the 'linear' model")
+            if adhesion_model == "linear" and ffrac:
+                raise ValueError(f"{w}: adhesive_force_fraction belongs to the 'constant' model")
+        elif dist or ffrac or kfrac:
+            raise ValueError(f"{w}: adhesive_distance and fractions need adhesion_model 'constant' or 'linear'")
+        if adhesion_model != "none" and damping_model == "edem":
+            # the EDEM form's tensile end of contact would add to the adhesive pull: use a clipped mapping
+            raise ValueError(f"{w}: adhesion needs damping_model 'exact' or 'yade' (the 'edem' mapping lets damping "
+                             f"pull; with adhesion the viscous force may not add tension)")
         self._e.set_pair(ia, ib, e, mus, mud, ROLLING_MODELS[rolling_model], mur, etar, DAMPING_MODELS[damping_model],
-                         bool(tangential_damping))
-        self._log.append(("set_interaction", dict(a=ia, b=ib, restitution=e, friction_static=mus, friction_dynamic=mud,
-                                                  rolling_model=rolling_model, rolling_friction=mur,
-                                                  rolling_damping=etar, damping_model=damping_model,
-                                                  tangential_damping=bool(tangential_damping))))
+                         bool(tangential_damping), ADHESION_MODELS[adhesion_model], wadh, JKR_BREAKS[jkr_break],
+                         dist, ffrac, kfrac)
+        kw = dict(a=ia, b=ib, restitution=e, friction_static=mus, friction_dynamic=mud, rolling_model=rolling_model,
+                  rolling_friction=mur, rolling_damping=etar, damping_model=damping_model,
+                  tangential_damping=bool(tangential_damping), adhesion_model=adhesion_model,
+                  jkr_break=jkr_break, adhesive_distance=dist, adhesive_force_fraction=ffrac,
+                  adhesive_stiffness_fraction=kfrac)
+        if adhesion_model in ("jkr", "dmt"):
+            kw["work_of_adhesion"] = wadh
+        self._log.append(("set_interaction", kw))
 
     def damping_factor(self, a, b):
         """The dimensionless damping factor c/sqrt(S m*) the pair uses (see docs/models.md)."""
         return self._e.pair_damping_factor(self.material_id(a), self.material_id(b))
+
+    def interaction_gap(self, a, b, effective_radius):
+        """How far beyond contact (m) the pair still interacts, for the given R* (0 without adhesion)."""
+        return self._e.pair_interaction_gap(self.material_id(a), self.material_id(b), float(effective_radius))
 
     def effective_moduli(self, a, b):
         ia, ib = self.material_id(a), self.material_id(b)

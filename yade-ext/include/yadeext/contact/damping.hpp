@@ -18,6 +18,7 @@ enum class DampingModel : int { Edem = 0, Yade = 1, Exact = 2 };
 struct DampingParams {
     double factor = 0.0;          // dimensionless, c = factor * sqrt(S m*)
     bool clip_attraction = true;  // total normal force kept >= 0
+    bool yade_style = false;      // YADE's Thornton mapping (selects YADE's viscous cap with DMT adhesion)
 };
 
 YE_HD inline double damping_coefficient(const DampingParams& p, double stiffness, double effective_mass) {

@@ -28,6 +28,7 @@ struct PairSpec {
     double rolling_damping = 0.0;
     DampingModel damping_model = DampingModel::Edem;
     bool tangential_damping = true;
+    AdhesionParams adhesion;
 };
 
 inline double effective_modulus(const Material& a, const Material& b) {
@@ -46,6 +47,8 @@ inline PairParams make_pair_params(const Material& a, const Material& b, const P
     const double factor = damping_factor(s.damping_model, s.restitution);
     p.normal_damping.factor = factor;
     p.normal_damping.clip_attraction = clips_attraction(s.damping_model);
+    p.normal_damping.yade_style = s.damping_model == DampingModel::Yade;
+    p.adhesion = s.adhesion;
     p.tangential_damping.factor = s.tangential_damping ? factor : 0.0;
     p.tangential_stiffness_ratio = 4.0 * p.mindlin.effective_shear_modulus / p.hertz.effective_modulus;
     p.tangential_damping_ratio =
@@ -81,6 +84,19 @@ public:
         params_[a * n + b] = p; params_[b * n + a] = p;
         set_[a * n + b] = 1; set_[b * n + a] = 1;
         specs_.push_back({a, b, s});
+    }
+    // largest gap beyond contact at which any pair may still interact, for radii up to r_max (m)
+    double max_interaction_gap(double r_max) const {
+        double g = 0.0;
+        const size_t n = materials_.size();
+        for (size_t k = 0; k < n * n; ++k) {
+            if (!set_[k]) continue;
+            const PairParams& p = params_[k];
+            // a wall pair has R* = r; a sphere pair at most r_max/2; the gap grows with R* (JKR ~ R*^(1/3))
+            const double gap = contact::max_interaction_gap(p.adhesion, r_max, p.hertz.effective_modulus);
+            if (gap > g) g = gap;
+        }
+        return g;
     }
     bool is_set(int a, int b) const { return set_[a * materials_.size() + b] != 0; }
     const PairParams& get(int a, int b) const { return params_[a * materials_.size() + b]; }

@@ -84,11 +84,12 @@ struct WallContactSlot {
 
 struct EnergyTotals {
     double kinetic = 0.0, potential = 0.0, elastic = 0.0;
-    double damping_dissipated = 0.0, friction_dissipated = 0.0, rolling_dissipated = 0.0;
+    double damping_dissipated = 0.0, friction_dissipated = 0.0, rolling_dissipated = 0.0, adhesion_dissipated = 0.0;
     double wall_work = 0.0, constraint_work = 0.0;
     double initial_total = 0.0;
     double balance_error() const {
-        return kinetic + potential + elastic + damping_dissipated + friction_dissipated + rolling_dissipated -
+        return kinetic + potential + elastic + damping_dissipated + friction_dissipated + rolling_dissipated +
+               adhesion_dissipated -
                (initial_total + wall_work + constraint_work);
     }
 };
@@ -144,12 +145,18 @@ public:
     void restore_pair_history(int i, int j, const ContactHistory& h) { pending_pairs_.push_back({i, j, h}); }
     void restore_wall_history(int sphere, const WallContactSlot& s) { pending_walls_.push_back({sphere, s}); }
     void mark_dirty() { need_rebuild_ = true; forces_valid_ = false; hot_dirty_ = true; }
+    // after pair parameters change: re-validate (interaction ranges) and refresh per-pair constants
+    void pairs_changed() { mark_dirty(); validated_ = false; }
     // checkpoint restore: the forces of the last evaluation (velocity Verlet kicks with them first),
     // and the energy books (so the first step does not re-initialise them)
     void restore_forces(const std::vector<Vec3>& f, const std::vector<Vec3>& t, bool valid) {
         force = f; torque = t; forces_valid_ = valid;
     }
-    void restore_energy(const EnergyTotals& e) { energy = e; energy_initialised_ = true; }
+    void restore_energy(const EnergyTotals& e) {
+        energy = e;
+        initial_potential_ = e.potential;
+        energy_initialised_ = true;
+    }
     bool forces_valid() const { return forces_valid_; }
 
 private:
@@ -163,7 +170,8 @@ private:
     void force_pass(bool integrate, double h_kick, bool diag, bool want_energy);
     void refresh_hot();
     void refresh_pair_const();
-    void sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ww);
+    void sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ad,
+                              double& ww);
     void kick_drift(double h_kick, bool drift, bool diagnostics);
     void check_state(const char* where);
     double potential_energy() const;
@@ -186,7 +194,7 @@ private:
     std::vector<SphereHot> hot_;
     bool hot_dirty_ = true;
     // per neighbour-list entry constants: effective radius and mass (refreshed after rebuilds and hot_ refreshes)
-    struct PairConst { double radius, mass; };
+    struct PairConst { double radius, mass, cut2, reference_mass; };
     std::vector<PairConst> pair_const_;
     bool pair_const_dirty_ = true;
     std::vector<Vec3> pos_at_build_;
@@ -202,6 +210,9 @@ private:
     std::vector<PendingPair> pending_pairs_;
     std::vector<PendingWall> pending_walls_;
     double build_skin_ = 0.0;
+    double initial_potential_ = 0.0;  // potential energy when the books were opened (J)
+    double max_gap_ = 0.0;             // largest adhesive interaction gap of any pair (m), set by validate()
+    double gravity_magnitude_ = 9.81;  // |g| (9.81 in a zero-g scene) for the constant adhesion model
 };
 
 }  // namespace yadeext::engine
