@@ -167,9 +167,8 @@ YE_HD inline ContactOutput evaluate_adhesive_contact(const PairParams& p, const 
 
 YE_HD inline ContactOutput evaluate_hertz_contact(const PairParams& p, const ContactState& s, ContactHistory& h) {
     ContactOutput out;
-    const Vec3& n = s.normal;
     const HertzResult el = hertz_normal(p.hertz, s.effective_radius, s.overlap);
-    const double vn = dot(s.rel_velocity, n);  // < 0 approaching
+    const double vn = dot(s.rel_velocity, s.normal);  // < 0 approaching
     const double overlap_rate = -vn;
     const double cn = damping_coefficient(p.normal_damping, el.stiffness, s.effective_mass);
     double fn = el.force + cn * overlap_rate;
@@ -177,63 +176,10 @@ YE_HD inline ContactOutput evaluate_hertz_contact(const PairParams& p, const Con
     const double fdamp = fn - el.force;
     out.damping_dissipated = fdamp * overlap_rate * s.dt;
     out.normal_force = fn;
-
-    // Tangential spring.
-    const Vec3 vt = s.rel_velocity - vn * n;
     // S_t / S_n = 4 G*/E* is a pair constant: S_t = ratio * S_n avoids a second square root
-    const double kt = p.tangential_stiffness_ratio * el.stiffness;
-    const Vec3 old_force = rotate_into_tangent_plane(h.tangential_force, n);
-    const Vec3 trial = old_force - (kt * s.dt) * vt;
-    const FrictionResult fr = coulomb_limit(p.friction, trial, old_force, fn, (h.flags & kSliding) != 0u, kt);
-    h.tangential_force = fr.elastic_force;
-    h.flags = fr.sliding ? (h.flags | kSliding) : (h.flags & ~kSliding);
-    Vec3 ft = fr.elastic_force;
-    if (!fr.sliding && p.tangential_damping.factor > 0.0) {
-        // c_t = factor sqrt(S_t m*) = (factor_t/factor_n) sqrt(ratio) c_n
-        const double ct = cn * p.tangential_damping_ratio;
-        ft -= ct * vt;
-        // elastic + viscous may not exceed the static limit either (as EDEM caps the total)
-        const double cap = p.friction.static_coefficient * (fn > 0.0 ? fn : 0.0);
-        const double f2 = norm2(ft);
-        if (f2 > cap * cap) ft = (cap / std::sqrt(f2)) * ft;
-        out.damping_dissipated -= dot(ft - fr.elastic_force, vt) * s.dt;
-    }
-    out.friction_dissipated = fr.dissipated;
-
-    out.force_i = fn * n + ft;
-    const Vec3 nxft = cross(n, ft);
-    out.torque_i = (-s.lever_i) * nxft;
-    out.torque_j = (-s.lever_j) * nxft;
-
-    // Rolling resistance.
-    if (p.rolling.model != RollingModel::None) {
-        RollingInput ri;
-        ri.omega_i = s.omega_i;
-        ri.omega_j = s.omega_j;
-        ri.tangential_torque_i = out.torque_i;
-        ri.tangential_torque_j = out.torque_j;
-        ri.normal = n;
-        ri.normal_force = fn > 0.0 ? fn : 0.0;
-        ri.secant_stiffness = s.overlap > 0.0 ? el.force / s.overlap : 0.0;
-        ri.lever_i = s.lever_i;
-        ri.lever_j = s.lever_j;
-        ri.effective_radius = s.effective_radius;
-        ri.inv_inertia_i = s.inv_inertia_i;
-        ri.inv_inertia_j = s.inv_inertia_j;
-        ri.rolling_inertia = s.rolling_inertia;
-        ri.dt = s.dt;
-        bool at_limit = (h.flags & kRollingAtLimit) != 0u;
-        const RollingResult rr = rolling_resistance(p.rolling, ri, h.rolling_torque, at_limit);
-        h.flags = at_limit ? (h.flags | kRollingAtLimit) : (h.flags & ~kRollingAtLimit);
-        out.torque_i += rr.torque_i;
-        out.torque_j += rr.torque_j;
-        out.rolling_dissipated = rr.dissipated;
-        out.elastic_energy += rr.stored_energy;
-    }
-    if (s.want_energy) {
-        out.elastic_energy += el.energy;
-        if (kt > 0.0) out.elastic_energy += norm2(h.tangential_force) / (2.0 * kt);
-    }
+    const double secant = s.overlap > 0.0 ? el.force / s.overlap : 0.0;
+    tangential_and_rolling(p, s, h, vn, el.stiffness, cn, fn, fn, secant, out);
+    if (s.want_energy) out.elastic_energy += el.energy;
     return out;
 }
 
