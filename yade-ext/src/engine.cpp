@@ -205,7 +205,9 @@ void Engine::validate() {
     max_gap_ = pairs.max_interaction_gap(max_radius());
     // energy of lifting every sphere by 1/1000 of its radius: noise floor of the runaway check
     energy_floor_ = 0.0;
-    for (size_t i = 0; i < pos.size(); ++i) energy_floor_ += mass[i] * (norm(gravity) * radius[i] * 1e-3 + 1e-12);
+    // (|g| = 9.81 in a zero-g scene: the constant adhesion model still pulls with that weight)
+    const double gref = norm(gravity) > 0.0 ? norm(gravity) : 9.81;
+    for (size_t i = 0; i < pos.size(); ++i) energy_floor_ += mass[i] * (gref * radius[i] * 1e-3 + 1e-12);
     validated_ = true;
 }
 
@@ -850,9 +852,11 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     energy.rolling_dissipated += rd;
     energy.adhesion_dissipated += ad;
     energy.wall_work += ww;
+    last_step_external_work_ = std::fabs(ww);
     forces_valid_ = true;
     if (integrate) {
         energy.constraint_work += cw;
+        last_step_external_work_ += std::fabs(cw);
         max_displacement2_ = max_d2;
         if (diag) {
             energy.kinetic = ke;
@@ -893,6 +897,7 @@ void Engine::kick_drift(double h_kick, bool drift, bool diagnostics) {
         }
     }
     energy.constraint_work += cw;
+    last_step_external_work_ += std::fabs(cw);
     max_displacement2_ = max_d2;
     if (diagnostics) {
         energy.kinetic = ke;
@@ -915,7 +920,9 @@ void Engine::check_state(const char* where) {
     const double in_play = energy.kinetic + std::fabs(energy.elastic) + std::fabs(energy.wall_work) +
                            std::fabs(energy.constraint_work) + std::fabs(energy.potential - initial_potential_) +
                            std::fabs(energy.initial_total - initial_potential_);
-    if (energy.kinetic > energy_runaway_factor * std::max(available, 0.0) + energy_floor_ + 1e-3 * in_play) {
+    // the external work is booked with start-of-step forces: allow one step of it as timing slack
+    const double slack = energy_floor_ + 1e-3 * in_play + 2.0 * last_step_external_work_;
+    if (energy.kinetic > energy_runaway_factor * std::max(available, 0.0) + slack) {
         std::ostringstream os;
         os << "energy runaway at " << fmt_step(steps_done, time) << ": kinetic energy " << energy.kinetic
            << " J exceeds " << energy_runaway_factor << " x the energy available (" << available

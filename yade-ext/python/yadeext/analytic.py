@@ -517,3 +517,154 @@ def sphere_on_incline(m, R, angle, mu, E_eff=None, R_eff=None, g=9.81, mu_r=0.0,
     if E_eff is not None:
         out["overlap"] = float(equilibrium_overlap(m, R if R_eff is None else R_eff, E_eff, angle, g))
     return out
+
+
+# ---------------------------------------------------------------------------
+# JKR adhesion (Johnson, Kendall & Roberts 1971; Thornton & Ning 1998)
+# ---------------------------------------------------------------------------
+# Written directly from the two JKR relations in the contact radius a (Johnson 1985, sec. 5.5),
+#
+#     P(a)     = 4 E* a^3 / (3 R*) - sqrt(8 pi w E* a^3)          (force, > 0 repulsive)
+#     delta(a) = a^2 / R* - sqrt(2 pi w a / E*)                   (overlap, < 0 is a gap)
+#
+# with w the work of adhesion (J/m^2, = 2 gamma for like surfaces of surface energy gamma).  Only the
+# stable branch a >= a_c is used (d delta / da > 0 there).  Landmarks (closed form):
+#   displacement-controlled break: a_c^3 = pi w R*^2 / (8 E*), delta_c = -(3/4)(pi^2 w^2 R*/E*^2)^(1/3),
+#                                  P = -(5/6) pi w R*
+#   force-controlled pull-off:     a_f^3 = 9 pi w R*^2 / (8 E*), P = -(3/2) pi w R* (minimum of P)
+#   first contact (delta = 0):     a^3 = 2 pi w R*^2 / E*, P = -(4/3) pi w R*
+#   zero load:                     a_0^3 = 9 pi w R*^2 / (2 E*)
+# These helpers use SciPy root finding / quadrature on the a-parametrisation and do not share code
+# with the engine's closed forms (adhesion.hpp), so they are an independent reference.
+
+_JKR_CONTROLS = ("displacement", "force")
+
+
+def _jkr_check_control(control):
+    if control not in _JKR_CONTROLS:
+        raise ValueError(f"control = {control!r}; allowed: {_JKR_CONTROLS}")
+
+
+def jkr_force_from_radius(a, w, R_eff, E_eff):
+    """JKR force P(a) [N] (> 0 repulsive) for contact radius ``a`` [m]."""
+    a = np.asarray(a, dtype=float)
+    return 4.0 * E_eff * a ** 3 / (3.0 * R_eff) - np.sqrt(8.0 * math.pi * w * E_eff * a ** 3)
+
+
+def jkr_overlap_from_radius(a, w, R_eff, E_eff):
+    """JKR overlap delta(a) [m] (< 0: the surfaces are apart at the axis) for contact radius ``a`` [m]."""
+    a = np.asarray(a, dtype=float)
+    return a ** 2 / R_eff - np.sqrt(2.0 * math.pi * w * a / E_eff)
+
+
+def jkr_break_radius(w, R_eff, E_eff, control="displacement"):
+    """Contact radius [m] at which an attached JKR contact breaks on retreat: a_c (end of the stable
+    branch, displacement control) or a_f (minimum of P, force control)."""
+    _jkr_check_control(control)
+    k = 1.0 if control == "displacement" else 9.0
+    return (k * math.pi * w * R_eff ** 2 / (8.0 * E_eff)) ** (1.0 / 3.0)
+
+
+def jkr_contact_radius_at_zero_overlap(w, R_eff, E_eff):
+    """Contact radius [m] on the stable branch at delta = 0 (where the contact forms): (2 pi w R*^2/E*)^(1/3)."""
+    return (2.0 * math.pi * w * R_eff ** 2 / E_eff) ** (1.0 / 3.0)
+
+
+def jkr_pulloff_force(w, R_eff):
+    """Force-controlled pull-off force magnitude F_c = (3/2) pi w R* [N] (JKR 1971)."""
+    return 1.5 * math.pi * w * R_eff
+
+
+def jkr_break_overlap(w, R_eff, E_eff, control="displacement"):
+    """Overlap [m] (negative) at which the contact breaks on retreat:
+    displacement control delta_c = -(3/4)(pi^2 w^2 R*/E*^2)^(1/3); force control
+    delta_f = -(3 pi^2 w^2 R* / (64 E*^2))^(1/3)."""
+    _jkr_check_control(control)
+    if control == "displacement":
+        return -0.75 * (math.pi ** 2 * w ** 2 * R_eff / E_eff ** 2) ** (1.0 / 3.0)
+    return -(3.0 * math.pi ** 2 * w ** 2 * R_eff / (64.0 * E_eff ** 2)) ** (1.0 / 3.0)
+
+
+def jkr_break_force(w, R_eff, control="displacement"):
+    """Signed force [N] at the break point: -(5/6) pi w R* (displacement), -(3/2) pi w R* (force)."""
+    _jkr_check_control(control)
+    return (-5.0 / 6.0 if control == "displacement" else -1.5) * math.pi * w * R_eff
+
+
+def jkr_radius_from_overlap(delta, w, R_eff, E_eff):
+    """Contact radius [m] on the stable branch for overlap ``delta`` >= delta_c (scalar; brentq)."""
+    from scipy.optimize import brentq
+
+    ac = jkr_break_radius(w, R_eff, E_eff, "displacement")
+    dc = float(jkr_overlap_from_radius(ac, w, R_eff, E_eff))
+    if delta < dc * (1.0 + 1e-12):
+        raise ValueError(f"overlap {delta!r} is below the end of the stable branch {dc!r}")
+    if delta <= dc:  # within rounding of delta_c
+        return ac
+    hi = max(2.0 * ac, math.sqrt(R_eff * max(delta, 0.0)) * 2.0 + ac)
+    while float(jkr_overlap_from_radius(hi, w, R_eff, E_eff)) < delta:
+        hi *= 2.0
+    return brentq(lambda a: float(jkr_overlap_from_radius(a, w, R_eff, E_eff)) - delta, ac, hi,
+                  xtol=1e-18 * ac, rtol=1e-15, maxiter=500)
+
+
+def jkr_force(delta, w, R_eff, E_eff):
+    """JKR force [N] on the stable branch for overlap ``delta`` >= delta_c (scalar)."""
+    return float(jkr_force_from_radius(jkr_radius_from_overlap(delta, w, R_eff, E_eff), w, R_eff, E_eff))
+
+
+def jkr_loop_energy(w, R_eff, E_eff, control="displacement"):
+    """Energy lost in one quasi-static approach-separation cycle [J] = area of the JKR hysteresis loop.
+
+    No force on approach until delta = 0, where the force jumps onto the stable branch; the branch is
+    followed (path independent, so the depth of the cycle does not matter) until the break (a_c or
+    a_f), where the force drops to zero. The loop area is therefore
+        Delta E = integral_{delta_break}^{0} (-P) d(delta) = integral_{a_break}^{a(0)} -P(a) delta'(a) da,
+    evaluated by quadrature (Thornton & Ning 1998 quote W_s ~ 0.935 F_c |delta_c| for displacement control).
+    """
+    from scipy.integrate import quad
+
+    _jkr_check_control(control)
+    ab = jkr_break_radius(w, R_eff, E_eff, control)
+    a0 = jkr_contact_radius_at_zero_overlap(w, R_eff, E_eff)
+
+    def integrand(a):
+        dda = 2.0 * a / R_eff - 0.5 * math.sqrt(2.0 * math.pi * w / (E_eff * a))
+        return -float(jkr_force_from_radius(a, w, R_eff, E_eff)) * dda
+
+    val, _ = quad(integrand, ab, a0, epsabs=0.0, epsrel=1e-13, limit=200)
+    return val
+
+
+def jkr_sticking_velocity(w, R_eff, E_eff, m_eff, control="displacement"):
+    """Critical relative normal impact velocity [m/s] below which two elastic JKR bodies stick, with no
+    other dissipation (Thornton & Ning 1998, elastic limit): the contact forms at delta = 0 without a loss
+    and follows the conservative branch, so it separates only if the incident kinetic energy pays for the
+    hysteresis loop, 1/2 m* v_s^2 = Delta E (jkr_loop_energy):
+        v_s = sqrt(2 Delta E / m*) = 1.0348 (F_c^5 / (E*^2 R* m*^3))^(1/6),  F_c = (3/2) pi w R*
+    (displacement control, Delta E = 0.9355 F_c |delta_c|). For a sphere on a wall (m* = 4/3 pi rho R^3,
+    R* = R) this is 1.840 (w^5 / (rho^3 E*^2 R^5))^(1/6)."""
+    return math.sqrt(2.0 * jkr_loop_energy(w, R_eff, E_eff, control) / m_eff)
+
+
+def jkr_rebound_ratio(v0, w, R_eff, E_eff, m_eff, control="displacement"):
+    """Rebound/incident relative normal speed of an elastic JKR impact above sticking:
+    sqrt(1 - (v_s/v0)^2) (energy balance with the loop energy); 0 below v_s."""
+    vs = jkr_sticking_velocity(w, R_eff, E_eff, m_eff, control)
+    return math.sqrt(1.0 - (vs / v0) ** 2) if v0 > vs else 0.0
+
+
+__all__ += [
+    "jkr_force_from_radius",
+    "jkr_overlap_from_radius",
+    "jkr_break_radius",
+    "jkr_contact_radius_at_zero_overlap",
+    "jkr_pulloff_force",
+    "jkr_break_overlap",
+    "jkr_break_force",
+    "jkr_radius_from_overlap",
+    "jkr_force",
+    "jkr_loop_energy",
+    "jkr_sticking_velocity",
+    "jkr_rebound_ratio",
+]

@@ -14,7 +14,14 @@ What is built
   parity="yade" forces "yade" (Thornton 2013 polynomial, total normal force clipped at
   >= 0, as Ip2_FrictMat_FrictMat_MindlinPhys + Law2_ScGeom_MindlinPhys_Mindlin) for every
   pair; parity=None uses the ``damping_model`` argument (default "edem", the Scene default).
-  Tangential damping is on (YADE: es = en, no shear damping while sliding; ours the same);
+  Tangential damping is on (YADE: es = en, no shear damping while sliding; ours the same).
+  An interaction's adhesion block {"model": "dmt", "surface_energy": gamma} becomes
+  ``set_interaction(adhesion_model="dmt", surface_energy=gamma,
+  surface_energy_convention="per_surface")`` (w = 2 gamma, F_ad = 4 pi R* gamma, as YADE's
+  gamma); {"model": "jkr", ...} likewise (adhesion_model="jkr", break under displacement
+  control; parity=None only, YADE has no JKR).  The engine refuses damping "edem" with adhesion: with parity=None and
+  damping_model=None an adhesive pair gets "exact" (the others "edem"); an explicit
+  damping_model="edem" on an adhesive pair raises ValueError;
 * spheres with their velocities, angular velocities and blocked DOFs (``block_dofs``).  A
   sphere with "xyzXYZ" blocked gets the other body's mass as the contact's effective mass,
   as YADE's non-dynamic body does;
@@ -37,11 +44,11 @@ What is built
   check), gravity = desc["gravity"], integrator leapfrog (velocity_verlet only without
   parity), ``threads`` OpenMP threads.
 
-Unsupported (raise UnsupportedPhysicsError, a ValueError): any adhesion key other than
-adhesion_model "none" (the native engine has no adhesion).  With parity="yade" also what
-YADE's runner refuses (friction_dynamic != friction_static, rolling_model "A"/"C"), since
-the parity scene must be the one YADE runs; without parity these run natively (rolling
-damping 0).
+Unsupported (raise UnsupportedPhysicsError, a ValueError): any flat adhesion key other than
+adhesion_model "none" (not mapped; use the "adhesion" block).  With parity="yade" also what
+YADE's runner refuses (friction_dynamic != friction_static, rolling_model "A"/"C", DMT on
+only some pairs or with per-pair surface energies), since the parity scene must be the one
+YADE runs; without parity these run natively (rolling damping 0).
 
 Timing conventions (identical to yade_runner's, frame for frame)
 ----------------------------------------------------------------
@@ -118,8 +125,9 @@ def _check_native_supported(desc, parity):
         for k in sd.ADHESION_KEYS:
             if k in it and not (k == "adhesion_model" and it[k] == "none"):
                 raise UnsupportedPhysicsError(
-                    "interactions[%d] %s: adhesion key %r=%r is not supported by the native "
-                    "engine (no adhesion model); remove it" % (i, it["materials"], k, it[k]))
+                    "interactions[%d] %s: flat adhesion key %r=%r is not mapped by the "
+                    "native runner; give DMT as the block \"adhesion\": {\"model\": "
+                    "\"dmt\", \"surface_energy\": gamma}" % (i, it["materials"], k, it[k]))
     if parity == "yade":
         try:
             check_supported(desc)
@@ -135,6 +143,7 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
         raise ValueError("parity must be one of %s, got %r" % (list(PARITY_MODES), parity))
     desc = sd.validate(desc)
     _check_native_supported(desc, parity)
+    damping_model_arg = damping_model
     if parity == "yade":
         if damping_model not in (None, "yade"):
             raise ValueError("parity='yade' uses damping_model 'yade' for every pair; got "
@@ -158,14 +167,24 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
     for m in desc["materials"]:
         scene.add_material(m["name"], density=m["density"], young_modulus=m["young_modulus"],
                            poisson_ratio=m["poisson_ratio"])
+    adhesive_damping = damping_model
+    if parity is None and damping_model_arg is None:
+        adhesive_damping = "exact"  # the engine refuses "edem" with adhesion
     for it in desc["interactions"]:
         a, b = it["materials"]
+        adh = sd.adhesion_of(it)
+        kw = {}
+        dm = damping_model
+        if adh["model"] in ("dmt", "jkr"):
+            kw = dict(adhesion_model=adh["model"], surface_energy=adh["surface_energy"],
+                      surface_energy_convention="per_surface")
+            dm = adhesive_damping
         scene.set_interaction(a, b, restitution=it["restitution"],
                               friction_static=it["friction_static"],
                               friction_dynamic=it["friction_dynamic"],
                               rolling_model=it["rolling_model"],
                               rolling_friction=it["rolling_friction"], rolling_damping=0.0,
-                              damping_model=damping_model, tangential_damping=True)
+                              damping_model=dm, tangential_damping=True, **kw)
     sp = desc["spheres"]
     n = len(sp["radii"])
     ids = scene.add_spheres(np.array(sp["centers"], dtype=float),
@@ -201,7 +220,7 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
     scene.threads = int(threads)
     scene.dt = desc["dt"]
     info = {"desc": desc, "parity": parity, "damping_model": damping_model,
-            "plane_mode": plane_mode, "wall_ids": wall_ids, "integrator": integrator}
+            "adhesive_damping_model": adhesive_damping, "plane_mode": plane_mode, "wall_ids": wall_ids, "integrator": integrator}
     return scene, info
 
 

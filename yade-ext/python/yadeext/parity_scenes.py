@@ -175,3 +175,287 @@ def all_scenes():
             "sphere_plane_impact": sphere_plane_impact(),
             "sphere_on_incline": sphere_on_incline(),
             "sphere_on_incline_blocked": sphere_on_incline(block_rotation=True)}
+
+
+# ------------------------------------------------------------------------------ DMT adhesion
+
+# a soft, "cohesive" test material: the DMT pull-off force is a sizeable fraction of the
+# contact forces at approach speeds of cm/s (for glass at these sizes it would be < 1%)
+SOFT = {"name": "soft", "density": 2600.0, "young_modulus": 1e7, "poisson_ratio": 0.3}
+
+
+def dmt_theory(radius_eff, e_eff, gamma, m_eff):
+    """DMT landmarks for R*, E*, per-surface gamma, m*: F_ad = 4 pi R* gamma (YADE's
+    adhesionForce, w = 2 gamma), the equilibrium overlap where Hertz = F_ad, the depth of the
+    potential well U(d) = (8/15) E* sqrt(R*) d^2.5 - F_ad d there (U_min = -0.6 F_ad d_eq),
+    the approach speed whose kinetic energy fills the well (v_well = sqrt(2 |U_min| / m*)),
+    and the small-oscillation period in the well (k = 1.5 kno sqrt(d_eq))."""
+    fad = 4.0 * math.pi * radius_eff * gamma
+    kno = 4.0 / 3.0 * e_eff * math.sqrt(radius_eff)
+    d_eq = (fad / kno) ** (2.0 / 3.0)
+    u_min = -0.6 * fad * d_eq
+    k_eq = 1.5 * kno * math.sqrt(d_eq)
+    return {"F_ad": fad, "kno": kno, "delta_eq": d_eq, "U_min": u_min,
+            "v_well": math.sqrt(2.0 * -u_min / m_eff),
+            "period_eq": 2.0 * math.pi * math.sqrt(m_eff / k_eq),
+            "R_eff": radius_eff, "E_eff": e_eff, "m_eff": m_eff, "gamma": gamma}
+
+
+def _dmt_inter(a, b, e, mu, gamma):
+    it = _inter(a, b, e, mu)
+    it["adhesion"] = {"model": "dmt", "surface_energy": gamma}
+    return it
+
+
+def dmt_two_sphere_approach(radius=1e-3, v=0.01, v_t=0.0, gamma=0.5, restitution=0.5,
+                            mu=0.3, material=None, gap=1e-6, periods=12.0,
+                            steps_per_period=400, dt=None):
+    """Two identical spheres approaching along x at +-v (relative 2v), optionally with a
+    tangential (y) relative speed 2 v_t, DMT adhesion with per-surface gamma, gravity 0.
+
+    Default (soft material, r = 1 mm, gamma = 0.5 J/m^2, relative 0.02 m/s): the approach
+    energy is below the DMT well depth, so the pair is captured and oscillates in the well
+    with decaying amplitude (the pull-off force F_ad = 3.1 mN against a peak of ~5 mN).
+    dt = equilibrium period / steps_per_period; the run covers the gap and `periods`
+    periods of the well."""
+    mat = dict(material or SOFT)
+    m = sphere_mass(radius, mat["density"])
+    th = dmt_theory(radius / 2.0, effective_modulus(mat, mat), gamma, m / 2.0)
+    if dt is None:
+        dt = th["period_eq"] / steps_per_period
+    t_total = gap / (2.0 * v) + periods * th["period_eq"]
+    x0 = radius + gap / 2.0
+    return {
+        "name": "dmt_two_sphere_approach",
+        "meta": {"dmt": th, "note": "head-on (plus tangential) approach, relative speed 2v"},
+        "gravity": [0.0, 0.0, 0.0], "dt": dt,
+        "materials": [mat],
+        "interactions": [_dmt_inter(mat["name"], mat["name"], restitution, mu, gamma)],
+        "spheres": {"centers": [[-x0, 0.0, 0.0], [x0, 0.0, 0.0]],
+                    "radii": [radius, radius], "materials": [mat["name"]] * 2,
+                    "velocities": [[v, v_t, 0.0], [-v, -v_t, 0.0]]},
+        "walls": [],
+        "run": {"steps": int(math.ceil(t_total / dt)), "record_every": 1},
+    }
+
+
+def dmt_sphere_wall_approach(radius=1e-3, v=0.01, gamma=0.5, restitution=0.5, mu=0.3,
+                             material=None, gap=1e-6, periods=12.0, steps_per_period=400,
+                             dt=None, half_size=0.01, gravity=0.0):
+    """A sphere moving at v (along -z) onto the plane z = 0 of the same material, DMT
+    adhesion with per-surface gamma.  The plane is fixed: R* = r (YADE's hertzian facet),
+    m* = m, F_ad = 4 pi r gamma.  gravity (>= 0, along -z) is off by default."""
+    mat = dict(material or SOFT)
+    m = sphere_mass(radius, mat["density"])
+    th = dmt_theory(radius, effective_modulus(mat, mat), gamma, m)
+    if dt is None:
+        dt = th["period_eq"] / steps_per_period
+    t_total = gap / v + periods * th["period_eq"]
+    return {
+        "name": "dmt_sphere_wall_approach",
+        "meta": {"dmt": th},
+        "gravity": [0.0, 0.0, -gravity], "dt": dt,
+        "materials": [mat],
+        "interactions": [_dmt_inter(mat["name"], mat["name"], restitution, mu, gamma)],
+        "spheres": {"centers": [[0.0, 0.0, radius + gap]], "radii": [radius],
+                    "materials": [mat["name"]], "velocities": [[0.0, 0.0, -v]]},
+        "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0],
+                   "material": mat["name"], "half_size": half_size}],
+        "run": {"steps": int(math.ceil(t_total / dt)), "record_every": 1},
+    }
+
+
+def column_packing(n, radius, polydispersity=0.1, column_radius=None, gap=0.1, seed=0,
+                   z0=0.0):
+    """n sphere centres and radii on a jittered simple-cubic lattice filling a vertical
+    column (a cylinder about the z axis) from z0 upwards, no two spheres touching.
+
+    Radii uniform in radius*(1 +- polydispersity); lattice spacing 2 r_max (1 + gap), each
+    centre jittered by up to +-gap r_max/2 per axis (the spheres stay apart); lattice sites
+    inside the cylinder of radius column_radius (default: sized for a column about as tall
+    as it is wide).  Deterministic for a given seed (numpy default_rng)."""
+    import numpy as np
+    rng = np.random.default_rng(seed)
+    rmax = radius * (1.0 + polydispersity)
+    a = 2.0 * rmax * (1.0 + gap)
+    if column_radius is None:
+        # area pi Rc^2 / a^2 sites per layer; height ~ 2 Rc  ->  n ~ 2 pi Rc^3 / a^3
+        column_radius = a * (n / (2.0 * math.pi)) ** (1.0 / 3.0)
+    m = int(math.ceil(column_radius / a))
+    sites = [(i * a, j * a) for i in range(-m, m + 1) for j in range(-m, m + 1)
+             if (i * a) ** 2 + (j * a) ** 2 <= (column_radius - 0.5 * a) ** 2]
+    if not sites:
+        raise ValueError("column_radius too small for one lattice site")
+    layers = int(math.ceil(n / len(sites)))
+    pts = [(x, y, z0 + rmax * (1.0 + gap) + k * a) for k in range(layers) for (x, y) in sites][:n]
+    c = np.array(pts) + rng.uniform(-0.5, 0.5, (n, 3)) * gap * rmax
+    r = radius * (1.0 + rng.uniform(-polydispersity, polydispersity, n))
+    return c, r, column_radius
+
+
+def column_random(n, radius, polydispersity=0.1, column_radius=None, solid_fraction=0.25,
+                  gap=0.02, seed=0, z0=0.0, max_tries=1000000):
+    """n sphere centres and radii placed at random, without touching (surface gaps >= gap
+    r_max), in a vertical cylinder of radius column_radius about the z axis from z0 up
+    (random sequential addition, a disordered loose column of the given solid fraction).
+
+    Radii uniform in radius*(1 +- polydispersity).  column_radius default: a column twice
+    as tall as wide.  Deterministic for a given seed (numpy default_rng)."""
+    import numpy as np
+    rng = np.random.default_rng(seed)
+    r = radius * (1.0 + rng.uniform(-polydispersity, polydispersity, n))
+    vol = float(np.sum(4.0 / 3.0 * math.pi * r ** 3)) / solid_fraction
+    if column_radius is None:
+        column_radius = (vol / (4.0 * math.pi)) ** (1.0 / 3.0)   # height = 4 Rc
+    height = vol / (math.pi * column_radius ** 2)
+    rmax = float(r.max())
+    c = np.empty((n, 3))
+    k = tries = 0
+    while k < n:
+        tries += 1
+        if tries > max_tries:
+            raise RuntimeError("column_random: could not place %d spheres (placed %d); "
+                               "lower solid_fraction" % (n, k))
+        ri = r[k]
+        rr = (column_radius - ri) * math.sqrt(rng.uniform())
+        ph = rng.uniform(0.0, 2.0 * math.pi)
+        p = np.array([rr * math.cos(ph), rr * math.sin(ph),
+                      z0 + ri + gap * rmax + rng.uniform() * (height - 2.0 * ri)])
+        if k:
+            d = np.linalg.norm(c[:k] - p, axis=1) - r[:k] - ri
+            if d.min() < gap * rmax:
+                continue
+        c[k] = p
+        k += 1
+    return c, r, column_radius
+
+
+def bond_number(gamma, radius, density, g=9.81):
+    """Granular Bond number of equal spheres with DMT adhesion: Bo = F_ad / (m g) with
+    F_ad = 4 pi R* gamma, R* = r/2: Bo = 3 gamma / (2 rho g r^2)."""
+    return 3.0 * gamma / (2.0 * density * g * radius ** 2)
+
+
+def gamma_for_bond_number(bo, radius, density, g=9.81):
+    return bo * 2.0 * density * g * radius ** 2 / 3.0
+
+
+PILE_MATERIAL = {"name": "grain", "density": 2600.0, "young_modulus": 1e8,
+                 "poisson_ratio": 0.3}
+
+
+def rough_floor(radius, extent, z0=0.0, gap=0.02):
+    """Centres of a hexagonal layer of touching-free spheres of radius `radius` (spacing
+    2 radius (1 + gap)) resting on the plane z = z0, covering the disc |xy| <= extent."""
+    import numpy as np
+    a = 2.0 * radius * (1.0 + gap)
+    m = int(math.ceil(extent / a)) + 1
+    pts = []
+    for j in range(-2 * m, 2 * m + 1):
+        y = j * a * math.sqrt(3.0) / 2.0
+        for i in range(-m - 1, m + 2):
+            x = (i + 0.5 * (j % 2)) * a
+            if x * x + y * y <= extent * extent:
+                pts.append((x, y, z0 + radius))
+    return np.array(pts)
+
+
+def dmt_pile(n=500, radius=5e-3, bond=2.0, mu=0.5, restitution=0.3, polydispersity=0.1,
+             seed=0, dt=2e-5, duration=1.0, record_every=None, material=None, g=9.81,
+             floor_half_size=None, rough=None, column_radius=None, block_rotation=False,
+             packing="random"):
+    """A cohesive heap: n spheres generated in a free-standing column (column_packing) on a
+    floor plane z = 0 (same material), released from rest under gravity; they fall,
+    collapse and settle into a heap.  DMT adhesion on every pair (sphere-sphere and
+    sphere-floor) with the per-surface gamma that gives the Bond number `bond` for the
+    mean radius (bond_number()).  Frames every record_every steps (default: 10 frames)."""
+    mat = dict(material or PILE_MATERIAL)
+    z0 = 0.0 if rough is None else 2.0 * radius
+    if packing == "random":
+        c, r, rc = column_random(n, radius, polydispersity, seed=seed, z0=z0,
+                                 column_radius=column_radius)
+    else:
+        c, r, rc = column_packing(n, radius, polydispersity, seed=seed, z0=z0,
+                                  column_radius=column_radius)
+    blocked = ["XYZ" if block_rotation else ""] * n
+    if rough is not None:  # a layer of fixed spheres glued to the floor, out to `rough`
+        import numpy as np
+        cf = rough_floor(radius, rough)
+        c = np.vstack([c, cf])
+        r = np.concatenate([r, np.full(len(cf), radius)])
+        blocked += ["xyzXYZ"] * len(cf)
+    gamma = gamma_for_bond_number(bond, radius, mat["density"], g)
+    steps = int(round(duration / dt))
+    if record_every is None:
+        record_every = max(1, steps // 10)
+    if floor_half_size is None:
+        floor_half_size = max(0.5, 20.0 * rc)
+    return {
+        "name": "dmt_pile",
+        "meta": {"bond_number": bond, "gamma": gamma, "column_radius": rc, "n_mobile": n,
+                 "column_height": float(c[:, 2].max() + r.max()), "seed": seed,
+                 "dmt_pair": dmt_theory(radius / 2.0, effective_modulus(mat, mat), gamma,
+                                        sphere_mass(radius, mat["density"]) / 2.0)},
+        "gravity": [0.0, 0.0, -g], "dt": dt,
+        "materials": [mat],
+        "interactions": [_dmt_inter(mat["name"], mat["name"], restitution, mu, gamma)],
+        "spheres": {"centers": c.tolist(), "radii": r.tolist(),
+                    "materials": [mat["name"]] * len(r), "blocked_dofs": blocked},
+        "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0],
+                   "material": mat["name"], "half_size": floor_half_size}],
+        "run": {"steps": steps, "record_every": record_every},
+    }
+
+
+def heap_angle(centers, radii, base=0.0, sectors=8, bin_width=None, band=(0.2, 0.8),
+               center=None):
+    """Angle of repose [deg] of a heap from the fit of its outer free surface.
+
+    centers (N, 3), radii (N,): the heap's (mobile) spheres; base: the height of the floor
+    the heap stands on.  Method:
+      1. axis: the vertical through the spheres' mean (x, y) (or `center`);
+      2. surface: the plane is cut into `sectors` azimuthal sectors and radial bins of
+         width bin_width (default: the mean diameter); in each (sector, bin) cell the
+         surface height is the highest sphere top z + r;
+      3. the heap height H is the largest cell height above base; the cells whose height
+         above base lies in band[0] H .. band[1] H (the flank: neither the crest nor the
+         toe) are pooled, and h = a - tan(theta) rho is fitted by least squares
+         (rho = the cell's mean radial distance of its top sphere);
+      4. angle = atan(tan(theta)).  The spread of the per-sector fits is returned as a
+         measure of the heap's own azimuthal scatter.
+    Returns a dict: angle_deg, angle_sectors_deg (per-sector fits, NaN where a sector has
+    fewer than 3 flank cells), scatter_deg (their standard deviation), height, n_cells,
+    center."""
+    import numpy as np
+    x = np.asarray(centers, dtype=float)
+    r = np.asarray(radii, dtype=float)
+    if bin_width is None:
+        bin_width = 2.0 * float(r.mean())
+    c = x[:, :2].mean(axis=0) if center is None else np.asarray(center, dtype=float)
+    dx = x[:, 0] - c[0]
+    dy = x[:, 1] - c[1]
+    rho = np.hypot(dx, dy)
+    top = x[:, 2] + r - base
+    sec = np.floor((np.arctan2(dy, dx) + math.pi) / (2.0 * math.pi) * sectors).astype(int) % sectors
+    rb = np.floor(rho / bin_width).astype(int)
+    cells = {}
+    for i in range(len(r)):
+        k = (sec[i], rb[i])
+        if k not in cells or top[i] > top[cells[k]]:
+            cells[k] = i
+    idx = np.array(list(cells.values()))
+    keys = np.array(list(cells.keys()))
+    h = top[idx]
+    H = float(h.max())
+    flank = (h >= band[0] * H) & (h <= band[1] * H)
+
+    def fit(mask):
+        if mask.sum() < 3:
+            return float("nan")
+        A = np.vstack([np.ones(mask.sum()), rho[idx][mask]]).T
+        coef = np.linalg.lstsq(A, h[mask], rcond=None)[0]
+        return math.degrees(math.atan(-coef[1]))
+    per = np.array([fit(flank & (keys[:, 0] == s)) for s in range(sectors)])
+    return {"angle_deg": fit(flank), "angle_sectors_deg": per.tolist(),
+            "scatter_deg": float(np.nanstd(per)), "height": H,
+            "n_cells": int(flank.sum()), "center": c.tolist()}

@@ -7,7 +7,8 @@ A scene is a plain JSON-able dict; no engine is imported here.  Format::
                     "poisson_ratio": 0.2}],
      "interactions": [{"materials": ["glass", "glass"], "restitution": 0.5,
                        "friction_static": 0.3, "friction_dynamic": 0.3,
-                       "rolling_model": "none", "rolling_friction": 0.0}],
+                       "rolling_model": "none", "rolling_friction": 0.0,
+                       "adhesion": {"model": "dmt", "surface_energy": 0.5}}],  # optional
      "spheres": {"centers": [[x, y, z], ...], "radii": [...],
                  "materials": ["glass", ...],
                  "velocities": [[vx, vy, vz], ...],          # optional, default 0
@@ -27,7 +28,18 @@ Conventions (SI units throughout):
     rolling_friction must be 0 when rolling_model is "none".
   * Adhesion: the optional interaction keys listed in ADHESION_KEYS are part of the
     neutral format (for engines that have adhesion); "adhesion_model" is one of
-    ADHESION_MODELS.
+    ADHESION_MODELS.  Neither runner maps these flat keys (both raise
+    UnsupportedPhysicsError for anything but adhesion_model "none").
+  * Adhesion block (mapped by both runners): an interaction may carry
+        "adhesion": {"model": "dmt", "surface_energy": gamma}
+    model is one of ADHESION_BLOCK_MODELS ("none", "dmt", "jkr"); "dmt" and "jkr" need
+    surface_energy gamma > 0 [J/m^2], the energy of ONE free surface (work of adhesion
+    w = 2 gamma; YADE's Ip2_FrictMat_FrictMat_MindlinPhys.gamma, EDEM's and LAMMPS's
+    convention), so the DMT pull-off force is F_ad = 4 pi R* gamma = 2 pi R* w (JKR:
+    1.5 pi w R* = 3 pi gamma R*).  YADE runs "dmt" only (it has no JKR).  {"model":
+    "none"} is the same as no block.  The block and the flat keys (other than
+    adhesion_model "none") are mutually exclusive.  Normalised output always has the
+    block: {"model": "none"} or {"model": ..., "surface_energy": float}.
   * Every pair of materials that can meet (sphere-sphere, sphere-wall) needs exactly
     one "interactions" entry (order of the two names is irrelevant).
   * A plane wall is a finite square of half-width half_size centred on "point",
@@ -46,19 +58,24 @@ import math
 import numbers
 
 __all__ = ["validate", "load", "loads", "dump", "dumps", "material_pairs_needed",
-           "interaction_for", "ADHESION_KEYS", "ADHESION_MODELS", "ROLLING_MODELS"]
+           "interaction_for", "ADHESION_KEYS", "ADHESION_MODELS", "ADHESION_BLOCK_MODELS",
+           "ROLLING_MODELS", "adhesion_of"]
 
 ROLLING_MODELS = ("none", "A", "C")
 ADHESION_MODELS = ("none", "constant", "linear", "jkr", "dmt")
 # optional numeric adhesion parameters (all >= 0)
 ADHESION_KEYS = ("adhesion_model", "surface_energy", "adhesive_distance",
                  "adhesive_fraction", "cohesion_energy_density")
+# models of the per-interaction "adhesion" block, and the keys each one takes
+ADHESION_BLOCK_MODELS = ("none", "dmt", "jkr")
+_ADHESION_BLOCK_KEYS = {"none": {"model"}, "dmt": {"model", "surface_energy"},
+                        "jkr": {"model", "surface_energy"}}
 
 _TOP_KEYS = {"gravity", "dt", "materials", "interactions", "spheres", "walls", "run",
              "name", "meta"}
 _MAT_KEYS = {"name", "density", "young_modulus", "poisson_ratio"}
 _INTER_KEYS = {"materials", "restitution", "friction_static", "friction_dynamic",
-               "rolling_model", "rolling_friction"} | set(ADHESION_KEYS)
+               "rolling_model", "rolling_friction", "adhesion"} | set(ADHESION_KEYS)
 _SPH_KEYS = {"centers", "radii", "materials", "velocities", "angular_velocities",
              "blocked_dofs"}
 _PLANE_KEYS = {"type", "point", "normal", "material", "half_size"}
@@ -238,6 +255,13 @@ def validate(desc):
                 o[k] = it[k]
             else:
                 o[k] = _num(it[k], f + "." + k, lo=0.0)
+        o["adhesion"] = _adhesion_block(it.get("adhesion", {"model": "none"}), f + ".adhesion")
+        if o["adhesion"]["model"] != "none":
+            flat = [k for k in ADHESION_KEYS
+                    if k in o and not (k == "adhesion_model" and o[k] == "none")]
+            if flat:
+                _err(f + ".adhesion", "cannot be combined with the flat adhesion key(s) %s; "
+                     "give the adhesion in one place" % flat)
         out["interactions"].append(o)
 
     # --- spheres
@@ -344,6 +368,30 @@ def validate(desc):
     out["run"] = {"steps": _int(run.get("steps", 1000), "run.steps", 0),
                   "record_every": _int(run.get("record_every", 1), "run.record_every", 1)}
     return out
+
+
+def _adhesion_block(a, field):
+    """Validate an interaction's "adhesion" block; return the normalised dict."""
+    a = _tolist(a)
+    if not isinstance(a, dict):
+        _err(field, "must be a dict such as {'model': 'dmt', 'surface_energy': 0.5}, got %r"
+             % (a,))
+    model = a.get("model")
+    if model not in ADHESION_BLOCK_MODELS:
+        _err(field + ".model", "must be one of %s, got %r (the flat adhesion_* keys name "
+             "the other models)" % (list(ADHESION_BLOCK_MODELS), model))
+    _check_keys(a, _ADHESION_BLOCK_KEYS[model], field)
+    if model == "none":
+        return {"model": "none"}
+    gamma = _num(_require(a, "surface_energy", field), field + ".surface_energy", lo=0.0,
+                 lo_open=True, rng="(0, +inf) J/m^2, per surface (w = 2 gamma)")
+    return {"model": model, "surface_energy": gamma}
+
+
+def adhesion_of(it):
+    """The normalised adhesion block of a (validated or raw) interaction entry."""
+    a = it.get("adhesion") if isinstance(it, dict) else None
+    return {"model": "none"} if a is None else _adhesion_block(a, "adhesion")
 
 
 def material_pairs_needed(desc):

@@ -33,11 +33,20 @@ What is built (YADE 2023.02a):
     InteractionLoop([Ig2_Sphere_Sphere_ScGeom, Ig2_Facet_Sphere_ScGeom(hertzian=True)],
     [Ip2_FrictMat_FrictMat_MindlinPhys(en=MatchMaker, es=MatchMaker, frictAngle=MatchMaker)],
     [Law2_ScGeom_MindlinPhys_Mindlin]), NewtonIntegrator(damping=0, gravity=g);
-    O.dt = desc["dt"] (no time-stepper).
+    O.dt = desc["dt"] (no time-stepper);
+  * DMT adhesion (interaction block {"model": "dmt", "surface_energy": gamma}):
+    Ip2_FrictMat_FrictMat_MindlinPhys(..., gamma=gamma), which sets adhesionForce =
+    4 pi R* gamma (gamma per surface, w = 2 gamma), and
+    Law2_ScGeom_MindlinPhys_Mindlin(includeAdhesion=True): Fn = kno uN^1.5 - adhesionForce
+    for uN >= 0, the contact erased at uN < 0, the viscous part capped at adhesionForce
+    under net tension, Coulomb limit tan(phi) (adhesionForce + |Fn|).  YADE's gamma is one
+    scalar of the Ip2 functor and includeAdhesion one flag of the law, so every material
+    pair that can meet must carry the same DMT block.
 
 Physics YADE lacks raises UnsupportedPhysicsError (never a substitute):
-friction_dynamic != friction_static, rolling_model "A" or "C", any adhesion key
-(except adhesion_model "none").
+friction_dynamic != friction_static, rolling_model "A" or "C", any flat adhesion key
+(except adhesion_model "none"; YADE has no JKR and no adhesive-distance model), and DMT
+on only some of the pairs that can meet or with different surface energies per pair.
 
 Output JSON::
 
@@ -50,7 +59,8 @@ Output JSON::
                                {"wall": w, "facet": f}, "body2": {...},
                                "normal_force": [..], "shear_force": [..],
                                "overlap": d, "normal": [..], "contact_point": [..],
-                               "is_sliding": bool}, ...]}, ...]}
+                               "is_sliding": bool, "adhesion_force": F_ad}, ...]}, ...],
+     "adhesion": {"gamma": ..., "includeAdhesion": bool}}
 
 Conventions (YADE's own, recorded in "conventions"): "normal" points from body1 to
 body2; normal_force and shear_force are the forces acting ON body2 (body1 gets the
@@ -90,7 +100,9 @@ YADE_PYPATH = os.environ.get("YADEEXT_YADE_PYPATH", "/usr/lib/x86_64-linux-gnu/y
 CONVENTIONS = {
     "normal": "unit vector from body1 towards body2 (for sphere-facet body1 is the facet)",
     "normal_force": "phys.normalForce: normal force on body2 incl. viscous damping "
-                    "(body1 gets the opposite); clipped to >= 0 along the normal",
+                    "(body1 gets the opposite); clipped to >= 0 along the normal without "
+                    "adhesion; with DMT elastic = kno uN^1.5 - adhesionForce (may be "
+                    "tensile), viscous part capped at adhesionForce under net tension",
     "shear_force": "phys.shearForce: tangential force on body2 (body1 gets the opposite)",
     "overlap": "geom.penetrationDepth (> 0 in contact)",
     "positions": "x(t), t = step*dt",
@@ -125,8 +137,36 @@ def check_supported(desc):
             if k in it and not (k == "adhesion_model" and it[k] == "none"):
                 raise UnsupportedPhysicsError(
                     "%s: adhesion key %r=%r is not supported by the YADE runner (YADE's "
-                    "Mindlin has only DMT via includeAdhesion/gamma and no JKR; no "
-                    "mapping is attempted)" % (f, k, it[k]))
+                    "Mindlin has only DMT via includeAdhesion/gamma and no JKR; give DMT as "
+                    "the block \"adhesion\": {\"model\": \"dmt\", \"surface_energy\": "
+                    "gamma})" % (f, k, it[k]))
+    yade_dmt_gamma(desc)
+
+
+def yade_dmt_gamma(desc):
+    """YADE's Ip2 gamma for a (validated) description: 0.0 without adhesion, else the one
+    per-surface energy that every pair that can meet carries.  Raises
+    UnsupportedPhysicsError for DMT on some pairs only or for differing energies (YADE's
+    gamma is a single scalar of Ip2_FrictMat_FrictMat_MindlinPhys)."""
+    blocks = {}
+    for a, b in sd.material_pairs_needed(desc):
+        it = sd.interaction_for(desc, a, b)
+        blocks[(a, b)] = sd.adhesion_of(it) if it is not None else {"model": "none"}
+    kinds = set(json.dumps(v, sort_keys=True) for v in blocks.values())
+    if not any(v["model"] != "none" for v in blocks.values()):
+        return 0.0
+    if len(kinds) != 1:
+        raise UnsupportedPhysicsError(
+            "adhesion differs between the material pairs that can meet (%s); YADE's "
+            "Ip2_FrictMat_FrictMat_MindlinPhys has one gamma and Law2_ScGeom_MindlinPhys_"
+            "Mindlin one includeAdhesion flag for all pairs"
+            % ", ".join("%s-%s: %s" % (a, b, v) for (a, b), v in sorted(blocks.items())))
+    blk = next(iter(blocks.values()))
+    if blk["model"] != "dmt":
+        raise UnsupportedPhysicsError(
+            "adhesion model %r is not available in YADE's Mindlin law (only DMT via "
+            "includeAdhesion/gamma; YADE has no JKR)" % blk["model"])
+    return float(blk["surface_energy"])
 
 
 # --------------------------------------------------------------------------------------
@@ -213,6 +253,7 @@ def build_scene(desc):
 
     desc = sd.validate(desc)
     check_supported(desc)
+    gamma = yade_dmt_gamma(desc)
     O.reset()
     mat_id = {}
     for m in desc["materials"]:
@@ -250,6 +291,10 @@ def build_scene(desc):
                for t in tris]
         wall_ids.append(ids)
 
+    ip2_kw, law_kw = {}, {}
+    if gamma > 0.0:  # DMT: adhesionForce = 4 pi R* gamma
+        ip2_kw["gamma"] = gamma
+        law_kw["includeAdhesion"] = True
     O.engines = [
         ForceResetter(),
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()]),
@@ -257,8 +302,9 @@ def build_scene(desc):
             [Ig2_Sphere_Sphere_ScGeom(), Ig2_Facet_Sphere_ScGeom(hertzian=True)],
             [Ip2_FrictMat_FrictMat_MindlinPhys(en=MatchMaker(matches=en_m),
                                                es=MatchMaker(matches=en_m),
-                                               frictAngle=MatchMaker(matches=fa_m))],
-            [Law2_ScGeom_MindlinPhys_Mindlin()]),
+                                               frictAngle=MatchMaker(matches=fa_m),
+                                               **ip2_kw)],
+            [Law2_ScGeom_MindlinPhys_Mindlin(**law_kw)]),
         NewtonIntegrator(damping=0.0, gravity=Vector3(*desc["gravity"])),
     ]
     O.dt = desc["dt"]
@@ -295,6 +341,7 @@ def record_frame(sphere_ids, body_map):
             "normal_force": _v(ph.normalForce), "shear_force": _v(ph.shearForce),
             "overlap": float(g.penetrationDepth), "normal": _v(g.normal),
             "contact_point": _v(g.contactPoint), "is_sliding": bool(ph.isSliding),
+            "adhesion_force": float(ph.adhesionForce),
         })
     contacts.sort(key=lambda c: (c["id1"], c["id2"]))
     return {"step": int(O.iter), "time": float(O.time), "positions": pos,
@@ -322,6 +369,9 @@ def run_in_yade(desc, threads=1):
             "dt": desc["dt"], "steps": steps, "record_every": every,
             "n_spheres": len(sphere_ids), "sphere_body_ids": sphere_ids,
             "wall_facet_body_ids": wall_ids, "wall_time_s": wall,
+            "adhesion": {"gamma": float(O.engines[2].physDispatcher.functors[0].gamma),
+                         "includeAdhesion": bool(O.engines[2].lawDispatcher.functors[0]
+                                                 .includeAdhesion)},
             "conventions": CONVENTIONS, "frames": frames}
 
 

@@ -210,6 +210,7 @@ private:
     std::vector<PendingPair> pending_pairs_;
     std::vector<PendingWall> pending_walls_;
     double build_skin_ = 0.0;
+    double last_step_external_work_ = 0.0;  // |wall + constraint work| of the last step (J)
     double initial_potential_ = 0.0;  // potential energy when the books were opened (J)
     double max_gap_ = 0.0;             // largest adhesive interaction gap of any pair (m), set by validate()
     double gravity_magnitude_ = 9.81;  // |g| (9.81 in a zero-g scene) for the constant adhesion model
