@@ -616,14 +616,6 @@ def _probe(model, v, blocked, gravity, frac=1.0):
     raise RuntimeError("the probe did not reach the plate")
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "engine: false 'energy runaway' in a zero-g scene with the constant model: a free sphere entering the "
-    "range at 1 mm/s (R 5 mm, rho 2600, E 1e7, d_a 1 mm, fraction 1, dt = 0.2 Rayleigh = 8.8e-5 s) aborts at "
-    "step 115 (kinetic 2.37e-9 J > 1.5 x available 1.49e-9 J). The kinetic energy, sampled at the half step, "
-    "already holds the whole first kick (F_a v dt + m (F_a dt/m)^2/2 = 1.7e-9 J) that the start-of-step "
-    "adhesive energy (-F_a s = -8e-10 J) does not show; the check's floor sum m (|g| r 1e-3 + 1e-12) is "
-    "~1e-15 J at |g| = 0 although the constant model pulls with the nominal 9.81. With g = -9.81 the floor "
-    "is 6.7e-8 J and the same run passes."))
 def test_runaway_check_zero_g_constant():
     assert _probe("constant", 1e-3, blocked=False, gravity=(0.0, 0.0, -G)) is None  # passes with gravity on
     msg = _probe("constant", 1e-3, blocked=False, gravity=(0.0, 0.0, 0.0))
