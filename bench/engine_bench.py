@@ -61,24 +61,30 @@ def say(msg):
 # ---------------------------------------------------------------------------- machine load
 def _cpu_jiffies():
     with open("/proc/stat") as f:
-        v = [int(x) for x in f.readline().split()[1:]]
-    idle = v[3] + (v[4] if len(v) > 4 else 0)
-    return sum(v[:8]), idle
+        v = [int(x) for x in f.readline().split()[1:]] + [0] * 8
+    return sum(v[:8]), v[3] + v[4], v[7]  # total, idle + iowait, steal (time the hypervisor gave away)
 
 
 class BusyMeter:
-    """Cores busy over a window (all processes) from /proc/stat; subtract our own CPU time."""
+    """Cores busy over a window from /proc/stat (all processes, plus hypervisor steal, which counts as
+    busy); the caller subtracts its own CPU time to get the cores that other work took."""
 
     def __init__(self):
-        self.t0, self.idle0 = _cpu_jiffies()
-        self.w0 = time.perf_counter()
+        self.t0, self.idle0, self.steal0 = _cpu_jiffies()
+
+    def _delta(self):
+        t1, idle1, steal1 = _cpu_jiffies()
+        total = t1 - self.t0
+        ncpu = os.cpu_count() or 1
+        if total <= 0:
+            return 0.0, 0.0
+        return ncpu * (total - (idle1 - self.idle0)) / total, ncpu * (steal1 - self.steal0) / total
 
     def busy_cores(self):
-        t1, idle1 = _cpu_jiffies()
-        total = t1 - self.t0
-        if total <= 0:
-            return 0.0
-        return (os.cpu_count() or 1) * (total - (idle1 - self.idle0)) / total
+        return self._delta()[0]
+
+    def steal_cores(self):
+        return self._delta()[1]
 
 
 def loadavg():
@@ -92,16 +98,30 @@ def wait_for_idle(a, label):
     while True:
         m = BusyMeter()
         time.sleep(1.0)
-        busy = m.busy_cores()
+        busy, steal = m._delta()
         la = loadavg()
         if busy < a.wait_idle or time.time() - t_start > a.max_wait:
             break
         say(f"[load] {label}: {busy:.2f} cores busy with other work (loadavg {la[0]:.2f}); waiting ...")
         time.sleep(4.0)
-    state = {"busy_cores_before": round(busy, 2), "loadavg_before": la,
+    state = {"busy_cores_before": round(busy, 2), "steal_cores_before": round(steal, 2), "loadavg_before": la,
              "waited_s": round(time.time() - t_start - 1.0, 1)}
-    say(f"[load] {label}: before timing {busy:.2f} cores busy, loadavg {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}")
+    say(f"[load] {label}: before timing {busy:.2f} cores busy ({steal:.2f} stolen by the hypervisor), loadavg {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}")
     return state
+
+
+def code_version():
+    """git HEAD, whether engine sources differ from it, and when the loaded native module was built."""
+    def git(*args):
+        try:
+            return subprocess.run(["git", "-C", ROOT, *args], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                  text=True, timeout=10).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+    so = getattr(getattr(ye, "scene")._yadeext, "__file__", "")
+    return {"git_head": git("rev-parse", "--short", "HEAD") or None,
+            "engine_sources_modified": bool(git("status", "--porcelain", "--untracked-files=no", "--", "yade-ext", "CMakeLists.txt")),
+            "module_built": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(os.path.getmtime(so))) if so else None}
 
 
 def rss_mb():
@@ -302,8 +322,9 @@ def time_native(c, r, lo, hi, v, threads, dt, steps, warmup, label, a, with_load
     s.run(steps=steps)
     wall = time.perf_counter() - t0
     cpu = time.process_time() - cpu0
-    busy = meter.busy_cores()
+    busy, steal = meter._delta()
     load.update({"other_cores": round(max(0.0, busy - cpu / wall), 2), "own_cores": round(cpu / wall, 2),
+                 "steal_cores": round(steal, 2),
                  "loadavg_after": loadavg()})
     n = len(r)
     psps = n * steps / wall
@@ -324,7 +345,7 @@ def time_yade(path, threads, dt, steps, warmup, label, a):
     proc = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
     ru1 = os.times()
-    busy = meter.busy_cores()
+    busy, steal = meter._delta()
     child_cpu = (ru1.children_user - ru0.children_user) + (ru1.children_system - ru0.children_system)
     if proc.returncode != 0:
         raise RuntimeError(f"YADE run failed (rc {proc.returncode}):\n{proc.stderr[-3000:]}")
@@ -333,7 +354,7 @@ def time_yade(path, threads, dt, steps, warmup, label, a):
     if res.get("threads") != threads:
         raise RuntimeError(f"YADE ran on {res.get('threads')} threads, asked for {threads}")
     load.update({"other_cores": round(max(0.0, busy - child_cpu / wall), 2),
-                 "own_cores": round(child_cpu / wall, 2), "loadavg_after": loadavg(),
+                 "own_cores": round(child_cpu / wall, 2), "steal_cores": round(steal, 2), "loadavg_after": loadavg(),
                  "note": "cores averaged over the whole YADE process (import, build, warm-up, run)"})
     res["load"] = load
     return res
@@ -381,7 +402,7 @@ def parse(argv=None):
     ap.add_argument("--max-scaling-s", type=float, default=240.0,
                     help="include N = 1e6 only if its estimated time is below this (default 240 s)")
     ap.add_argument("--wait-idle", type=float, default=None,
-                    help="wait before timing while other work keeps this many cores busy (default 0.5; --quick 99)")
+                    help="wait before timing while other work keeps this many cores busy (default 0.25; --quick 99)")
     ap.add_argument("--max-retries", type=int, default=None,
                     help="extra attempts per case when other work disturbed one (default 3; --quick 0)")
     ap.add_argument("--max-wait", type=float, default=120.0, help="longest wait for an idle machine per case [s]")
@@ -391,7 +412,7 @@ def parse(argv=None):
     a.warmup = a.warmup if a.warmup is not None else (20 if q else 200)
     a.n = a.n if a.n is not None else (600 if q else 5000)
     a.scaling_work = a.scaling_work if a.scaling_work is not None else (1e6 if q else 2.5e7)
-    a.wait_idle = a.wait_idle if a.wait_idle is not None else (99.0 if q else 0.5)
+    a.wait_idle = a.wait_idle if a.wait_idle is not None else (99.0 if q else 0.25)
     a.max_retries = a.max_retries if a.max_retries is not None else (0 if q else 3)
     a.thread_list = [int(x) for x in a.threads.split(",") if x.strip()]
     a.scaling_thread_list = [int(x) for x in a.scaling_threads.split(",") if x.strip()]
@@ -413,7 +434,7 @@ def main(argv=None):
     ncpu = os.cpu_count() or 1
     say(f"[bench] yade-ext {ye.__version__} vs YADE; {ncpu} CPUs, {mem_available_mb() / 1024:.1f} GiB available; "
         f"loadavg {' '.join(f'{x:.2f}' for x in loadavg())}")
-    result = {"n": a.n, "steps": a.steps, "warmup": a.warmup, "dt": a.dt, "repeat": a.repeat, "quick": a.quick,
+    result = {"code": code_version(), "n": a.n, "steps": a.steps, "warmup": a.warmup, "dt": a.dt, "repeat": a.repeat, "quick": a.quick,
               "cpus": ncpu}
 
     # (a) ------------------------------------------------------------------------------------------------
