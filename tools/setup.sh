@@ -49,5 +49,10 @@ jobs=$(nproc 2>/dev/null || echo 2)
 if [ ! -f build/CMakeCache.txt ]; then
   cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DPython3_EXECUTABLE=/usr/bin/python3 >/dev/null
 fi
-cmake --build build -j "$jobs" 2>&1 | grep -vE '^\[ *[0-9]+%\]|^(Consolidate|Scanning|Built target)' || true
+# quiet on success; on failure show the log and stop (a stale module must never be used)
+if ! cmake --build build -j "$jobs" > build/build.log 2>&1; then
+  tail -n 60 build/build.log >&2
+  echo "[setup] build failed (full log: build/build.log)" >&2
+  exit 1
+fi
 test -f yade-ext/python/yadeext/_yadeext.so || { echo "[setup] build failed: _yadeext.so missing" >&2; exit 1; }
