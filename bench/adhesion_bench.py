@@ -92,35 +92,8 @@ def uptime():
 
 
 # ---------------------------------------------------------------------------- packing and scenes
-def box_facets(lo, hi):
-    """The 10 triangles of an open-top box (floor z=lo[2], sides up to hi[2]), as bench/yade_step.py."""
-    x0, y0, z0 = lo
-    x1, y1, z1 = hi
-    quads = [
-        [(x0, y0, z0), (x1, y0, z0), (x1, y1, z0), (x0, y1, z0)],  # floor
-        [(x0, y0, z0), (x0, y1, z0), (x0, y1, z1), (x0, y0, z1)],  # -x
-        [(x1, y0, z0), (x1, y0, z1), (x1, y1, z1), (x1, y1, z0)],  # +x
-        [(x0, y0, z0), (x0, y0, z1), (x1, y0, z1), (x1, y0, z0)],  # -y
-        [(x0, y1, z0), (x1, y1, z0), (x1, y1, z1), (x0, y1, z1)],  # +y
-    ]
-    tris = []
-    for q in quads:
-        tris += [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]
-    return tris
-
-
-def box_mesh(lo, hi):
-    verts, tris, index = [], [], {}
-    for tri in box_facets(lo, hi):
-        row = []
-        for p in tri:
-            key = tuple(float(x) for x in p)
-            if key not in index:
-                index[key] = len(verts)
-                verts.append(key)
-            row.append(index[key])
-        tris.append(row)
-    return np.array(verts, dtype=float), np.array(tris, dtype=np.int64)
+# the same 10-triangle box as bench/engine and bench/yade_step.py (one definition, in engine_bench)
+from engine_bench import box_mesh  # noqa: E402
 
 
 def load_packing(n, seed):
