@@ -277,7 +277,8 @@ def run_native(desc, parity=None, damping_model=None, plane_mode=None, threads=1
                integrator="leapfrog"):
     """Run `desc` on the native engine; return a dict shaped like run_yade()'s output.
 
-    Keys: engine ("yadeext"), version, parity, damping_model, plane_mode, integrator,
+    Keys: engine ("yadeext"), version, parity, damping_model, adhesive_damping_model (the
+    model of the pairs with an adhesion block), plane_mode, integrator,
     threads, dt, steps, record_every, n_spheres, sphere_body_ids (= sphere indices),
     wall_ids, wall_time_s, conventions, frames.  Frames: see the module docstring (same
     timing and sign conventions as yade_runner; frames line up with YADE's by index).
@@ -302,7 +303,9 @@ def run_native(desc, parity=None, damping_model=None, plane_mode=None, threads=1
         frames.append(_record(scene, radii, prev))
     wall = time.perf_counter() - t0
     return {"engine": "yadeext", "version": __version__, "parity": parity,
-            "damping_model": info["damping_model"], "plane_mode": info["plane_mode"],
+            "damping_model": info["damping_model"],
+            "adhesive_damping_model": info["adhesive_damping_model"],
+            "plane_mode": info["plane_mode"],
             "integrator": integrator, "threads": int(scene.threads), "dt": desc["dt"],
             "steps": steps, "record_every": every, "n_spheres": len(radii),
             "sphere_body_ids": list(range(len(radii))), "wall_ids": info["wall_ids"],

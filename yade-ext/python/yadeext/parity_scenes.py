@@ -8,6 +8,17 @@
 plus elastic Hertz theory for the impacts (`hertz_impact_theory`), rigid-body theory for
 the incline (`incline_theory`) and Thornton's damping ratio (`thornton_betan`, what
 YADE's Ip2_FrictMat_FrictMat_MindlinPhys computes from en).
+
+DMT adhesion (interaction block {"adhesion": {"model": "dmt", "surface_energy": gamma}},
+gamma per surface, F_ad = 4 pi R* gamma as YADE's adhesionForce):
+
+  dmt_two_sphere_approach()   two soft 1 mm spheres meeting head-on (optionally obliquely)
+  dmt_sphere_wall_approach()  a soft 1 mm sphere meeting a plane
+  dmt_pile()                  a cohesive heap: a random loose column collapsing onto a rough
+                              floor (column_random, rough_floor), Bond number bond_number()
+
+with the DMT landmarks (`dmt_theory`) and an angle-of-repose estimate of a settled heap
+(`heap_angle`: equivalent-cone angle from the heap's moments, plus a free-surface fit).
 """
 
 import math
@@ -360,17 +371,31 @@ def rough_floor(radius, extent, z0=0.0, gap=0.02):
     return np.array(pts)
 
 
-def dmt_pile(n=500, radius=5e-3, bond=2.0, mu=0.5, restitution=0.3, polydispersity=0.1,
-             seed=0, dt=2e-5, duration=1.0, record_every=None, material=None, g=9.81,
-             floor_half_size=None, rough=None, column_radius=None, block_rotation=False,
+def dmt_pile(n=500, radius=5e-3, bond=2.0, mu=0.3, restitution=0.3, polydispersity=0.1,
+             seed=0, dt=2e-5, duration=0.5, record_every=None, material=None, g=9.81,
+             floor_half_size=None, rough="auto", column_radius=None, block_rotation=True,
              packing="random"):
-    """A cohesive heap: n spheres generated in a free-standing column (column_packing) on a
-    floor plane z = 0 (same material), released from rest under gravity; they fall,
-    collapse and settle into a heap.  DMT adhesion on every pair (sphere-sphere and
-    sphere-floor) with the per-surface gamma that gives the Bond number `bond` for the
-    mean radius (bond_number()).  Frames every record_every steps (default: 10 frames)."""
+    """A cohesive heap: n spheres placed at random (column_random, solid fraction 0.25) in a
+    free-standing column about twice as tall as wide, released from rest under gravity onto
+    a floor; they fall, collapse and settle into a heap (at rest by t ~ 0.45 s for n = 500).
+
+    DMT adhesion on every pair (sphere-sphere and sphere-floor) with the per-surface gamma
+    that gives the Bond number `bond` = F_ad/(m g) for the mean radius (bond_number():
+    Bo = 3 gamma/(2 rho g r^2)); mu = 0.3, restitution 0.3, E = 0.1 GPa (PILE_MATERIAL).
+    Floor: the plane z = 0 (half_size floor_half_size) and, with rough (the default "auto"
+    = 2.75 column radii, or a radius in m; None for none), a hexagonal layer of fixed
+    spheres (blocked "xyzXYZ", radius = `radius`, not touching each other) on it out to that
+    radius, which keeps the heap's foot from rolling and sliding away; the heap's spheres
+    come first in the description (meta["n_mobile"] of them), the floor's after.
+    block_rotation (default True) blocks the mobile spheres' rotations ("XYZ"): YADE's
+    Mindlin law has no rolling resistance that the native engine reproduces, and freely
+    rolling spheres spread into a mound 1-3 diameters high.  packing "lattice" uses
+    column_packing instead of column_random.  Frames every record_every steps (default: 10
+    frames)."""
     mat = dict(material or PILE_MATERIAL)
     z0 = 0.0 if rough is None else 2.0 * radius
+    if packing not in ("random", "lattice"):
+        raise ValueError("packing must be 'random' or 'lattice', got %r" % (packing,))
     if packing == "random":
         c, r, rc = column_random(n, radius, polydispersity, seed=seed, z0=z0,
                                  column_radius=column_radius)
@@ -380,6 +405,8 @@ def dmt_pile(n=500, radius=5e-3, bond=2.0, mu=0.5, restitution=0.3, polydispersi
     blocked = ["XYZ" if block_rotation else ""] * n
     if rough is not None:  # a layer of fixed spheres glued to the floor, out to `rough`
         import numpy as np
+        if rough == "auto":
+            rough = 2.75 * rc
         cf = rough_floor(radius, rough)
         c = np.vstack([c, cf])
         r = np.concatenate([r, np.full(len(cf), radius)])
@@ -409,32 +436,51 @@ def dmt_pile(n=500, radius=5e-3, bond=2.0, mu=0.5, restitution=0.3, polydispersi
 
 def heap_angle(centers, radii, base=0.0, sectors=8, bin_width=None, band=(0.2, 0.8),
                center=None):
-    """Angle of repose [deg] of a heap from the fit of its outer free surface.
+    """Angle of repose [deg] of a heap standing on a floor at height `base`: two estimates.
 
-    centers (N, 3), radii (N,): the heap's (mobile) spheres; base: the height of the floor
-    the heap stands on.  Method:
-      1. axis: the vertical through the spheres' mean (x, y) (or `center`);
-      2. surface: the plane is cut into `sectors` azimuthal sectors and radial bins of
-         width bin_width (default: the mean diameter); in each (sector, bin) cell the
-         surface height is the highest sphere top z + r;
-      3. the heap height H is the largest cell height above base; the cells whose height
-         above base lies in band[0] H .. band[1] H (the flank: neither the crest nor the
-         toe) are pooled, and h = a - tan(theta) rho is fitted by least squares
-         (rho = the cell's mean radial distance of its top sphere);
-      4. angle = atan(tan(theta)).  The spread of the per-sector fits is returned as a
-         measure of the heap's own azimuthal scatter.
-    Returns a dict: angle_deg, angle_sectors_deg (per-sector fits, NaN where a sector has
-    fewer than 3 flank cells), scatter_deg (their standard deviation), height, n_cells,
-    center."""
+    centers (N, 3), radii (N,): the heap's mobile spheres (those below `base`, fallen off
+    the floor, are left out).  Axis: the vertical through the volume-weighted mean (x, y)
+    of the spheres (or `center`).
+
+    "cone" (the primary estimate, used by the parity tests): the angle of the solid cone
+    that has the heap's first moments.  A solid cone of height H and base radius R_b on
+    z = base has <z - base> = H/4 and <rho^2> = 3 R_b^2 / 10 (rho = distance from the
+    axis), hence
+        tan(theta) = H / R_b = 4 <z - base> / sqrt(10 <rho^2> / 3),
+    the averages taken over the sphere centres weighted by volume (r^3).  It uses every
+    sphere, so it is insensitive to the few spheres that make up the crest and the free
+    surface; for a heap that is not a cone it is the equivalent-cone angle (a rounded crest
+    or a long toe lower it).
+
+    "surface" (a fit of the outer free surface, a diagnostic): the plane is cut into
+    `sectors` azimuthal sectors and radial bins of width bin_width (default: the mean
+    diameter); in each cell the surface height is the highest sphere top z + r - base; with
+    H the largest cell height, the cells between band[0] H and band[1] H (the flank:
+    neither the crest nor the toe) are pooled and h = a - tan(theta) rho is fitted by least
+    squares (rho of the cell's top sphere).  With a few hundred spheres it rests on ~50
+    cells and moves by several degrees between heaps that differ only microscopically.
+
+    Returns a dict: angle_deg (= cone_deg), cone_deg, surface_deg, surface_sectors_deg
+    (per-sector surface fits, NaN where a sector has fewer than 3 flank cells),
+    surface_scatter_deg (their standard deviation), height (largest cell height above
+    base), n_spheres (used), center."""
     import numpy as np
     x = np.asarray(centers, dtype=float)
     r = np.asarray(radii, dtype=float)
+    keep = x[:, 2] > base
+    x, r = x[keep], r[keep]
+    w = r ** 3
     if bin_width is None:
         bin_width = 2.0 * float(r.mean())
-    c = x[:, :2].mean(axis=0) if center is None else np.asarray(center, dtype=float)
+    c = (x[:, :2] * w[:, None]).sum(axis=0) / w.sum() if center is None \
+        else np.asarray(center, dtype=float)
     dx = x[:, 0] - c[0]
     dy = x[:, 1] - c[1]
     rho = np.hypot(dx, dy)
+    zc = float(np.average(x[:, 2] - base, weights=w))
+    r2 = float(np.average(rho ** 2, weights=w))
+    cone = math.degrees(math.atan(4.0 * zc / math.sqrt(10.0 * r2 / 3.0)))
+
     top = x[:, 2] + r - base
     sec = np.floor((np.arctan2(dy, dx) + math.pi) / (2.0 * math.pi) * sectors).astype(int) % sectors
     rb = np.floor(rho / bin_width).astype(int)
@@ -456,6 +502,8 @@ def heap_angle(centers, radii, base=0.0, sectors=8, bin_width=None, band=(0.2, 0
         coef = np.linalg.lstsq(A, h[mask], rcond=None)[0]
         return math.degrees(math.atan(-coef[1]))
     per = np.array([fit(flank & (keys[:, 0] == s)) for s in range(sectors)])
-    return {"angle_deg": fit(flank), "angle_sectors_deg": per.tolist(),
-            "scatter_deg": float(np.nanstd(per)), "height": H,
-            "n_cells": int(flank.sum()), "center": c.tolist()}
+    finite = per[np.isfinite(per)]
+    return {"angle_deg": cone, "cone_deg": cone, "surface_deg": fit(flank),
+            "surface_sectors_deg": per.tolist(),
+            "surface_scatter_deg": float(finite.std()) if finite.size > 1 else float("nan"),
+            "height": H, "n_spheres": int(len(r)), "center": c.tolist()}

@@ -81,7 +81,9 @@ YE_HD inline void tangential_and_rolling(const PairParams& p, const ContactState
         ft -= ct * vt;
         const double cap = p.friction.static_coefficient * (coulomb_load > 0.0 ? coulomb_load : 0.0);
         const double f2 = norm2(ft);
-        if (f2 > cap * cap) ft = (cap / std::sqrt(f2)) * ft;
+        // elastic + viscous may not exceed the static limit either (as EDEM and LAMMPS cap the total);
+        // YADE's Mindlin law checks only the elastic part, so the yade (parity) mapping does the same
+        if (!p.normal_damping.yade_style && f2 > cap * cap) ft = (cap / std::sqrt(f2)) * ft;
         out.damping_dissipated -= dot(ft - fr.elastic_force, vt) * s.dt;
     }
     out.friction_dissipated = fr.dissipated;
