@@ -22,6 +22,8 @@ import os
 import shutil
 
 import numpy as np
+
+from parity_frames import body_force, contact_frames, history  # noqa: F401  (shared helpers)
 import pytest
 
 from yadeext import _yadeext
@@ -54,25 +56,6 @@ def run_yade(desc, key):
 
 
 # ------------------------------------------------------------------------------ helpers
-
-def body_force(frame, sphere, comp):
-    """Summed contact force (normal_force or shear_force) acting on `sphere` in a frame."""
-    f = np.zeros(3)
-    for c in frame["contacts"]:
-        if c["body2"] == {"sphere": sphere}:
-            f += c[comp]
-        elif c["body1"] == {"sphere": sphere}:
-            f -= c[comp]
-    return f
-
-
-def history(res, sphere, comp):
-    return np.array([body_force(fr, sphere, comp) for fr in res["frames"]])
-
-
-def contact_frames(res):
-    return [k for k, fr in enumerate(res["frames"]) if fr["contacts"]]
-
 
 def assert_aligned(y, o):
     """Same frames (step numbers, times) and the same contact window in both engines."""
