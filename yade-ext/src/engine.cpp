@@ -681,6 +681,24 @@ void Engine::refresh_pair_const() {
     pair_const_dirty_ = false;
 }
 
+// After a sphere's kick (shared by the fused leapfrog pass and kick_drift): drift it, track its
+// displacement since the last neighbour build, and add its diagnostics.
+inline void Engine::drift_and_diagnose(int i, bool drift, bool diag, bool have_build, double& max_d2, double& ke,
+                                       double& pe, int& bad) {
+    if (drift) {
+        pos[i] += dt * vel[i];
+        rotate_quaternion(orientation[i], angvel[i], dt);
+    }
+    if (have_build) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
+    if (diag) {
+        ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
+        pe -= mass[i] * dot(gravity, pos[i]);
+        // NaN and inf propagate through the sum: one test covers all nine components
+        const double sum = pos[i].x + pos[i].y + pos[i].z + vel[i].x + vel[i].y + vel[i].z + angvel[i].x + angvel[i].y + angvel[i].z;
+        if (!std::isfinite(sum)) bad = std::max(bad, i);
+    }
+}
+
 // One parallel region: (1) sphere-sphere contacts per neighbour-list row and wall contacts per sphere,
 // (2) after a barrier, the fixed-order gather per sphere, fused with kick + drift when integrating.
 void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_energy) {
@@ -813,15 +831,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 torque[i] = t;
                 if (!integrate) continue;
                 kick_one(i, f, t, h_kick, cw);
-                pos[i] += step_dt * vel[i];
-                rotate_quaternion(orientation[i], angvel[i], step_dt);
-                if (have_build) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
-                if (diag) {
-                    ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
-                    pe -= mass[i] * dot(gravity, pos[i]);
-                    const double sum = pos[i].x + pos[i].y + pos[i].z + vel[i].x + vel[i].y + vel[i].z + angvel[i].x + angvel[i].y + angvel[i].z;
-                    if (!std::isfinite(sum)) bad = std::max(bad, i);
-                }
+                drift_and_diagnose(i, true, diag, have_build, max_d2, ke, pe, bad);
             }
         }
     }
@@ -883,18 +893,7 @@ void Engine::kick_drift(double h_kick, bool drift, bool diagnostics) {
 #pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : ke, pe, cw) reduction(max : max_d2, bad)
     for (int i = 0; i < n; ++i) {
         kick_one(i, force[i], torque[i], h_kick, cw);
-        if (drift) {
-            pos[i] += dt * vel[i];
-            rotate_quaternion(orientation[i], angvel[i], dt);
-        }
-        if (have_build) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
-        if (diagnostics) {
-            ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
-            pe -= mass[i] * dot(gravity, pos[i]);
-            // NaN and inf propagate through the sum: one test covers all nine components
-            const double sum = pos[i].x + pos[i].y + pos[i].z + vel[i].x + vel[i].y + vel[i].z + angvel[i].x + angvel[i].y + angvel[i].z;
-            if (!std::isfinite(sum)) bad = std::max(bad, i);
-        }
+        drift_and_diagnose(i, drift, diagnostics, have_build, max_d2, ke, pe, bad);
     }
     energy.constraint_work += cw;
     last_step_external_work_ += std::fabs(cw);

@@ -173,6 +173,8 @@ private:
     void sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ad,
                               double& ww);
     void kick_drift(double h_kick, bool drift, bool diagnostics);
+    void drift_and_diagnose(int i, bool drift, bool diag, bool have_build, double& max_d2, double& ke, double& pe,
+                            int& bad);
     void check_state(const char* where);
     double potential_energy() const;
     Vec3 wall_velocity_at(const Wall& w, const Vec3& p) const;
