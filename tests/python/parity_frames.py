@@ -19,3 +19,19 @@ def history(res, sphere, comp):
 
 def contact_frames(res):
     return [k for k, fr in enumerate(res["frames"]) if fr["contacts"]]
+
+
+def rms_error(y, o, sphere, comp, window):
+    """RMS of |F_y - F_o| over frames window[0]..window[1], normalised by peak |F_y|."""
+    a, b = window
+    Fy = history(y, sphere, comp)[a:b + 1]
+    Fo = history(o, sphere, comp)[a:b + 1]
+    peak = np.linalg.norm(Fy, axis=1).max()
+    if peak == 0.0:
+        return 0.0 if not np.any(Fo) else float("inf"), 0.0
+    return float(np.sqrt(np.mean(np.sum((Fy - Fo) ** 2, axis=1))) / peak), float(peak)
+
+
+def rel(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))

@@ -48,7 +48,7 @@ import threading
 
 import numpy as np
 
-from parity_frames import body_force, contact_frames, history  # noqa: F401  (shared helpers)
+from parity_frames import body_force, contact_frames, history, rel, rms_error  # noqa: F401  (shared helpers)
 import pytest
 
 from yadeext import parity_scenes as ps
@@ -111,20 +111,6 @@ def assert_aligned(y, o):
     return ky[0], ky[-1]
 
 
-def rms_error(y, o, sphere, comp, window):
-    """RMS of |F_y - F_o| over frames window[0]..window[1], normalised by peak |F_y|."""
-    a, b = window
-    Fy = history(y, sphere, comp)[a:b + 1]
-    Fo = history(o, sphere, comp)[a:b + 1]
-    peak = np.linalg.norm(Fy, axis=1).max()
-    if peak == 0.0:
-        return 0.0 if not np.any(Fo) else float("inf"), 0.0
-    return float(np.sqrt(np.mean(np.sum((Fy - Fo) ** 2, axis=1))) / peak), float(peak)
-
-
-def rel(a, b):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
 def n_sliding(res):

@@ -23,7 +23,7 @@ import shutil
 
 import numpy as np
 
-from parity_frames import body_force, contact_frames, history  # noqa: F401  (shared helpers)
+from parity_frames import body_force, contact_frames, history, rel, rms_error  # noqa: F401  (shared helpers)
 import pytest
 
 from yadeext import _yadeext
@@ -74,18 +74,6 @@ def assert_aligned(y, o):
     return ky[0], ky[-1]
 
 
-def rms_error(y, o, sphere, comp, window):
-    """RMS of |F_y - F_o| over frames window[0]..window[1], normalised by peak |F_y|."""
-    a, b = window
-    Fy = history(y, sphere, comp)[a:b + 1]
-    Fo = history(o, sphere, comp)[a:b + 1]
-    peak = np.linalg.norm(Fy, axis=1).max()
-    return float(np.sqrt(np.mean(np.sum((Fy - Fo) ** 2, axis=1))) / peak), float(peak)
-
-
-def rel(a, b):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
 # Tolerances (the brief's), and what each can and cannot catch:
