@@ -1,0 +1,64 @@
+"""Command line: ``yadeext run <test.toml> [--engine native|yade] [--out DIR] [--threads N]``.
+
+Runs one repose test (yadeext.repose) and writes result.json, the VTK series and the heap-profile
+PNG into DIR (default out/<test name>_<engine>).  Exit codes: 0 done, 2 bad input (file, field
+and allowed range in the message), 3 physics the chosen engine lacks, 4 a physics blow-up.
+"""
+import argparse
+import json
+import os
+import sys
+
+__all__ = ["main"]
+
+
+def _cmd_run(a):
+    from . import repose
+    from .errors import PhysicsError
+    from .yade_runner import UnsupportedPhysicsError
+    try:
+        test = repose.load_test(a.test)
+        engine = a.engine or test["run"]["engine"]
+        out = a.out or os.path.join("out", "%s_%s" % (test["test"]["name"], engine))
+        res = repose.run_test(test, engine=engine, out_dir=out, threads=a.threads,
+                              progress=not a.quiet, write_vtk=not a.no_vtk)
+    except UnsupportedPhysicsError as e:
+        sys.stderr.write("yadeext run: %s cannot run this test: %s\n" % (a.engine or "the engine", e))
+        return 3
+    except PhysicsError as e:
+        sys.stderr.write("yadeext run: the simulation stopped: %s\n" % e)
+        return 4
+    except ValueError as e:
+        sys.stderr.write("yadeext run: %s\n" % e)
+        return 2
+    keys = ("test", "engine", "angle_of_repose_deg", "angle_spread_deg", "bulk_density_kg_m3",
+            "particle_count", "simulated_time_s", "wall_time_s", "settled")
+    print("angle of repose %.2f deg (spread %.2f deg across sectors), bulk density %.0f kg/m3, "
+          "%d particles, %.2f s simulated in %.1f s wall -> %s"
+          % (res["angle_of_repose_deg"], res["angle_spread_deg"], res["bulk_density_kg_m3"],
+             res["particle_count"], res["simulated_time_s"], res["wall_time_s"], out))
+    print(json.dumps({k: res[k] for k in keys}))
+    return 0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="yadeext", description="yade-ext command line")
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run one repose test (cylinder lift, box, drained)")
+    r.add_argument("test", help="test file (TOML), e.g. studies/repose/cylinder_lift_hematite_friable.toml")
+    r.add_argument("--engine", choices=["native", "yade"], default=None,
+                   help="engine (default: the test file's run.engine, else native)")
+    r.add_argument("--out", default=None, help="output folder (default out/<test>_<engine>)")
+    r.add_argument("--threads", type=int, default=None, help="threads (>= 1; default: the test file's)")
+    r.add_argument("--quiet", action="store_true", help="no progress line")
+    r.add_argument("--no-vtk", action="store_true", help="skip the VTK series")
+    a = ap.parse_args(argv)
+    if a.command == "run":
+        if a.threads is not None and a.threads < 1:
+            ap.error("--threads must be >= 1, got %d" % a.threads)
+        return _cmd_run(a)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

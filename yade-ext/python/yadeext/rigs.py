@@ -1,0 +1,226 @@
+"""Parametric rigs of the three repose tests: walls (scene-description dicts), the fill region,
+the wall motion of the "act" stage and where the angle is measured.
+
+All lengths in m, speeds in m/s; z is up, the base plate / box floor is at z = 0.
+
+* ``cylinder_lift``: an open steel tube (``segments`` flat panels) standing on a square base
+  plate, lifted vertically; the heap left on the plate is a cone around the tube axis.
+* ``box``: a box (back wall at x = 0, side walls, floor) whose front gate at x = length lifts;
+  the floor runs on past the gate by ``runout_m`` so the slumped material leaves the box; the
+  slope left inside is a wedge rising from the gate towards the back wall.
+* ``drained``: a box whose floor has a slot across its whole width at its centre, closed by a
+  door plate just under the floor; the door slides away along x, the material drains, and
+  the slope left on either side of the slot is the drained angle (a V-shaped trough).
+
+Every rig has a catch floor ``catch_depth_m`` below the base, large enough for what leaves
+the rig (spillage and drained material come to rest there instead of falling for ever, which
+would keep the kinetic energy from settling); measurements only use particles on the rig.
+The defaults scale with the largest particle diameter d_max (``RIG_DEFAULTS``); they are the
+ratios the docs (docs/repose_tests.md) justify.
+"""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry_primitives import rectangle_mesh
+
+__all__ = ["Rig", "RIG_KINDS", "RIG_DEFAULTS", "build_rig", "rig_parameters"]
+
+RIG_KINDS = ("cylinder_lift", "box", "drained")
+
+# name: (default as a multiple of d_max or an absolute SI value, allowed range, doc)
+# entries ending in "_dmax" are multiples of the largest particle diameter
+RIG_DEFAULTS = {
+    "cylinder_lift": {
+        "inner_diameter_dmax": (10.0, (4.0, 200.0), "tube inner diameter / d_max (>= 10 advised)"),
+        "fill_height_ratio": (1.0, (0.2, 5.0), "fill height / inner diameter"),
+        "tube_height_ratio": (1.25, (1.0, 10.0), "tube height / fill height"),
+        "lift_speed_m_s": (0.05, (1e-4, 2.0), "lift speed"),
+        "lift_clearance_dmax": (2.0, (0.5, 50.0), "lift beyond the tube height, / d_max"),
+        "base_half_size_ratio": (1.5, (0.6, 20.0), "base plate half width / inner diameter"),
+        "segments": (48, (12, 720), "flat panels of the tube"),
+        "catch_depth_ratio": (0.5, (0.05, 20.0), "catch floor depth below the plate / inner diameter"),
+    },
+    "box": {
+        "length_dmax": (12.0, (4.0, 400.0), "inner length (back wall to gate) / d_max"),
+        "width_dmax": (6.0, (2.0, 400.0), "inner width / d_max"),
+        "fill_height_ratio": (0.75, (0.1, 5.0), "fill height / length"),
+        "box_height_ratio": (1.25, (1.0, 10.0), "wall height / fill height"),
+        "gate_speed_m_s": (0.1, (1e-4, 5.0), "gate lift speed"),
+        "gate_clearance_dmax": (2.0, (0.5, 50.0), "gate lift beyond the wall height, / d_max"),
+        "runout_ratio": (1.0, (0.1, 20.0), "floor beyond the gate / length"),
+        "catch_depth_ratio": (0.5, (0.05, 20.0), "catch floor depth / length"),
+    },
+    "drained": {
+        "length_dmax": (16.0, (6.0, 400.0), "inner length / d_max"),
+        "width_dmax": (5.0, (2.0, 400.0), "inner width / d_max"),
+        "fill_height_ratio": (0.5, (0.1, 5.0), "fill height / length"),
+        "box_height_ratio": (1.25, (1.0, 10.0), "wall height / fill height"),
+        "slot_width_dmax": (5.0, (2.0, 100.0), "slot (orifice) width / d_max (arching below ~5)"),
+        "door_speed_m_s": (0.2, (1e-4, 5.0), "door opening speed"),
+        "catch_depth_ratio": (1.5, (0.2, 20.0), "catch floor depth / length"),
+    },
+}
+
+
+@dataclass
+class Rig:
+    kind: str
+    parameters: dict               # resolved SI values (+ the inputs)
+    walls: list                    # scene-description wall dicts (material filled in)
+    wall_labels: list
+    fill_region: dict              # {"shape": "cylinder", "axis_xy", "radius", "z0"} or {"shape": "box", "lo", "hi"}
+    fill_height_m: float
+    act_stage: dict                # staged-run stage (name, duration_s, translations)
+    measure: dict                  # how/where the angle is measured (see repose.measure_angle)
+    bulk_region: dict              # region for the fill's bulk density
+    bounds: tuple = field(default=((0, 0, 0), (0, 0, 0)))  # lo, hi of the whole rig (for plots)
+
+
+def rig_parameters(kind, d_max_m, overrides=None, where="rig"):
+    """Resolve defaults (scaled by d_max) and overrides into SI values; errors name the field."""
+    if kind not in RIG_DEFAULTS:
+        raise ValueError("%s: kind must be one of %s, got %r" % (where, list(RIG_KINDS), kind))
+    if not (isinstance(d_max_m, (int, float)) and d_max_m > 0 and math.isfinite(d_max_m)):
+        raise ValueError("%s: d_max_m must be > 0, got %r" % (where, d_max_m))
+    overrides = dict(overrides or {})
+    table = RIG_DEFAULTS[kind]
+    unknown = set(overrides) - set(table)
+    if unknown:
+        raise ValueError("%s: unknown field %r (allowed: %s)" % (where, sorted(unknown)[0], sorted(table)))
+    p = {}
+    for name, (default, (lo, hi), doc) in table.items():
+        v = overrides.get(name, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError("%s: field %r must be a number in [%g, %g] (%s), got %r"
+                             % (where, name, lo, hi, doc, v))
+        if not lo <= v <= hi:
+            raise ValueError("%s: field %r = %r is outside the allowed range [%g, %g] (%s)"
+                             % (where, name, v, lo, hi, doc))
+        p[name] = int(v) if name == "segments" else float(v)
+    p["d_max_m"] = float(d_max_m)
+    return p
+
+
+def _mesh_wall(vertices, triangles, material):
+    return {"type": "mesh", "vertices": np.asarray(vertices, float).tolist(),
+            "triangles": np.asarray(triangles, int).tolist(), "material": material}
+
+
+def _plane_wall(point, normal, half_size, material):
+    return {"type": "plane", "point": list(map(float, point)), "normal": list(map(float, normal)),
+            "half_size": float(half_size), "material": material}
+
+
+def _rect(center, u, w, material):
+    v, t = rectangle_mesh(center, u, w)
+    return _mesh_wall(v, t, material)
+
+
+def tube_mesh(radius, z0, z1, segments):
+    """An open vertical tube of `segments` flat panels whose inscribed circle has `radius`
+    (so no particle inside radius can poke through a panel), axis through the origin."""
+    rc = radius / math.cos(math.pi / segments)  # circumradius of the polygon
+    a = 2 * math.pi * np.arange(segments) / segments
+    ring = np.stack([rc * np.cos(a), rc * np.sin(a)], axis=1)
+    v = np.vstack([np.column_stack([ring, np.full(segments, z0)]),
+                   np.column_stack([ring, np.full(segments, z1)])])
+    tris = []
+    for i in range(segments):
+        j = (i + 1) % segments
+        tris += [[i, j, segments + j], [i, segments + j, segments + i]]
+    return v, np.array(tris)
+
+
+def build_rig(kind, d_max_m, wall_material, overrides=None, where="rig"):
+    """Build the rig of `kind` for particles up to d_max_m; see the module docstring."""
+    p = rig_parameters(kind, d_max_m, overrides, where)
+    d = p["d_max_m"]
+    mat = wall_material
+    if kind == "cylinder_lift":
+        D = p["inner_diameter_dmax"] * d
+        R = 0.5 * D
+        H_fill = p["fill_height_ratio"] * D
+        H_tube = p["tube_height_ratio"] * H_fill
+        half = p["base_half_size_ratio"] * D
+        lift = H_tube + p["lift_clearance_dmax"] * d
+        v_lift = p["lift_speed_m_s"]
+        catch_z = -p["catch_depth_ratio"] * D
+        tv, tt = tube_mesh(R, 0.0, H_tube, p["segments"])
+        walls = [_plane_wall((0, 0, 0), (0, 0, 1), half, mat), _mesh_wall(tv, tt, mat),
+                 _plane_wall((0, 0, catch_z), (0, 0, 1), 6 * half, mat)]
+        labels = ["base_plate", "cylinder", "catch_floor"]
+        p.update(inner_diameter_m=D, fill_height_m=H_fill, tube_height_m=H_tube,
+                 base_half_size_m=half, lift_distance_m=lift, catch_floor_z_m=catch_z)
+        return Rig(kind, p, walls, labels,
+                   fill_region={"shape": "cylinder", "axis_xy": [0.0, 0.0], "radius": R, "z0": 0.0},
+                   fill_height_m=H_fill,
+                   act_stage={"name": "lift", "duration_s": lift / v_lift,
+                              "translations": [{"wall": 1, "velocity": [0.0, 0.0, v_lift]}]},
+                   measure={"kind": "cone", "axis_xy": [0.0, 0.0], "base_z": 0.0, "r_max_m": half},
+                   bulk_region={"shape": "cylinder", "axis_xy": [0.0, 0.0], "radius": R,
+                                "z0": 0.0, "z1": None},
+                   bounds=((-half, -half, catch_z), (half, half, lift + H_tube)))
+    if kind == "box":
+        L, W = p["length_dmax"] * d, p["width_dmax"] * d
+        H_fill = p["fill_height_ratio"] * L
+        H = p["box_height_ratio"] * H_fill
+        run = p["runout_ratio"] * L
+        lift = H + p["gate_clearance_dmax"] * d
+        v = p["gate_speed_m_s"]
+        catch_z = -p["catch_depth_ratio"] * L
+        walls = [
+            _rect((0.5 * (L + run), 0.5 * W, 0.0), (0.5 * (L + run), 0, 0), (0, 0.5 * W, 0), mat),  # floor
+            _rect((0.0, 0.5 * W, 0.5 * H), (0, 0.5 * W, 0), (0, 0, 0.5 * H), mat),                  # back wall
+            _rect((0.5 * L, 0.0, 0.5 * H), (0.5 * L, 0, 0), (0, 0, 0.5 * H), mat),                  # side y = 0
+            _rect((0.5 * L, W, 0.5 * H), (0.5 * L, 0, 0), (0, 0, 0.5 * H), mat),                    # side y = W
+            _rect((L, 0.5 * W, 0.5 * H), (0, 0.5 * W, 0), (0, 0, 0.5 * H), mat),                    # gate
+            _plane_wall((0.5 * (L + run), 0.5 * W, catch_z), (0, 0, 1), L + run + W, mat)]
+        labels = ["floor", "back_wall", "side_wall_y0", "side_wall_y1", "gate", "catch_floor"]
+        p.update(length_m=L, width_m=W, fill_height_m=H_fill, box_height_m=H, runout_m=run,
+                 gate_lift_m=lift, catch_floor_z_m=catch_z)
+        return Rig(kind, p, walls, labels,
+                   fill_region={"shape": "box", "lo": [0.0, 0.0, 0.0], "hi": [L, W, None]},
+                   fill_height_m=H_fill,
+                   act_stage={"name": "open_gate", "duration_s": lift / v,
+                              "translations": [{"wall": 4, "velocity": [0.0, 0.0, v]}]},
+                   measure={"kind": "wedge", "origin": [L, 0.0, 0.0], "direction": [-1.0, 0.0, 0.0],
+                            "width_axis": [0.0, 1.0, 0.0], "base_z": 0.0, "x_range_m": [0.0, L],
+                            "width_m": W},
+                   bulk_region={"shape": "box", "lo": [0.0, 0.0, 0.0], "hi": [L, W, None]},
+                   bounds=((0, 0, catch_z), (L + run, W, H + lift)))
+    # drained
+    L, W = p["length_dmax"] * d, p["width_dmax"] * d
+    H_fill = p["fill_height_ratio"] * L
+    H = p["box_height_ratio"] * H_fill
+    s = p["slot_width_dmax"] * d
+    xa, xb = 0.5 * (L - s), 0.5 * (L + s)
+    door_gap = 0.02 * d        # under the floor by more than any contact overlap, so a sphere on the floor never touches it
+    door_len = s + 2 * d       # overlaps the floor by d on each side: no crack at the slot edges
+    travel = door_len + d
+    v = p["door_speed_m_s"]
+    catch_z = -p["catch_depth_ratio"] * L
+    walls = [
+        _rect((0.5 * xa, 0.5 * W, 0.0), (0.5 * xa, 0, 0), (0, 0.5 * W, 0), mat),                 # floor left
+        _rect((0.5 * (xb + L), 0.5 * W, 0.0), (0.5 * (L - xb), 0, 0), (0, 0.5 * W, 0), mat),     # floor right
+        _rect((0.5 * L, 0.5 * W, -door_gap), (0.5 * door_len, 0, 0), (0, 0.5 * W, 0), mat),      # door
+        _rect((0.0, 0.5 * W, 0.5 * H), (0, 0.5 * W, 0), (0, 0, 0.5 * H), mat),
+        _rect((L, 0.5 * W, 0.5 * H), (0, 0.5 * W, 0), (0, 0, 0.5 * H), mat),
+        _rect((0.5 * L, 0.0, 0.5 * H), (0.5 * L, 0, 0), (0, 0, 0.5 * H), mat),
+        _rect((0.5 * L, W, 0.5 * H), (0.5 * L, 0, 0), (0, 0, 0.5 * H), mat),
+        _plane_wall((0.5 * L, 0.5 * W, catch_z), (0, 0, 1), 2 * L, mat)]
+    labels = ["floor_left", "floor_right", "door", "end_wall_x0", "end_wall_x1", "side_wall_y0",
+              "side_wall_y1", "catch_floor"]
+    p.update(length_m=L, width_m=W, fill_height_m=H_fill, box_height_m=H, slot_width_m=s,
+             slot_x_m=[xa, xb], door_travel_m=travel, catch_floor_z_m=catch_z)
+    return Rig(kind, p, walls, labels,
+               fill_region={"shape": "box", "lo": [0.0, 0.0, 0.0], "hi": [L, W, None]},
+               fill_height_m=H_fill,
+               # the door slides under the right-hand floor (walls do not touch each other)
+               act_stage={"name": "open_door", "duration_s": travel / v,
+                          "translations": [{"wall": 2, "velocity": [v, 0.0, 0.0]}]},
+               measure={"kind": "trough", "slot_x_m": [xa, xb], "length_m": L, "width_m": W,
+                        "base_z": 0.0},
+               bulk_region={"shape": "box", "lo": [0.0, 0.0, 0.0], "hi": [L, W, None]},
+               bounds=((0, 0, catch_z), (L, W, H)))

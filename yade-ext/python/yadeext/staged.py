@@ -1,0 +1,311 @@
+"""Staged runs ("fill, act, settle"): one backend-neutral protocol, executed on either engine.
+
+A staged run is a scene description (scene_description.py) plus a list of stages that read
+like a lab protocol::
+
+    {"scene": desc,
+     "wall_labels": ["base_plate", "cylinder", ...],     # optional, one per desc["walls"]
+     "snapshot_every_s": 0.25,                           # optional: positions every 0.25 s
+     "stages": [
+        {"name": "fill", "kinetic_energy_below_J": 1e-3, "max_duration_s": 3.0,
+         "check_every_s": 0.02},
+        {"name": "lift", "duration_s": 8.0,
+         "translations": [{"wall": 1, "velocity": [0, 0, 0.05]}]},
+        {"name": "settle", "kinetic_energy_below_J": 1e-4, "max_duration_s": 4.0}]}
+
+A stage either runs for a fixed ``duration_s`` or until the total kinetic energy (translational
+plus rotational, of the spheres) falls below ``kinetic_energy_below_J``, checked every
+``check_every_s`` (default max_duration/200, at least 50 steps) and at most ``max_duration_s``.
+``translations`` move a wall rigidly at a constant velocity during the stage (only with
+``duration_s``, so both engines move it by exactly velocity x duration); each wall moves in at
+most one stage (the native engine holds one translation window per wall).
+
+Engines: ``run_staged_native`` (our engine, in this process) and ``run_staged_yade`` (YADE in a
+subprocess, see yade_staged.py: TranslationEngine on the wall's facets, removed and the facets
+stopped at the end of the stage).  Both return the same dict::
+
+    {"engine", "n_spheres", "dt", "radii", "stages": [{"name", "t_start_s", "t_end_s", "steps",
+      "kinetic_energy_J", "converged"}], "snapshots": [{"time_s", "stage", "positions"}],
+     "final": {"positions", "velocities", "angular_velocities"}, "wall_time_s",
+     "particle_steps_per_s", ...}
+
+Snapshots are taken every ``snapshot_every_s`` of simulated time and at the end of each stage.
+"""
+
+import copy
+import json
+import math
+import numbers
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from . import scene_description as sd
+from .progress import ProgressLine
+
+__all__ = ["validate_staged", "run_staged_native", "run_staged_yade", "wall_displacements",
+           "total_planned_time_s"]
+
+_SPEC_KEYS = {"scene", "stages", "wall_labels", "snapshot_every_s"}
+_STAGE_KEYS = {"name", "duration_s", "kinetic_energy_below_J", "max_duration_s", "check_every_s",
+               "translations"}
+
+
+def _err(field, msg):
+    raise ValueError("staged run: field %r: %s" % (field, msg))
+
+
+def _pos_num(x, field, allow_zero=False):
+    if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(float(x)):
+        _err(field, "must be a finite number, got %r" % (x,))
+    x = float(x)
+    if x < 0 or (x == 0 and not allow_zero):
+        _err(field, "must be %s, got %r" % (">= 0" if allow_zero else "> 0", x))
+    return x
+
+
+def validate_staged(spec):
+    """Check a staged-run spec; return a normalised deep copy (scene validated too)."""
+    if not isinstance(spec, dict):
+        _err("<spec>", "must be a dict")
+    unknown = set(spec) - _SPEC_KEYS
+    if unknown:
+        _err(sorted(unknown)[0], "unknown key (allowed: %s)" % sorted(_SPEC_KEYS))
+    if "scene" not in spec or "stages" not in spec:
+        _err("scene" if "scene" not in spec else "stages", "is required")
+    out = {"scene": sd.validate(spec["scene"])}
+    nw = len(out["scene"]["walls"])
+    labels = spec.get("wall_labels")
+    if labels is None:
+        labels = ["wall%d" % i for i in range(nw)]
+    if len(labels) != nw or not all(isinstance(s, str) and s for s in labels):
+        _err("wall_labels", "must be %d non-empty strings (one per wall), got %r" % (nw, labels))
+    out["wall_labels"] = list(labels)
+    se = spec.get("snapshot_every_s")
+    out["snapshot_every_s"] = None if se is None else _pos_num(se, "snapshot_every_s")
+    stages = spec["stages"]
+    if not isinstance(stages, list) or not stages:
+        _err("stages", "must be a non-empty list")
+    moved = {}
+    norm = []
+    for k, st in enumerate(stages):
+        f = "stages[%d]" % k
+        if not isinstance(st, dict):
+            _err(f, "must be a dict")
+        unknown = set(st) - _STAGE_KEYS
+        if unknown:
+            _err(f + "." + sorted(unknown)[0], "unknown key (allowed: %s)" % sorted(_STAGE_KEYS))
+        name = st.get("name")
+        if not isinstance(name, str) or not name:
+            _err(f + ".name", "must be a non-empty string")
+        s = {"name": name, "translations": []}
+        has_d = st.get("duration_s") is not None
+        has_ke = st.get("kinetic_energy_below_J") is not None
+        if has_d == has_ke:
+            _err(f, "give exactly one of duration_s or kinetic_energy_below_J (with max_duration_s)")
+        if has_d:
+            s["duration_s"] = _pos_num(st["duration_s"], f + ".duration_s")
+            for key in ("max_duration_s", "check_every_s"):
+                if st.get(key) is not None:
+                    _err(f + "." + key, "only with kinetic_energy_below_J")
+        else:
+            s["kinetic_energy_below_J"] = _pos_num(st["kinetic_energy_below_J"],
+                                                   f + ".kinetic_energy_below_J")
+            if st.get("max_duration_s") is None:
+                _err(f + ".max_duration_s", "is required with kinetic_energy_below_J")
+            s["max_duration_s"] = _pos_num(st["max_duration_s"], f + ".max_duration_s")
+            ce = st.get("check_every_s")
+            s["check_every_s"] = None if ce is None else _pos_num(ce, f + ".check_every_s")
+        for j, tr in enumerate(st.get("translations") or []):
+            g = "%s.translations[%d]" % (f, j)
+            if not has_d:
+                _err(g, "wall translations need a fixed duration_s (so both engines move the wall "
+                        "by exactly velocity x duration)")
+            if not isinstance(tr, dict) or set(tr) != {"wall", "velocity"}:
+                _err(g, "must be {'wall': index, 'velocity': [vx, vy, vz]}")
+            w = tr["wall"]
+            if isinstance(w, bool) or not isinstance(w, numbers.Integral) or not 0 <= w < nw:
+                _err(g + ".wall", "must be a wall index in [0, %d), got %r" % (nw, w))
+            v = [float(c) for c in np.asarray(tr["velocity"], dtype=float).reshape(3)]
+            if not all(math.isfinite(c) for c in v):
+                _err(g + ".velocity", "must be 3 finite numbers [m/s]")
+            if int(w) in moved:
+                _err(g + ".wall", "wall %d (%s) already moves in stage %r; each wall moves in at most "
+                                  "one stage" % (w, out["wall_labels"][w], moved[int(w)]))
+            moved[int(w)] = name
+            s["translations"].append({"wall": int(w), "velocity": v})
+        norm.append(s)
+    out["stages"] = norm
+    return out
+
+
+def total_planned_time_s(spec):
+    """Upper bound of the simulated time (durations + max durations)."""
+    return sum(s.get("duration_s") or s["max_duration_s"] for s in spec["stages"])
+
+
+def wall_displacements(spec, stages_log, time_s):
+    """Rigid displacement [m] of every wall at simulated time `time_s`, from the stage log."""
+    disp = np.zeros((len(spec["scene"]["walls"]), 3))
+    for st, log in zip(spec["stages"], stages_log):
+        for tr in st["translations"]:
+            dt = min(max(time_s - log["t_start_s"], 0.0), log["t_end_s"] - log["t_start_s"])
+            disp[tr["wall"]] += dt * np.asarray(tr["velocity"])
+    return disp
+
+
+# -------------------------------------------------------------------------------- native engine
+
+def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress=True,
+                      label="yade-ext"):
+    """Run a staged spec on the native engine (see the module docstring for the result)."""
+    from . import native_runner
+    from ._version import __version__
+    spec = validate_staged(spec)
+    scene, info = native_runner._build(spec["scene"], parity=parity, damping_model=damping_model,
+                                       threads=threads)
+    scene.dt = spec["scene"]["dt"]
+    wall_ids = info["wall_ids"]
+    n = scene.num_spheres
+    snap_every = spec["snapshot_every_s"]
+    snapshots = []
+    next_snap = [0.0]
+
+    def snap(stage_name, force=False):
+        if force or (snap_every is not None and scene.time >= next_snap[0] - 0.5 * scene.dt):
+            snapshots.append({"time_s": float(scene.time), "stage": stage_name,
+                              "positions": np.array(scene.positions)})
+            if snap_every is not None:
+                while next_snap[0] <= scene.time + 0.5 * scene.dt:
+                    next_snap[0] += snap_every
+
+    total = total_planned_time_s(spec)
+    bar = ProgressLine(total, label=label, particles=n) if progress else None
+    done_planned = 0.0
+    steps0 = scene.steps
+    t_wall0 = time.perf_counter()
+    log = []
+    snap(spec["stages"][0]["name"], force=True)
+    for st in spec["stages"]:
+        t0 = float(scene.time)
+        if bar:
+            bar.label = "%s %s" % (label, st["name"])
+        planned = st.get("duration_s") or st["max_duration_s"]
+        converged = None
+        if "duration_s" in st:
+            for tr in st["translations"]:
+                scene.set_translation(wall_ids[tr["wall"]], tr["velocity"], t0, t0 + st["duration_s"])
+            t_end = t0 + st["duration_s"]
+            chunk = snap_every or st["duration_s"] / 50.0
+            while scene.time < t_end - 0.5 * scene.dt:
+                scene.run(duration=min(chunk, t_end - scene.time))
+                snap(st["name"])
+                if bar:
+                    bar.update(done_planned + scene.time - t0, scene.steps - steps0)
+        else:
+            check = st["check_every_s"] or max(50 * scene.dt, st["max_duration_s"] / 200.0)
+            t_end = t0 + st["max_duration_s"]
+            converged = False
+            while scene.time < t_end - 0.5 * scene.dt:
+                scene.run(duration=min(check, t_end - scene.time))
+                snap(st["name"])
+                if bar:
+                    bar.update(done_planned + scene.time - t0, scene.steps - steps0)
+                if scene.energy()["kinetic"] < st["kinetic_energy_below_J"]:
+                    converged = True
+                    break
+        done_planned += planned
+        ke = float(scene.energy()["kinetic"])
+        log.append({"name": st["name"], "t_start_s": t0, "t_end_s": float(scene.time),
+                    "steps": int(round((scene.time - t0) / scene.dt)), "kinetic_energy_J": ke,
+                    "converged": converged})
+        snap(st["name"], force=True)
+    wall = time.perf_counter() - t_wall0
+    if bar:
+        bar.update(done_planned, scene.steps - steps0, force=True)
+    steps = scene.steps - steps0
+    return {"engine": "yadeext", "version": __version__, "parity": parity,
+            "damping_model": info["damping_model"], "threads": int(scene.threads),
+            "n_spheres": n, "dt": float(scene.dt), "radii": np.array(scene.radii),
+            "stages": log, "snapshots": snapshots,
+            "final": {"positions": np.array(scene.positions),
+                      "velocities": np.array(scene.velocities),
+                      "angular_velocities": np.array(scene.angular_velocities)},
+            "steps": int(steps), "wall_time_s": wall,
+            "particle_steps_per_s": n * steps / wall if wall > 0 else 0.0}
+
+
+# -------------------------------------------------------------------------------- YADE
+
+def run_staged_yade(spec, threads=1, progress=True, timeout=None, workdir=None):
+    """Run a staged spec in YADE (subprocess under Debian's python3); same result as native.
+
+    YADE's progress lines are streamed to our stderr; physics YADE lacks raises
+    yade_runner.UnsupportedPhysicsError before anything runs.
+    """
+    from . import yade_runner
+    spec = validate_staged(spec)
+    yade_runner.check_supported(spec["scene"])
+    tmp = tempfile.mkdtemp(prefix="yadeext_staged_") if workdir is None else workdir
+    os.makedirs(tmp, exist_ok=True)
+    spec_path = os.path.join(tmp, "staged.json")
+    out_path = os.path.join(tmp, "staged_out.json")
+    with open(spec_path, "w") as f:
+        json.dump(spec, f)
+    env = dict(os.environ)
+    for k in ("PYTHONHOME", "PYTHONSTARTUP", "PYTHONUSERBASE", "VIRTUAL_ENV"):
+        env.pop(k, None)
+    env["PYTHONPATH"] = yade_runner.YADE_PYPATH
+    env["OMP_NUM_THREADS"] = str(int(threads))
+    env["PYTHONNOUSERSITE"] = "1"
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "yade_staged.py")
+    cmd = [yade_runner.YADE_PYTHON, script, spec_path, out_path, "--threads", str(int(threads))]
+    if not progress:
+        cmd.append("--quiet")
+    tail = []
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                         text=True, cwd=tmp)
+    try:
+        for line in p.stderr:
+            tail.append(line)
+            del tail[:-200]
+            if progress and line.startswith("[yade"):
+                sys.stderr.write(line)
+                sys.stderr.flush()
+            if timeout is not None and time.perf_counter() - t0 > timeout:
+                p.kill()
+                raise TimeoutError("YADE staged run exceeded %s s" % timeout)
+        rc = p.wait()
+    finally:
+        if p.poll() is None:
+            p.kill()
+    if rc != 0:
+        text = "".join(tail)
+        for line in tail:
+            if line.startswith("UnsupportedPhysicsError:"):
+                raise yade_runner.UnsupportedPhysicsError(line.split(":", 1)[1].strip())
+        raise RuntimeError("YADE staged run failed (rc=%d): %s\n--- stderr tail ---\n%s"
+                           % (rc, " ".join(cmd), text[-4000:]))
+    with open(out_path) as f:
+        res = json.load(f)
+    res["radii"] = np.asarray(res["radii"])
+    for s in res["snapshots"]:
+        s["positions"] = np.asarray(s["positions"])
+    for k in list(res["final"]):
+        res["final"][k] = np.asarray(res["final"][k])
+    if workdir is None:
+        for fn in (spec_path, out_path):
+            try:
+                os.remove(fn)
+            except OSError:
+                pass
+        try:
+            os.rmdir(tmp)
+        except OSError:
+            pass
+    return res

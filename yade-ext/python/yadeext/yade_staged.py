@@ -1,0 +1,169 @@
+"""YADE side of a staged run (see staged.py); runs under Debian's python3 with YADE importable::
+
+    PYTHONPATH=/usr/lib/x86_64-linux-gnu/yade-double/py /usr/bin/python3 yade_staged.py spec.json out.json
+
+The scene is built by yade_runner.build_scene (same materials, MatchMakers, facets, laws as
+the parity runs).  A stage's wall translation is a TranslationEngine on the wall's facets,
+placed before NewtonIntegrator (which moves the non-dynamic facets with their velocity); at
+the end of the stage the engine is removed and the facets' velocities are set to zero.  The
+kinetic energy is sum(0.5 m v^2 + 0.5 I w^2) over the spheres (leapfrog mid-step velocities,
+as the native engine's check).  The package __init__ (compiled module) is never imported.
+"""
+import importlib.util
+import json
+import math
+import os
+import sys
+import time
+
+_HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _load(name, fn):
+    spec = importlib.util.spec_from_file_location(name, os.path.join(_HERE, fn))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _v(x):
+    return [float(x[0]), float(x[1]), float(x[2])]
+
+
+def _kinetic_energy(bodies, ids):
+    ke = 0.0
+    for i in ids:
+        s = bodies[i].state
+        v, w, I = s.vel, s.angVel, s.inertia
+        ke += 0.5 * s.mass * v.squaredNorm() + 0.5 * (I[0] * w[0] ** 2 + I[1] * w[1] ** 2 + I[2] * w[2] ** 2)
+    return ke
+
+
+def run(spec, threads=1, quiet=False):
+    yr = _load("_yadeext_yade_runner", "yade_runner.py")
+    pg = _load("_yadeext_progress", "progress.py")
+    from yade import O, TranslationEngine, Vector3
+    desc, sphere_ids, wall_ids, _ = yr.build_scene(spec["scene"])
+    dt = O.dt
+    n = len(sphere_ids)
+    bodies = O.bodies
+    snap_every = spec.get("snapshot_every_s")
+    snapshots = []
+    next_snap = [0.0]
+
+    def positions():
+        return [_v(bodies[i].state.pos) for i in sphere_ids]
+
+    def snap(stage, force=False):
+        if force or (snap_every is not None and O.time >= next_snap[0] - 0.5 * dt):
+            snapshots.append({"time_s": float(O.time), "stage": stage, "positions": positions()})
+            if snap_every is not None:
+                while next_snap[0] <= O.time + 0.5 * dt:
+                    next_snap[0] += snap_every
+
+    def advance(seconds):
+        k = int(round(seconds / dt))
+        # O.run(k, True) polls (~40 ms per call); O.step() is synchronous: use it for short chunks
+        if k > 400:
+            O.run(k, True)
+        else:
+            for _ in range(k):
+                O.step()
+        return k
+
+    total = sum(s.get("duration_s") or s["max_duration_s"] for s in spec["stages"])
+    bar = None if quiet else pg.ProgressLine(total, label="yade", particles=n)
+    done_planned = 0.0
+    steps = 0
+    log = []
+    t_wall0 = time.time()
+    snap(spec["stages"][0]["name"], force=True)
+    for st in spec["stages"]:
+        t0 = float(O.time)
+        if bar:
+            bar.label = "yade %s" % st["name"]
+        planned = st.get("duration_s") or st["max_duration_s"]
+        converged = None
+        engines = []
+        for tr in st["translations"]:
+            v = tr["velocity"]
+            speed = math.sqrt(sum(c * c for c in v))
+            if speed == 0.0:
+                continue
+            te = TranslationEngine(ids=list(wall_ids[tr["wall"]]),
+                                   translationAxis=Vector3(*[c / speed for c in v]), velocity=speed)
+            engines.append((te, tr["wall"]))
+        if engines:
+            O.engines = O.engines[:-1] + [e for e, _ in engines] + O.engines[-1:]
+        if st.get("duration_s") is not None:
+            t_end = t0 + st["duration_s"]
+            chunk = snap_every or st["duration_s"] / 50.0
+            while O.time < t_end - 0.5 * dt:
+                steps += advance(min(chunk, t_end - O.time))
+                snap(st["name"])
+                if bar:
+                    bar.update(done_planned + O.time - t0, steps)
+        else:
+            check = st.get("check_every_s") or max(50 * dt, st["max_duration_s"] / 200.0)
+            t_end = t0 + st["max_duration_s"]
+            converged = False
+            while O.time < t_end - 0.5 * dt:
+                steps += advance(min(check, t_end - O.time))
+                snap(st["name"])
+                if bar:
+                    bar.update(done_planned + O.time - t0, steps)
+                if _kinetic_energy(bodies, sphere_ids) < st["kinetic_energy_below_J"]:
+                    converged = True
+                    break
+        if engines:
+            keep = [e for e in O.engines if not any(e is te for te, _ in engines)]
+            O.engines = keep
+            for _, w in engines:
+                for fid in wall_ids[w]:
+                    bodies[fid].state.vel = Vector3(0, 0, 0)
+        done_planned += planned
+        log.append({"name": st["name"], "t_start_s": t0, "t_end_s": float(O.time),
+                    "steps": int(round((O.time - t0) / dt)),
+                    "kinetic_energy_J": _kinetic_energy(bodies, sphere_ids), "converged": converged})
+        snap(st["name"], force=True)
+    wall = time.time() - t_wall0
+    if bar:
+        bar.update(done_planned, steps, force=True)
+    import yade.config
+    final = {"positions": positions(),
+             "velocities": [_v(bodies[i].state.vel) for i in sphere_ids],
+             "angular_velocities": [_v(bodies[i].state.angVel) for i in sphere_ids]}
+    return {"engine": "yade", "yade_version": str(getattr(yade.config, "version", "?")),
+            "threads": int(O.numThreads), "n_spheres": n, "dt": float(dt),
+            "radii": [float(bodies[i].shape.radius) for i in sphere_ids],
+            "stages": log, "snapshots": snapshots, "final": final, "steps": steps,
+            "wall_time_s": wall, "particle_steps_per_s": n * steps / wall if wall > 0 else 0.0}
+
+
+def main(argv=None):
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("spec")
+    ap.add_argument("out")
+    ap.add_argument("--threads", "-j", type=int, default=1)
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    os.environ["OMP_NUM_THREADS"] = str(a.threads)
+    with open(a.spec) as f:
+        spec = json.load(f)
+    yr = _load("_yadeext_yade_runner_check", "yade_runner.py")
+    try:
+        yr.check_supported(yr.sd.validate(spec["scene"]))
+    except yr.UnsupportedPhysicsError as e:
+        sys.stderr.write("UnsupportedPhysicsError: %s\n" % e)
+        return 3
+    res = run(spec, a.threads, a.quiet)
+    tmp = a.out + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(res, f)
+    os.replace(tmp, a.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
