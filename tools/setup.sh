@@ -43,6 +43,9 @@ fi
 # make the in-tree package importable inside the venv
 site=$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 echo "$ROOT/yade-ext/python" > "$site/yadeext-src.pth"
+# the `yadeext` command (yadeext run <test.toml> ...) inside the venv
+printf '#!/bin/sh\nexec "%s/.venv/bin/python" -m yadeext "$@"\n' "$ROOT" > .venv/bin/yadeext
+chmod +x .venv/bin/yadeext
 
 # Build (Release, all cores).
 jobs=$(nproc 2>/dev/null || echo 2)

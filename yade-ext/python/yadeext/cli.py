@@ -2,7 +2,8 @@
 
 Runs one repose test (yadeext.repose) and writes result.json, the VTK series and the heap-profile
 PNG into DIR (default out/<test name>_<engine>).  Exit codes: 0 done, 2 bad input (file, field
-and allowed range in the message), 3 physics the chosen engine lacks, 4 a physics blow-up.
+and allowed range in the message), 3 physics the chosen engine lacks, 4 a physics blow-up, 5 no slope
+to measure (result.json says why).
 """
 import argparse
 import json
@@ -31,6 +32,10 @@ def _cmd_run(a):
     except ValueError as e:
         sys.stderr.write("yadeext run: %s\n" % e)
         return 2
+    if res["angle_of_repose_deg"] is None:
+        sys.stderr.write("yadeext run: no angle could be measured (%s); outputs in %s\n"
+                         % (res["measurement_error"], out))
+        return 5
     keys = ("test", "engine", "angle_of_repose_deg", "angle_spread_deg", "bulk_density_kg_m3",
             "particle_count", "simulated_time_s", "wall_time_s", "settled")
     print("angle of repose %.2f deg (spread %.2f deg across sectors), bulk density %.0f kg/m3, "

@@ -406,7 +406,11 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
     final = np.asarray(res["final"]["positions"])
     rig = ctx["rig"]
     d_mean = float(np.mean(2 * radii))
-    measured, results = measure_angle(rig, final, radii, test["measure"], d_mean)
+    try:
+        measured, results = measure_angle(rig, final, radii, test["measure"], d_mean)
+    except ValueError as e:
+        # no slope to measure (e.g. the heap flowed flat): reported, never replaced by a number
+        measured, results = {"angle_deg": None, "spread_deg": None, "error": str(e)}, []
     # bulk density of the fill at the end of stage 1
     fill_snap = [s for s in res["snapshots"] if s["stage"] == "fill"][-1]
     fill_pos = np.asarray(fill_snap["positions"])
@@ -423,7 +427,7 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
         "angle_of_repose_deg": measured["angle_deg"], "angle_spread_deg": measured["spread_deg"],
         "sector_angles_deg": measured.get("sector_angles_deg"),
         "angle_fit_residual_m": measured.get("fit_residual_m"),
-        "angle_measurement": measured,
+        "angle_measurement": measured, "measurement_error": measured.get("error"),
         "bulk_density_kg_m3": float(bulk), "fill_height_measured_m": float(top),
         "particle_count": n, "particles_left_on_rig": on_rig,
         "total_particle_mass_kg": float(ctx["masses"].sum()),
@@ -449,12 +453,15 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
     if out_dir:
         if write_vtk:
             result["vtk_spheres"], result["vtk_walls"] = _write_vtk(out_dir, spec, res, rig)
-        png = os.path.join(out_dir, "heap_profile.png")
-        title = "%s (%s): %.1f° ± %.1f°" % (test["test"]["name"], engine, measured["angle_deg"],
-                                            measured["spread_deg"])
-        angle_mod.plot_profile(results[0], png, title=title) if len(results) == 1 else \
-            _plot_trough(results, png, title)
-        result["profile_png"] = png
+        if results:
+            png = os.path.join(out_dir, "heap_profile.png")
+            title = "%s (%s): %.1f° ± %.1f°" % (test["test"]["name"], engine, measured["angle_deg"],
+                                                measured["spread_deg"])
+            if len(results) == 1:
+                angle_mod.plot_profile(results[0], png, title=title)
+            else:
+                _plot_trough(results, png, title)
+            result["profile_png"] = png
         _atomic_json(os.path.join(out_dir, "result.json"), result)
     return result
 
