@@ -235,8 +235,11 @@ def build_test(test, engine=None):
     dist = psd_mod.SizeDistribution(part.psd["sizes_m"], part.psd["passing_fraction"], name=part.name)
     pa = test["particles"]
     d_max = dist.d_max_m
-    rig = rigs.build_rig(test["test"]["kind"], d_max, wall.name, test["rig"],
-                         where="%s: rig" % path)
+    try:
+        rig = rigs.build_rig(test["test"]["kind"], d_max, wall.name, test["rig"],
+                             where="%s: rig" % path)
+    except ValueError as e:
+        raise TestFileError(str(e)) from None
     # fill mass: the fill region up to the fill height at the poured solid fraction
     fr = rig.fill_region
     if fr["shape"] == "cylinder":
