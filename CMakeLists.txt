@@ -39,6 +39,25 @@ add_custom_command(TARGET _yadeext POST_BUILD
   COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:_yadeext> ${YADEEXT_MODULE_DIR}/._yadeext.so.tmp
   COMMAND ${CMAKE_COMMAND} -E rename ${YADEEXT_MODULE_DIR}/._yadeext.so.tmp ${YADEEXT_MODULE_DIR}/_yadeext.so)
 
+# Boost.Python module _meshcheck (CGAL checks of user meshes), separate from _yadeext so that CGAL's
+# headers and compile time stay out of the engine. CGAL 5.5 is header-only (Debian libcgal-dev, with
+# GMP/MPFR); without it the module is not built and tests/python/test_mesh_check.py skips.
+# Placed in YADEEXT_MODULE_DIR next to _yadeext.so (copy, then rename, as above).
+set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
+find_package(CGAL 5.5 QUIET)
+if(CGAL_FOUND)
+  add_library(_meshcheck MODULE yade-ext/src/mesh_check.cpp)
+  target_link_libraries(_meshcheck PRIVATE CGAL::CGAL Boost::python${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR}
+                        Boost::numpy${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR} Python3::Python Python3::NumPy)
+  target_compile_options(_meshcheck PRIVATE -Wall -Wextra)
+  set_target_properties(_meshcheck PROPERTIES PREFIX "" SUFFIX ".so" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/module)
+  add_custom_command(TARGET _meshcheck POST_BUILD
+    COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:_meshcheck> ${YADEEXT_MODULE_DIR}/._meshcheck.so.tmp
+    COMMAND ${CMAKE_COMMAND} -E rename ${YADEEXT_MODULE_DIR}/._meshcheck.so.tmp ${YADEEXT_MODULE_DIR}/_meshcheck.so)
+else()
+  message(WARNING "CGAL >= 5.5 not found (Debian: libcgal-dev): _meshcheck (STL mesh checks) is not built")
+endif()
+
 # C++ unit tests (GoogleTest from Debian's googletest / libgtest-dev).
 enable_testing()
 find_package(GTest)
