@@ -12,6 +12,7 @@ APT_PACKAGES=(
   libeigen3-dev libboost-python-dev libboost-numpy-dev libgtest-dev googletest
   python3-dev python3-venv python3-numpy python3-scipy python3-matplotlib python3-pytest
   python3-meshio python3-vtk9
+  libcgal-dev
   yade python3-yade
 )
 missing=()
