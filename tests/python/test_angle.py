@@ -8,7 +8,7 @@ are 21 mean diameters (>= 15 asked by the issue).
 
 Tolerance: 0.5 deg on the angle is issue 4's requirement (and the IMSBC reading precision).
 Scatter of the synthetic construction itself (20 other seeds of each cone, crater, box
-wedge and trough at each angle): largest error 0.43 deg, standard deviation 0.06-0.17 deg,
+wedge and trough at each angle): largest error 0.45 deg, standard deviation 0.06-0.17 deg,
 mean within 0.07 deg; so the fixed seeds used here are not lucky picks.
 """
 

@@ -156,6 +156,18 @@ def _band(band):
     return lo, hi
 
 
+def _range(name, v):
+    """A pair (lo, hi) of finite numbers with lo < hi [m]."""
+    try:
+        lo, hi = (float(q) for q in v)
+    except (TypeError, ValueError):
+        lo = hi = float("nan")
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"{name} must be a pair (lo, hi) of finite numbers with lo < hi [m], "
+                         f"got {v!r}")
+    return lo, hi
+
+
 def _xy(name, v):
     a = np.asarray(v, dtype=float).ravel()
     if a.shape not in ((2,), (3,)) or not np.all(np.isfinite(a)):
@@ -258,6 +270,7 @@ def _fit_sector(c, h, band, sign, min_rise_m):
             break
         # A band flipping between two sets of cells (one on its edge): take the later one.
         if any(np.array_equal(new, old) for old in seen):
+            sel = new
             break
         seen.append(sel)
         sel = new
@@ -421,17 +434,8 @@ def measure_wedge(centers, radii, origin, direction, width_axis, base_z=0.0,
         raise ValueError(f"rising must be True or False, got {rising!r}")
     s = (x[:, :2] - o) @ d
     w = (x[:, :2] - o) @ wa
-    ranges = {}
-    for name, rng in (("x_range_m", x_range_m), ("width_range_m", width_range_m)):
-        if rng is not None:
-            try:
-                lo, hi = (_finite(name, q) for q in rng)
-            except TypeError:
-                raise ValueError(f"{name} must be a pair (lo, hi) with lo < hi [m], got "
-                                 f"{rng!r}") from None
-            if not lo < hi:
-                raise ValueError(f"{name} must be a pair (lo, hi) with lo < hi [m], got {rng!r}")
-            ranges[name] = (lo, hi)
+    ranges = {name: _range(name, rng) for name, rng in
+              (("x_range_m", x_range_m), ("width_range_m", width_range_m)) if rng is not None}
     below = x[:, 2] < base_z
     outside = np.zeros(len(x), bool)
     if "x_range_m" in ranges:
@@ -551,10 +555,9 @@ def bulk_density_kg_m3(centers, radii, density_kg_m3, region, region_volume_m3=N
     else:
         axis = _xy("region['axis_xy']", region["axis_xy"])[:2]
         big_r = _finite("region['radius_m']", region["radius_m"])
-        z0, z1 = (_finite("region['z_range_m']", q) for q in region["z_range_m"])
-        if big_r <= 0 or not z0 < z1:
-            raise ValueError(f"cylinder region needs radius_m > 0 and z_range_m (z0, z1) with "
-                             f"z0 < z1, got {big_r!r}, {region['z_range_m']!r}")
+        z0, z1 = _range("region['z_range_m']", region["z_range_m"])
+        if big_r <= 0:
+            raise ValueError(f"cylinder region needs radius_m > 0, got {big_r!r}")
         rho = np.hypot(x[:, 0] - axis[0], x[:, 1] - axis[1])
         cut = (rho + r > big_r) & (rho - r < big_r)
         if np.any(cut & (r > 0.5 * big_r)):
