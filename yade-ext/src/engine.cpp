@@ -580,6 +580,7 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         cs.inv_inertia_i = iii;
         cs.inv_inertia_j = 0.0;
         cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? 1.4 * mi * r * r : 0.0;
+        cs.mean_radius = 0.5 * (contact::kYadeFacetRadiusFactor * r + r);  // YADE's hertzian facet (rolling.hpp)
         cs.dt = dt;
         cs.want_energy = want_energy;
         cs.reference_mass = mi;  // constant adhesive-distance model: the particle's weight against a wall
@@ -773,6 +774,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 cs.inv_inertia_j = hj.inv_inertia;
                 const contact::PairParams& pp = row[hj.material];
                 cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? hi.roll2 * hj.roll2 / (hi.roll2 + hj.roll2) : 0.0;
+                cs.mean_radius = 0.5 * (hi.radius + hj.radius);
                 cs.dt = step_dt;
                 cs.want_energy = want_energy;
                 cs.reference_mass = PC[k].reference_mass;

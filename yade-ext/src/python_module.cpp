@@ -1,6 +1,6 @@
 // Boost.Python bindings of the native engine. Arrays cross as NumPy float64/int arrays (copies);
 // the time loop (Engine::step) runs with the GIL released.
-#define BOOST_PYTHON_MAX_ARITY 20  // set_pair takes 17 arguments
+#define BOOST_PYTHON_MAX_ARITY 20  // set_pair takes 18 arguments
 #include <boost/python.hpp>
 #include <boost/python/numpy.hpp>
 
@@ -77,7 +77,8 @@ int add_material(Engine& e, const std::string& name, double rho, double E, doubl
 
 void set_pair(Engine& e, int a, int b, double restitution, double mu_s, double mu_d, int rolling_model, double mu_r,
               double eta_r, int damping_model, bool tangential_damping, int adhesion_model, double work_of_adhesion,
-              int jkr_break, double adhesive_distance, double force_fraction, double stiffness_fraction) {
+              int jkr_break, double adhesive_distance, double force_fraction, double stiffness_fraction,
+              double rolling_stiffness) {
     yadeext::contact::PairSpec s;
     s.restitution = restitution;
     s.friction_static = mu_s;
@@ -85,6 +86,7 @@ void set_pair(Engine& e, int a, int b, double restitution, double mu_s, double m
     s.rolling_model = static_cast<yadeext::contact::RollingModel>(rolling_model);
     s.rolling_friction = mu_r;
     s.rolling_damping = eta_r;
+    s.rolling_stiffness = rolling_stiffness;
     s.damping_model = static_cast<yadeext::contact::DampingModel>(damping_model);
     s.tangential_damping = tangential_damping;
     s.adhesion.model = static_cast<yadeext::contact::AdhesionModel>(adhesion_model);

@@ -19,7 +19,10 @@ What is built
   ``set_interaction(adhesion_model="dmt", surface_energy=gamma,
   surface_energy_convention="per_surface")`` (w = 2 gamma, F_ad = 4 pi R* gamma, as YADE's
   gamma); {"model": "jkr", ...} likewise (adhesion_model="jkr", break under displacement
-  control; parity=None only, YADE has no JKR).  The engine refuses damping "edem" with adhesion: with parity=None and
+  control; parity=None only, YADE has no JKR).  rolling_model "yade" becomes
+  ``set_interaction(rolling_model="yade", rolling_friction=eta, rolling_stiffness=k_r)``
+  (YADE's moment law; also with parity="yade", where every pair that can meet must carry
+  the same (k_r, eta), as YADE's single krot/eta).  The engine refuses damping "edem" with adhesion: with parity=None and
   damping_model=None an adhesive pair gets "exact" (the others "edem"); an explicit
   damping_model="edem" on an adhesive pair raises ValueError;
 * spheres with their velocities, angular velocities and blocked DOFs (``block_dofs``).  A
@@ -47,7 +50,8 @@ What is built
 Unsupported (raise UnsupportedPhysicsError, a ValueError): any flat adhesion key other than
 adhesion_model "none" (not mapped; use the "adhesion" block).  With parity="yade" also what
 YADE's runner refuses (friction_dynamic != friction_static, rolling_model "A"/"C", DMT on
-only some pairs or with per-pair surface energies), since the parity scene must be the one
+only some pairs or with per-pair surface energies, rolling "yade" on only some pairs or with
+per-pair (k_r, eta)), since the parity scene must be the one
 YADE runs; without parity these run natively (rolling damping 0).
 
 Timing conventions (identical to yade_runner's, frame for frame)
@@ -99,6 +103,8 @@ CONVENTIONS = {
     "shear_force": "tangential force on body2: elastic - viscous while sticking, capped "
                    "elastic while sliding (body1 gets the opposite)",
     "overlap": "delta (> 0 in contact)",
+    "rolling_moment": "the rolling spring moment (model C spring, model yade moment) on body2 "
+                      "(body1 gets the opposite); zero for rolling none/A",
     "positions": "x(t), t = step*dt",
     "velocities": "leapfrog mid-step velocity v(t - dt/2) (velocity_verlet: v(t))",
     "angular_velocities": "leapfrog mid-step angular velocity w(t - dt/2) (velocity_verlet: w(t))",
@@ -179,6 +185,8 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
             kw = dict(adhesion_model=adh["model"], surface_energy=adh["surface_energy"],
                       surface_energy_convention="per_surface")
             dm = adhesive_damping
+        if it["rolling_model"] == "yade":
+            kw["rolling_stiffness"] = it["rolling_stiffness"]
         scene.set_interaction(a, b, restitution=it["restitution"],
                               friction_static=it["friction_static"],
                               friction_dynamic=it["friction_dynamic"],
@@ -256,17 +264,18 @@ def _record(scene, radii, prev_pos, with_contacts=True):
             ft = f - fn * n
             d = float(c["overlap"][k])
             cp = prev_pos[i] - (radii[i] - 0.5 * d) * n
+            mr = np.asarray(c["rolling_torque"][k], dtype=float)  # rolling spring moment on i
             if j >= 0:  # body1 = sphere i, body2 = sphere j: flip to "on body2", n 1->2
                 b1, b2, id1, id2 = {"sphere": i}, {"sphere": j}, i, j
-                nrm, fnv, ftv = -n, -fn * n, -ft
+                nrm, fnv, ftv, mrv = -n, -fn * n, -ft, -mr
             else:       # body1 = wall, body2 = sphere i
                 w = -1 - j
                 b1, b2, id1, id2 = {"wall": w, "facet": None}, {"sphere": i}, j, i
-                nrm, fnv, ftv = n, fn * n, ft
+                nrm, fnv, ftv, mrv = n, fn * n, ft, mr
             contacts.append({"id1": id1, "id2": id2, "body1": b1, "body2": b2,
                              "normal_force": _v(fnv), "shear_force": _v(ftv), "overlap": d,
                              "normal": _v(nrm), "contact_point": _v(cp),
-                             "is_sliding": bool(c["sliding"][k])})
+                             "is_sliding": bool(c["sliding"][k]), "rolling_moment": _v(mrv)})
         contacts.sort(key=lambda x: (x["id1"], x["id2"]))
     return {"step": int(scene.steps), "time": float(scene.time),
             "positions": [_v(p) for p in pos], "velocities": [_v(p) for p in vel],

@@ -11,7 +11,7 @@ from . import _yadeext
 from .errors import PhysicsError
 from .progress import ProgressLine
 
-ROLLING_MODELS = {"none": 0, "A": 1, "C": 2}
+ROLLING_MODELS = {"none": 0, "A": 1, "C": 2, "yade": 3}
 DAMPING_MODELS = {"edem": 0, "yade": 1, "exact": 2}
 ADHESION_MODELS = {"none": 0, "jkr": 1, "dmt": 2, "constant": 3, "linear": 4}
 JKR_BREAKS = {"displacement": 0, "force": 1}
@@ -115,8 +115,10 @@ class Scene:
                         rolling_friction=0.0, rolling_damping=0.0, damping_model="edem", tangential_damping=True,
                         adhesion_model="none", work_of_adhesion=None, surface_energy=None,
                         surface_energy_convention=None, jkr_break="displacement", adhesive_distance=0.0,
-                        adhesive_force_fraction=0.0, adhesive_stiffness_fraction=0.0):
-        """Contact parameters of a material pair. Adhesion (docs/models.md):
+                        adhesive_force_fraction=0.0, adhesive_stiffness_fraction=0.0, rolling_stiffness=None):
+        """Contact parameters of a material pair. Rolling model "yade" (YADE's Mindlin moment law, docs/models.md):
+        rolling_stiffness k_r [N m/rad] > 0 (required, and only allowed, with it), rolling_friction = eta (the cap
+        eta R_mean |F_n|, eta = 0: no cap), no rolling_damping. Adhesion (docs/models.md):
         - "jkr" / "dmt": give work_of_adhesion w [J/m^2], or surface_energy gamma with
           surface_energy_convention="per_surface" (w = 2 gamma, as EDEM, LAMMPS and YADE's gamma) or
           "work_of_adhesion" (w = gamma); jkr_break "displacement" (default) or "force" (as LAMMPS);
@@ -132,6 +134,17 @@ class Scene:
             raise ValueError(f"{w}: rolling_model = {rolling_model!r}; allowed: {sorted(ROLLING_MODELS)}")
         mur = _check_range("rolling_friction", rolling_friction, 0, 100, where=w)
         etar = _check_range("rolling_damping", rolling_damping, 0, 1, where=w)
+        kr = 0.0
+        if rolling_model == "yade":
+            if rolling_stiffness is None:
+                raise ValueError(f"{w}: rolling_model 'yade' needs rolling_stiffness k_r [N m/rad] > 0")
+            kr = _check_range("rolling_stiffness [N m/rad]", rolling_stiffness, 0, None, lo_open=True, where=w)
+            if etar:
+                raise ValueError(f"{w}: rolling_model 'yade' has no rolling damping (YADE's moment law); "
+                                 f"rolling_damping must be 0, got {rolling_damping!r}")
+        elif rolling_stiffness is not None:
+            raise ValueError(f"{w}: rolling_stiffness belongs to rolling_model 'yade' (got rolling_model "
+                             f"{rolling_model!r}; model C derives k_r from the normal stiffness)")
         if damping_model not in DAMPING_MODELS:
             raise ValueError(f"{w}: damping_model = {damping_model!r}; allowed: {sorted(DAMPING_MODELS)}")
         if adhesion_model not in ADHESION_MODELS:
@@ -173,7 +186,7 @@ class Scene:
                              f"pull; with adhesion the viscous force may not add tension)")
         self._e.set_pair(ia, ib, e, mus, mud, ROLLING_MODELS[rolling_model], mur, etar, DAMPING_MODELS[damping_model],
                          bool(tangential_damping), ADHESION_MODELS[adhesion_model], wadh, JKR_BREAKS[jkr_break],
-                         dist, ffrac, kfrac)
+                         dist, ffrac, kfrac, kr)
         kw = dict(a=ia, b=ib, restitution=e, friction_static=mus, friction_dynamic=mud, rolling_model=rolling_model,
                   rolling_friction=mur, rolling_damping=etar, damping_model=damping_model,
                   tangential_damping=bool(tangential_damping), adhesion_model=adhesion_model,
@@ -181,6 +194,8 @@ class Scene:
                   adhesive_stiffness_fraction=kfrac)
         if adhesion_model in ("jkr", "dmt"):
             kw["work_of_adhesion"] = wadh
+        if rolling_model == "yade":
+            kw["rolling_stiffness"] = kr
         self._log.append(("set_interaction", kw))
 
     def damping_factor(self, a, b):

@@ -24,8 +24,14 @@ Optional top-level keys: "name" (str), "meta" (any JSON-able dict, ignored by en
 
 Conventions (SI units throughout):
   * restitution in (0, 1]; friction coefficients >= 0 (Coulomb mu, not an angle).
-  * rolling_model is one of "none", "A" (EDEM type A, constant torque) or "C" (EPSD);
-    rolling_friction must be 0 when rolling_model is "none".
+  * rolling_model is one of "none", "A" (EDEM type A, constant torque), "C" (EPSD) or
+    "yade" (YADE's Mindlin moment law: constant rolling stiffness, cap eta R_mean |F_n|);
+    rolling_friction must be 0 when rolling_model is "none".  "yade" takes
+    rolling_friction = eta (>= 0; 0: no cap) and "rolling_stiffness" = k_r [N m/rad] > 0
+    (required for "yade", refused for the other models); YADE runs it as
+    Ip2_FrictMat_FrictMat_MindlinPhys(krot=k_r, eta=eta) +
+    Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=True).  Normalised output has
+    "rolling_stiffness" only for "yade".
   * Adhesion: the optional interaction keys listed in ADHESION_KEYS are part of the
     neutral format (for engines that have adhesion); "adhesion_model" is one of
     ADHESION_MODELS.  Neither runner maps these flat keys (both raise
@@ -61,7 +67,7 @@ __all__ = ["validate", "load", "loads", "dump", "dumps", "material_pairs_needed"
            "interaction_for", "ADHESION_KEYS", "ADHESION_MODELS", "ADHESION_BLOCK_MODELS",
            "ROLLING_MODELS", "adhesion_of"]
 
-ROLLING_MODELS = ("none", "A", "C")
+ROLLING_MODELS = ("none", "A", "C", "yade")
 ADHESION_MODELS = ("none", "constant", "linear", "jkr", "dmt")
 # optional numeric adhesion parameters (all >= 0)
 ADHESION_KEYS = ("adhesion_model", "surface_energy", "adhesive_distance",
@@ -75,7 +81,7 @@ _TOP_KEYS = {"gravity", "dt", "materials", "interactions", "spheres", "walls", "
              "name", "meta"}
 _MAT_KEYS = {"name", "density", "young_modulus", "poisson_ratio"}
 _INTER_KEYS = {"materials", "restitution", "friction_static", "friction_dynamic",
-               "rolling_model", "rolling_friction", "adhesion"} | set(ADHESION_KEYS)
+               "rolling_model", "rolling_friction", "rolling_stiffness", "adhesion"} | set(ADHESION_KEYS)
 _SPH_KEYS = {"centers", "radii", "materials", "velocities", "angular_velocities",
              "blocked_dofs"}
 _PLANE_KEYS = {"type", "point", "normal", "material", "half_size"}
@@ -240,12 +246,20 @@ def validate(desc):
         if rm == "none" and mu_r != 0.0:
             _err(f + ".rolling_friction",
                  "must be 0 when rolling_model is 'none' (got %r); set rolling_model "
-                 "'A' or 'C' to use rolling friction" % mu_r)
+                 "'A', 'C' or 'yade' to use rolling friction" % mu_r)
+        if rm == "yade":
+            k_r = _num(_require(it, "rolling_stiffness", f), f + ".rolling_stiffness", lo=0.0,
+                       lo_open=True, rng="(0, +inf) N m/rad")
+        elif "rolling_stiffness" in it:
+            _err(f + ".rolling_stiffness", "belongs to rolling_model 'yade' (got rolling_model %r)"
+                 % rm)
         e = _num(_require(it, "restitution", f), f + ".restitution", lo=0.0, lo_open=True,
                  hi=1.0)
         o = {"materials": [pair[0], pair[1]], "restitution": e,
              "friction_static": mu_s, "friction_dynamic": mu_d,
              "rolling_model": rm, "rolling_friction": mu_r}
+        if rm == "yade":
+            o["rolling_stiffness"] = k_r
         for k in ADHESION_KEYS:
             if k not in it:
                 continue

@@ -42,11 +42,20 @@ What is built (YADE 2023.02a):
     under net tension, Coulomb limit tan(phi) (adhesionForce + |Fn|).  YADE's gamma is one
     scalar of the Ip2 functor and includeAdhesion one flag of the law, so every material
     pair that can meet must carry the same DMT block.
+  * rolling_model "yade" (rolling_friction eta, rolling_stiffness k_r):
+    Ip2_FrictMat_FrictMat_MindlinPhys(..., krot=k_r, eta=eta) (ktwist left at its default 0)
+    and Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=True): bending moment
+    M = rotate(M) - krot (w2 - w1)_bend dt capped at eta Rmean |phys.normalForce|, Rmean =
+    (refR1 + refR2)/2 (two spheres: the mean radius; a hertzian facet has refR1 = 1e8 r),
+    -M on id1, +M on id2.  krot and eta are single values of the Ip2 functor and
+    includeMoment one flag of the law, so every material pair that can meet must carry
+    rolling "yade" with the same (k_r, eta).
 
 Physics YADE lacks raises UnsupportedPhysicsError (never a substitute):
 friction_dynamic != friction_static, rolling_model "A" or "C", any flat adhesion key
-(except adhesion_model "none"; YADE has no JKR and no adhesive-distance model), and DMT
-on only some of the pairs that can meet or with different surface energies per pair.
+(except adhesion_model "none"; YADE has no JKR and no adhesive-distance model), DMT
+on only some of the pairs that can meet or with different surface energies per pair, and
+rolling "yade" on only some of those pairs or with different (k_r, eta) per pair.
 
 Output JSON::
 
@@ -59,15 +68,19 @@ Output JSON::
                                {"wall": w, "facet": f}, "body2": {...},
                                "normal_force": [..], "shear_force": [..],
                                "overlap": d, "normal": [..], "contact_point": [..],
-                               "is_sliding": bool, "adhesion_force": F_ad}, ...]}, ...],
-     "adhesion": {"gamma": ..., "includeAdhesion": bool}}
+                               "is_sliding": bool, "adhesion_force": F_ad,
+                               "rolling_moment": [..], "max_bend_pl": eta Rmean},
+                              ...]}, ...],
+     "adhesion": {"gamma": ..., "includeAdhesion": bool},
+     "rolling": {"includeMoment": bool, "krot": ..., "ktwist": ..., "eta": ...}}
 
 Conventions (YADE's own, recorded in "conventions"): "normal" points from body1 to
 body2; normal_force and shear_force are the forces acting ON body2 (body1 gets the
 opposite); for sphere-facet contacts body1 is always the facet.  normal_force is
 phys.normalForce, which already includes the viscous damping term; shear_force is
 phys.shearForce (elastic minus viscous while sticking, elastic capped at
-mu*|Fn| while sliding).  Frame k is taken after k calls of the time step: positions
+mu*|Fn| while sliding); rolling_moment is phys.momentBend + phys.momentTwist, the
+moment acting ON body2 (body1 gets the opposite; zero without includeMoment).  Frame k is taken after k calls of the time step: positions
 are x(t_k), velocities are the leapfrog mid-step values v(t_k - dt/2), and the
 contact forces were computed from the positions of frame k-1 (x(t_k - dt)).  Frame 0
 is the initial state and has no contacts yet (YADE has not run InteractionLoop).
@@ -105,6 +118,8 @@ CONVENTIONS = {
                     "tensile), viscous part capped at adhesionForce under net tension",
     "shear_force": "phys.shearForce: tangential force on body2 (body1 gets the opposite)",
     "overlap": "geom.penetrationDepth (> 0 in contact)",
+    "rolling_moment": "phys.momentBend + phys.momentTwist: the contact moment on body2 "
+                      "(body1 gets the opposite); zero without includeMoment",
     "positions": "x(t), t = step*dt",
     "velocities": "leapfrog mid-step velocity v(t - dt/2)",
     "angular_velocities": "leapfrog mid-step angular velocity w(t - dt/2)",
@@ -128,11 +143,11 @@ def check_supported(desc):
                 "Law2_ScGeom_MindlinPhys_Mindlin has a single Coulomb coefficient"
                 % (f, mu_d, mu_s))
         rm = it.get("rolling_model", "none")
-        if rm != "none":
+        if rm not in ("none", "yade"):
             raise UnsupportedPhysicsError(
                 "%s: rolling_model %r is not available in YADE (Mindlin's includeMoment "
                 "is a constant-stiffness bending/twisting spring, neither EDEM type A "
-                "nor EPSD type C)" % (f, rm))
+                "nor EPSD type C; rolling_model 'yade' is that spring)" % (f, rm))
         for k in sd.ADHESION_KEYS:
             if k in it and not (k == "adhesion_model" and it[k] == "none"):
                 raise UnsupportedPhysicsError(
@@ -141,6 +156,36 @@ def check_supported(desc):
                     "the block \"adhesion\": {\"model\": \"dmt\", \"surface_energy\": "
                     "gamma})" % (f, k, it[k]))
     yade_dmt_gamma(desc)
+    yade_rolling(desc)
+
+
+def yade_rolling(desc):
+    """YADE's moment-law settings for a (validated) description: None without rolling, else
+    {"krot": k_r, "eta": eta}, the one rolling "yade" setting every pair that can meet carries.
+    Raises UnsupportedPhysicsError for rolling "yade" on some pairs only or for differing
+    (k_r, eta) (YADE's krot and eta are single values of Ip2_FrictMat_FrictMat_MindlinPhys
+    and includeMoment one flag of Law2_ScGeom_MindlinPhys_Mindlin)."""
+    roll = {}
+    for a, b in sd.material_pairs_needed(desc):
+        it = sd.interaction_for(desc, a, b)
+        if it is None or it.get("rolling_model", "none") == "none":
+            roll[(a, b)] = None
+        else:
+            roll[(a, b)] = (it["rolling_model"], float(it.get("rolling_stiffness", 0.0)),
+                            float(it.get("rolling_friction", 0.0)))
+    if all(v is None for v in roll.values()):
+        return None
+    if len(set(roll.values())) != 1:
+        raise UnsupportedPhysicsError(
+            "rolling differs between the material pairs that can meet (%s); YADE's "
+            "Ip2_FrictMat_FrictMat_MindlinPhys has one krot and one eta and Law2_ScGeom_"
+            "MindlinPhys_Mindlin one includeMoment flag for all pairs" % ", ".join(
+                "%s-%s: %s" % (a, b, "none" if v is None else
+                               "%s k_r=%r eta=%r" % v) for (a, b), v in sorted(roll.items())))
+    rm, k_r, eta = next(iter(roll.values()))
+    if rm != "yade":
+        raise UnsupportedPhysicsError("rolling_model %r is not available in YADE" % rm)
+    return {"krot": k_r, "eta": eta}
 
 
 def yade_dmt_gamma(desc):
@@ -254,6 +299,7 @@ def build_scene(desc):
     desc = sd.validate(desc)
     check_supported(desc)
     gamma = yade_dmt_gamma(desc)
+    rolling = yade_rolling(desc)
     O.reset()
     mat_id = {}
     for m in desc["materials"]:
@@ -295,6 +341,10 @@ def build_scene(desc):
     if gamma > 0.0:  # DMT: adhesionForce = 4 pi R* gamma
         ip2_kw["gamma"] = gamma
         law_kw["includeAdhesion"] = True
+    if rolling is not None:  # YADE's moment law (ktwist stays 0)
+        ip2_kw["krot"] = rolling["krot"]
+        ip2_kw["eta"] = rolling["eta"]
+        law_kw["includeMoment"] = True
     O.engines = [
         ForceResetter(),
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()]),
@@ -342,6 +392,8 @@ def record_frame(sphere_ids, body_map):
             "overlap": float(g.penetrationDepth), "normal": _v(g.normal),
             "contact_point": _v(g.contactPoint), "is_sliding": bool(ph.isSliding),
             "adhesion_force": float(ph.adhesionForce),
+            "rolling_moment": _v(ph.momentBend + ph.momentTwist),
+            "max_bend_pl": float(ph.maxBendPl),
         })
     contacts.sort(key=lambda c: (c["id1"], c["id2"]))
     return {"step": int(O.iter), "time": float(O.time), "positions": pos,
@@ -372,6 +424,11 @@ def run_in_yade(desc, threads=1):
             "adhesion": {"gamma": float(O.engines[2].physDispatcher.functors[0].gamma),
                          "includeAdhesion": bool(O.engines[2].lawDispatcher.functors[0]
                                                  .includeAdhesion)},
+            "rolling": {"includeMoment": bool(O.engines[2].lawDispatcher.functors[0]
+                                              .includeMoment),
+                        "krot": float(O.engines[2].physDispatcher.functors[0].krot),
+                        "ktwist": float(O.engines[2].physDispatcher.functors[0].ktwist),
+                        "eta": float(O.engines[2].physDispatcher.functors[0].eta)},
             "conventions": CONVENTIONS, "frames": frames}
 
 

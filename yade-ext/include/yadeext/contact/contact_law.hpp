@@ -47,6 +47,7 @@ struct ContactState {
     double effective_mass = 0.0;
     double inv_inertia_i = 0.0, inv_inertia_j = 0.0;
     double rolling_inertia = 0.0;
+    double mean_radius = 0.0;  // R_mean, m (rolling model yade): (r_i + r_j)/2; wall (1e8 + 1) r/2 (rolling.hpp)
     double dt = 0.0;
     double reference_mass = 0.0;     // kg, constant adhesive-distance model (adhesion_reference_mass)
     double gravity_magnitude = 9.81; // m/s^2, constant adhesive-distance model
@@ -98,7 +99,8 @@ YE_HD inline void tangential_and_rolling(const PairParams& p, const ContactState
         ri.tangential_torque_i = out.torque_i;
         ri.tangential_torque_j = out.torque_j;
         ri.normal = n;
-        ri.normal_force = coulomb_load > 0.0 ? coulomb_load : 0.0;
+        // model yade: YADE's |phys.normalForce| (after damping), not the Coulomb load
+        ri.normal_force = p.rolling.model == RollingModel::Yade ? std::fabs(fn) : (coulomb_load > 0.0 ? coulomb_load : 0.0);
         ri.secant_stiffness = rolling_secant;
         ri.lever_i = s.lever_i;
         ri.lever_j = s.lever_j;
@@ -107,6 +109,7 @@ YE_HD inline void tangential_and_rolling(const PairParams& p, const ContactState
         ri.inv_inertia_j = s.inv_inertia_j;
         ri.rolling_inertia = s.rolling_inertia;
         ri.dt = s.dt;
+        ri.mean_radius = s.mean_radius;
         bool at_limit = (h.flags & kRollingAtLimit) != 0u;
         const RollingResult rr = rolling_resistance(p.rolling, ri, h.rolling_torque, at_limit);
         h.flags = at_limit ? (h.flags | kRollingAtLimit) : (h.flags & ~kRollingAtLimit);

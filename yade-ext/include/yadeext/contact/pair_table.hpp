@@ -26,6 +26,7 @@ struct PairSpec {
     RollingModel rolling_model = RollingModel::None;
     double rolling_friction = 0.0;
     double rolling_damping = 0.0;
+    double rolling_stiffness = 0.0;  // k_r, N m/rad (rolling model yade)
     DampingModel damping_model = DampingModel::Edem;
     bool tangential_damping = true;
     AdhesionParams adhesion;
@@ -58,6 +59,7 @@ inline PairParams make_pair_params(const Material& a, const Material& b, const P
     p.rolling.model = s.rolling_model;
     p.rolling.coefficient = s.rolling_friction;
     p.rolling.damping = s.rolling_damping;
+    p.rolling.stiffness = s.rolling_stiffness;
     return p;
 }
 
