@@ -253,8 +253,8 @@ def _settled(res, desc):
 @pytest.mark.yade
 def test_rolling_heap_parity():
     """Measured (seed 0, 0.7 s; YADE ~25-40 s, ours ~5-10 s, run at the same time): see the print and
-    docs/validation.md.  Seeds 0 / 1 / 2 at 0.8 s: contacts -0.8 / +4.0 / +1.3%, cone angle -0.12 /
-    -1.53 / -0.35 deg.  What the bounds can see (native, seed 0): no rolling resistance -4.4 deg,
+    docs/validation.md.  Seed 0 (0.7 s and 1.0 s alike) / seeds 1, 2 (0.8 s): contacts -0.8 / +4.0 /
+    +1.3%, cone angle -0.12 / -1.53 / -0.35 deg.  What the bounds can see (native, seed 0): no rolling resistance -4.4 deg,
     +11.6% contacts; eta x2 +3.1 deg, -7%; k_r x3 +2.0 deg, -2.7% -- only the first is caught, the
     spin cases above are the sharp test of the law.
 
