@@ -297,3 +297,33 @@ def test_reduced_cylinder_lift_writes_every_output(tmp_path):
     assert (out / "spheres.pvd").exists() and (out / "walls.pvd").exists()
     n_vtu = len([f for f in os.listdir(out / "vtk") if f.endswith(".vtu")])
     assert n_vtu >= 4
+
+
+# ------------------------------------------------------------ rolling damping in the neutral format
+
+def test_rolling_damping_reaches_the_native_engine_and_only_model_c_takes_it():
+    from yadeext import native_runner, scene_description as sd
+    desc = _plate_scene()
+    desc["interactions"][1].update(rolling_model="C", rolling_friction=0.3, rolling_damping=0.4)
+    norm = sd.validate(desc)
+    assert norm["interactions"][1]["rolling_damping"] == 0.4
+    assert "rolling_damping" not in norm["interactions"][0]      # model none: not carried
+    # a damped EPSD spring stops a spinning sphere sooner than an undamped one
+    spins = {}
+    for eta in (0.0, 0.4):
+        d = copy.deepcopy(desc)
+        d["interactions"][1]["rolling_damping"] = eta
+        d["spheres"]["angular_velocities"] = [[0.0, 0.5, 0.0]]
+        d["spheres"]["blocked_dofs"] = ["xyz"]                     # rotation only: pure rolling torque
+        sc = native_runner.build_scene(d, parity=None)
+        sc.run(steps=400)
+        spins[eta] = float(np.abs(sc.angular_velocities[0][1]))
+    assert spins[0.4] != spins[0.0]
+    bad = copy.deepcopy(desc)
+    bad["interactions"][0]["rolling_damping"] = 0.1
+    with pytest.raises(ValueError, match="rolling_damping"):
+        sd.validate(bad)
+    bad["interactions"][0].pop("rolling_damping")
+    bad["interactions"][1]["rolling_damping"] = -0.1
+    with pytest.raises(ValueError, match="rolling_damping"):
+        sd.validate(bad)

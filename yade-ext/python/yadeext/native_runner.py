@@ -52,7 +52,7 @@ adhesion_model "none" (not mapped; use the "adhesion" block).  With parity="yade
 YADE's runner refuses (friction_dynamic != friction_static, rolling_model "A"/"C", DMT on
 only some pairs or with per-pair surface energies, rolling "yade" on only some pairs or with
 per-pair (k_r, eta)), since the parity scene must be the one
-YADE runs; without parity these run natively (rolling damping 0).
+YADE runs; without parity these run natively (model C with the description's rolling_damping, default 0).
 
 Timing conventions (identical to yade_runner's, frame for frame)
 ----------------------------------------------------------------
@@ -191,7 +191,8 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
                               friction_static=it["friction_static"],
                               friction_dynamic=it["friction_dynamic"],
                               rolling_model=it["rolling_model"],
-                              rolling_friction=it["rolling_friction"], rolling_damping=0.0,
+                              rolling_friction=it["rolling_friction"],
+                              rolling_damping=it.get("rolling_damping", 0.0),
                               damping_model=dm, tangential_damping=True, **kw)
     sp = desc["spheres"]
     n = len(sp["radii"])

@@ -31,7 +31,9 @@ Conventions (SI units throughout):
     (required for "yade", refused for the other models); YADE runs it as
     Ip2_FrictMat_FrictMat_MindlinPhys(krot=k_r, eta=eta) +
     Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=True).  Normalised output has
-    "rolling_stiffness" only for "yade".
+    "rolling_stiffness" only for "yade".  Model "C" may carry "rolling_damping" eta_r >= 0
+    (EPSD viscous rolling damping, fraction of critical; default 0; refused for the other
+    models); normalised output has it only for "C".
   * Adhesion: the optional interaction keys listed in ADHESION_KEYS are part of the
     neutral format (for engines that have adhesion); "adhesion_model" is one of
     ADHESION_MODELS.  Neither runner maps these flat keys (both raise
@@ -81,7 +83,7 @@ _TOP_KEYS = {"gravity", "dt", "materials", "interactions", "spheres", "walls", "
              "name", "meta"}
 _MAT_KEYS = {"name", "density", "young_modulus", "poisson_ratio"}
 _INTER_KEYS = {"materials", "restitution", "friction_static", "friction_dynamic",
-               "rolling_model", "rolling_friction", "rolling_stiffness", "adhesion"} | set(ADHESION_KEYS)
+               "rolling_model", "rolling_friction", "rolling_stiffness", "rolling_damping", "adhesion"} | set(ADHESION_KEYS)
 _SPH_KEYS = {"centers", "radii", "materials", "velocities", "angular_velocities",
              "blocked_dofs"}
 _PLANE_KEYS = {"type", "point", "normal", "material", "half_size"}
@@ -253,6 +255,10 @@ def validate(desc):
         elif "rolling_stiffness" in it:
             _err(f + ".rolling_stiffness", "belongs to rolling_model 'yade' (got rolling_model %r)"
                  % rm)
+        if rm == "C":
+            eta_r = _num(it.get("rolling_damping", 0.0), f + ".rolling_damping", lo=0.0)
+        elif "rolling_damping" in it:
+            _err(f + ".rolling_damping", "belongs to rolling_model 'C' (got rolling_model %r)" % rm)
         e = _num(_require(it, "restitution", f), f + ".restitution", lo=0.0, lo_open=True,
                  hi=1.0)
         o = {"materials": [pair[0], pair[1]], "restitution": e,
@@ -260,6 +266,8 @@ def validate(desc):
              "rolling_model": rm, "rolling_friction": mu_r}
         if rm == "yade":
             o["rolling_stiffness"] = k_r
+        if rm == "C":
+            o["rolling_damping"] = eta_r
         for k in ADHESION_KEYS:
             if k not in it:
                 continue
