@@ -58,14 +58,17 @@ _SECTIONS = {
     "particles": {"fines", "fines_diameter_m", "min_diameter_m", "seed", "fill_solid_fraction"},
     "rig": None,  # checked by rigs.rig_parameters
     "run": {"engine", "threads", "time_step_safety", "native_damping_model", "settle_energy_ratio",
-            "max_fill_s", "max_settle_s", "snapshot_every_s", "native_parity"},
+            "max_fill_s", "max_settle_s", "snapshot_every_s", "native_parity", "max_overlap_fraction"},
     "measure": {"sectors", "band", "bin_width_dmax"},
 }
 _INTERACTION_KEYS = {"restitution", "friction_static", "friction_dynamic", "rolling_model",
                      "rolling_friction", "rolling_damping", "rolling_stiffness"}
 _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  "native_damping_model": "edem", "settle_energy_ratio": 1e-4, "max_fill_s": 4.0,
-                 "max_settle_s": 6.0, "snapshot_every_s": 0.5, "native_parity": None}
+                 "max_settle_s": 6.0, "snapshot_every_s": 0.5, "native_parity": None,
+                 # spillage falling onto the catch floor at 2-3 m/s overlaps up to ~13 % of r with
+                 # the seed's 0.24 GPa; the measured heap stays far below 1 % (docs/repose_tests.md)
+                 "max_overlap_fraction": 0.15}
 _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter_m": None,
                       "seed": 1, "fill_solid_fraction": 0.58}
 _MEASURE_DEFAULTS = {"sectors": 8, "band": [0.25, 0.75], "bin_width_dmax": 1.0}
@@ -152,6 +155,8 @@ def check_test(raw, path="<test>"):
     r["settle_energy_ratio"] = _num(path, "run.settle_energy_ratio", r["settle_energy_ratio"], 1e-9, 1.0)
     for k in ("max_fill_s", "max_settle_s", "snapshot_every_s"):
         r[k] = _num(path, "run." + k, r[k], 1e-3, 1e4)
+    r["max_overlap_fraction"] = _num(path, "run.max_overlap_fraction", r["max_overlap_fraction"],
+                                     0.001, 0.5)
     if r["native_damping_model"] not in ("edem", "yade", "exact"):
         _fail(path, "run.native_damping_model", "must be 'edem', 'yade' or 'exact', got %r"
               % r["native_damping_model"])
@@ -268,6 +273,7 @@ def build_test(test, engine=None):
     ke_threshold = run["settle_energy_ratio"] * float(masses.sum()) * G * d50
     # the pour: a cloud of height h falls for about sqrt(2h/g) before the kinetic criterion can hold
     spec = {"scene": desc, "wall_labels": rig.wall_labels, "snapshot_every_s": run["snapshot_every_s"],
+            "max_overlap_fraction": run["max_overlap_fraction"],
             "stages": [
                 {"name": "fill", "kinetic_energy_below_J": ke_threshold,
                  "max_duration_s": run["max_fill_s"] + math.sqrt(2 * z_top / G)},

@@ -59,7 +59,9 @@ RIG_DEFAULTS = {
         "box_height_ratio": (1.25, (1.0, 10.0), "wall height / fill height"),
         "slot_width_dmax": (5.0, (2.0, 100.0), "slot (orifice) width / d_max (arching below ~5)"),
         "door_speed_m_s": (0.2, (1e-4, 5.0), "door opening speed"),
-        "catch_depth_ratio": (1.5, (0.2, 20.0), "catch floor depth / length"),
+        # deep enough for the ridge of drained material (~7 d_max high for a quasi-2D box) to stay
+        # clear of the slot, shallow enough to keep the impacts slow
+        "catch_depth_ratio": (0.6, (0.2, 20.0), "catch floor depth / length"),
     },
 }
 

@@ -29,6 +29,10 @@ stopped at the end of the stage).  Both return the same dict::
      "final": {"positions", "velocities", "angular_velocities"}, "wall_time_s",
      "particle_steps_per_s", ...}
 
+``max_overlap_fraction`` (optional, (0, 0.5]) sets the native engine's overlap guard (it stops the
+run when an overlap exceeds that fraction of the smaller radius; Scene default 0.05); YADE has no
+such guard.
+
 Snapshots are taken every ``snapshot_every_s`` of simulated time and at the end of each stage.
 """
 
@@ -50,7 +54,7 @@ from .progress import ProgressLine
 __all__ = ["validate_staged", "run_staged_native", "run_staged_yade", "wall_displacements",
            "total_planned_time_s"]
 
-_SPEC_KEYS = {"scene", "stages", "wall_labels", "snapshot_every_s"}
+_SPEC_KEYS = {"scene", "stages", "wall_labels", "snapshot_every_s", "max_overlap_fraction"}
 _STAGE_KEYS = {"name", "duration_s", "kinetic_energy_below_J", "max_duration_s", "check_every_s",
                "translations"}
 
@@ -85,6 +89,10 @@ def validate_staged(spec):
     if len(labels) != nw or not all(isinstance(s, str) and s for s in labels):
         _err("wall_labels", "must be %d non-empty strings (one per wall), got %r" % (nw, labels))
     out["wall_labels"] = list(labels)
+    mo = spec.get("max_overlap_fraction")
+    out["max_overlap_fraction"] = None if mo is None else _pos_num(mo, "max_overlap_fraction")
+    if mo is not None and out["max_overlap_fraction"] > 0.5:
+        _err("max_overlap_fraction", "must be in (0, 0.5], got %r" % mo)
     se = spec.get("snapshot_every_s")
     out["snapshot_every_s"] = None if se is None else _pos_num(se, "snapshot_every_s")
     stages = spec["stages"]
@@ -169,6 +177,8 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
     scene, info = native_runner._build(spec["scene"], parity=parity, damping_model=damping_model,
                                        threads=threads)
     scene.dt = spec["scene"]["dt"]
+    if spec["max_overlap_fraction"] is not None:
+        scene.max_overlap_fraction = spec["max_overlap_fraction"]
     wall_ids = info["wall_ids"]
     n = scene.num_spheres
     snap_every = spec["snapshot_every_s"]
