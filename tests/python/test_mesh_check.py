@@ -253,3 +253,42 @@ def test_stl_degenerate_facet_named_by_file_and_facet(tmp_path):
     assert e.name == str(path)
     with pytest.raises(MeshError, match="STL file not found"):
         mc.check_stl(tmp_path / "missing.stl")
+
+
+def test_scene_add_stl_runs_the_check_and_can_skip_it(tmp_path):
+    """Scene.add_stl checks by default: a mesh with a flipped face (consistent winding broken) is
+    refused with a MeshError naming the file; check=False loads it (the engine's triangles are
+    two-sided), and check options pass through (a closed mesh expected from an open one fails)."""
+    from yadeext import Scene
+    from yadeext.mesh_check import MeshError
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float) * 0.1
+    T = np.array([[0, 1, 2], [0, 3, 2]])        # the second triangle wound the other way
+    path = str(tmp_path / "flipped.stl")
+    _write_ascii_stl_simple(path, V, T)
+    s = Scene()
+    s.add_material("steel", 7850.0, 100e9, 0.3)
+    with pytest.raises(MeshError, match="flipped.stl"):
+        s.add_stl(path, "steel")
+    assert s.num_walls == 0
+    s.add_stl(path, "steel", check=False)
+    assert s.num_walls == 1
+    good = str(tmp_path / "good.stl")
+    _write_ascii_stl_simple(good, V, np.array([[0, 1, 2], [0, 2, 3]]))
+    s.add_stl(good, "steel", expected_boundary_loops=1)
+    with pytest.raises(MeshError, match="good.stl"):
+        s.add_stl(good, "steel", expect_closed=True)
+    with pytest.raises(ValueError, match="check=False"):
+        s.add_stl(good, "steel", check=False, expect_closed=True)
+
+
+def _write_ascii_stl_simple(path, V, T):
+    with open(path, "w") as f:
+        f.write("solid t\n")
+        for t in T:
+            a, b, c = V[t]
+            n = np.cross(b - a, c - a)
+            f.write(" facet normal %g %g %g\n  outer loop\n" % tuple(n))
+            for p in (a, b, c):
+                f.write("   vertex %.9g %.9g %.9g\n" % tuple(p))
+            f.write("  endloop\n endfacet\n")
+        f.write("endsolid t\n")

@@ -248,9 +248,20 @@ class Scene:
         self._log.append(("add_mesh", dict(vertices=v.tolist(), triangles=t.tolist(), material=self.material_id(material))))
         return wid
 
-    def add_stl(self, path, material, scale=1.0, weld_tolerance=None):
-        """Load an STL mesh (ASCII or binary, via meshio), weld duplicate vertices and add it as a wall."""
+    def add_stl(self, path, material, scale=1.0, weld_tolerance=None, check=True, **check_options):
+        """Load an STL mesh (ASCII or binary, via meshio), weld duplicate vertices and add it as a wall.
+
+        check=True (default) first runs yadeext.mesh_check.check_stl (CGAL: degenerate and duplicate
+        faces, non-manifold edges, inconsistent orientation, self-intersections; holes and outward
+        orientation only if check_options state what to expect, e.g. expect_closed=True or
+        expected_boundary_loops=2) and raises MeshError naming the file and the faces; nothing is
+        repaired.  check=False skips it (e.g. for a mesh checked once already)."""
         from .mesh_io import read_stl
+        if check:
+            from .mesh_check import check_stl
+            check_stl(path, scale=scale, weld_tolerance=weld_tolerance, **check_options)
+        elif check_options:
+            raise ValueError("add_stl: check options %s given with check=False" % sorted(check_options))
         v, t = read_stl(path, scale=scale, weld_tolerance=weld_tolerance)
         return self.add_mesh(v, t, material)
 
