@@ -66,9 +66,11 @@ _INTERACTION_KEYS = {"restitution", "friction_static", "friction_dynamic", "roll
 _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  "native_damping_model": "edem", "settle_energy_ratio": 1e-4, "max_fill_s": 4.0,
                  "max_settle_s": 6.0, "snapshot_every_s": 0.5, "native_parity": None,
-                 # spillage falling onto the catch floor at 2-3 m/s overlaps up to ~13 % of r with
-                 # the seed's 0.24 GPa; the measured heap stays far below 1 % (docs/repose_tests.md)
-                 "max_overlap_fraction": 0.15}
+                 # the fill cloud falls up to ~0.6 m and spillage onto the catch floor, i.e. impacts
+                 # at 3-4 m/s: with the seed's 0.24 GPa a sphere squeezed between the plate and a
+                 # falling one overlaps ~17 % of r; the settled heap stays far below 1 %
+                 # (docs/repose_tests.md, "Overlap guard")
+                 "max_overlap_fraction": 0.3}
 _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter_m": None,
                       "seed": 1, "fill_solid_fraction": 0.58}
 _MEASURE_DEFAULTS = {"sectors": 8, "band": [0.25, 0.75], "bin_width_dmax": 1.0}
