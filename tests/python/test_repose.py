@@ -327,3 +327,16 @@ def test_rolling_damping_reaches_the_native_engine_and_only_model_c_takes_it():
     bad["interactions"][1]["rolling_damping"] = -0.1
     with pytest.raises(ValueError, match="rolling_damping"):
         sd.validate(bad)
+
+
+def test_rig_parameter_files_are_checked(tmp_path):
+    """geometry/<kind>.toml holds the defaults; a broken file is an error naming it and the entry."""
+    from yadeext.rigs import _load_defaults
+    for kind in rigs.RIG_KINDS:
+        assert set(_load_defaults(kind)) == set(rigs.RIG_DEFAULTS[kind])
+    bad = tmp_path / "cylinder_lift.toml"
+    bad.write_text('[parameters.lift_speed_m_s]\ndefault = 5.0\nrange = [0.001, 2.0]\ndoc = "x"\n')
+    with pytest.raises(ValueError, match=r"cylinder_lift.toml: parameters.lift_speed_m_s.default"):
+        _load_defaults("cylinder_lift", str(tmp_path))
+    with pytest.raises(ValueError, match="missing"):
+        _load_defaults("box", str(tmp_path))

@@ -15,10 +15,12 @@ All lengths in m, speeds in m/s; z is up, the base plate / box floor is at z = 0
 Every rig has a catch floor ``catch_depth_m`` below the base, large enough for what leaves
 the rig (spillage and drained material come to rest there instead of falling for ever, which
 would keep the kinetic energy from settling); measurements only use particles on the rig.
-The defaults scale with the largest particle diameter d_max (``RIG_DEFAULTS``); they are the
-ratios the docs (docs/repose_tests.md) justify.
+The defaults scale with the largest particle diameter d_max; they are read from
+geometry/<kind>.toml (``RIG_DEFAULTS``) and justified in docs/repose_tests.md.
 """
 import math
+import os
+import tomllib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,41 +31,41 @@ __all__ = ["Rig", "RIG_KINDS", "RIG_DEFAULTS", "build_rig", "rig_parameters"]
 
 RIG_KINDS = ("cylinder_lift", "box", "drained")
 
-# name: (default as a multiple of d_max or an absolute SI value, allowed range, doc)
-# entries ending in "_dmax" are multiples of the largest particle diameter
-RIG_DEFAULTS = {
-    "cylinder_lift": {
-        "inner_diameter_dmax": (10.0, (4.0, 200.0), "tube inner diameter / d_max (>= 10 advised)"),
-        "fill_height_ratio": (1.0, (0.2, 5.0), "fill height / inner diameter"),
-        "tube_height_ratio": (1.25, (1.0, 10.0), "tube height / fill height"),
-        "lift_speed_m_s": (0.05, (1e-4, 2.0), "lift speed"),
-        "lift_clearance_dmax": (2.0, (0.5, 50.0), "lift beyond the tube height, / d_max"),
-        "base_half_size_ratio": (1.5, (0.6, 20.0), "base plate half width / inner diameter"),
-        "segments": (48, (12, 720), "flat panels of the tube"),
-        "catch_depth_ratio": (0.5, (0.05, 20.0), "catch floor depth below the plate / inner diameter"),
-    },
-    "box": {
-        "length_dmax": (12.0, (4.0, 400.0), "inner length (back wall to gate) / d_max"),
-        "width_dmax": (6.0, (2.0, 400.0), "inner width / d_max"),
-        "fill_height_ratio": (0.75, (0.1, 5.0), "fill height / length"),
-        "box_height_ratio": (1.25, (1.0, 10.0), "wall height / fill height"),
-        "gate_speed_m_s": (0.1, (1e-4, 5.0), "gate lift speed"),
-        "gate_clearance_dmax": (2.0, (0.5, 50.0), "gate lift beyond the wall height, / d_max"),
-        "runout_ratio": (1.0, (0.1, 20.0), "floor beyond the gate / length"),
-        "catch_depth_ratio": (0.5, (0.05, 20.0), "catch floor depth / length"),
-    },
-    "drained": {
-        "length_dmax": (16.0, (6.0, 400.0), "inner length / d_max"),
-        "width_dmax": (5.0, (2.0, 400.0), "inner width / d_max"),
-        "fill_height_ratio": (0.5, (0.1, 5.0), "fill height / length"),
-        "box_height_ratio": (1.25, (1.0, 10.0), "wall height / fill height"),
-        "slot_width_dmax": (5.0, (2.0, 100.0), "slot (orifice) width / d_max (arching below ~5)"),
-        "door_speed_m_s": (0.2, (1e-4, 5.0), "door opening speed"),
-        # deep enough for the ridge of drained material (~7 d_max high for a quasi-2D box) to stay
-        # clear of the slot, shallow enough to keep the impacts slow
-        "catch_depth_ratio": (0.6, (0.2, 20.0), "catch floor depth / length"),
-    },
-}
+# Rig parameters live in geometry/<kind>.toml (default, allowed range, doc line per parameter), so
+# the folder holds the rigs' numbers and this module only their construction.
+GEOMETRY_DIR = os.environ.get("YADEEXT_GEOMETRY_DIR") or os.path.normpath(
+    os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "geometry"))
+
+
+def _load_defaults(kind, directory=None):
+    path = os.path.join(directory or GEOMETRY_DIR, kind + ".toml")
+    try:
+        with open(path, "rb") as f:
+            raw = tomllib.load(f)
+    except FileNotFoundError:
+        raise ValueError("rig %r: parameter file %s is missing" % (kind, path)) from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError("%s: not valid TOML: %s" % (path, e)) from None
+    if set(raw) != {"parameters"} or not isinstance(raw["parameters"], dict) or not raw["parameters"]:
+        raise ValueError("%s: must hold only [parameters.<name>] tables" % path)
+    table = {}
+    for name, entry in raw["parameters"].items():
+        f = "%s: parameters.%s" % (path, name)
+        if not isinstance(entry, dict) or set(entry) != {"default", "range", "doc"}:
+            raise ValueError("%s: needs exactly the keys default, range, doc" % f)
+        lo_hi = entry["range"]
+        if (not isinstance(lo_hi, list) or len(lo_hi) != 2
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in lo_hi)
+                or not lo_hi[0] < lo_hi[1]):
+            raise ValueError("%s.range: must be [lo, hi] with lo < hi, got %r" % (f, lo_hi))
+        d = entry["default"]
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not lo_hi[0] <= d <= lo_hi[1]:
+            raise ValueError("%s.default: must be a number in %r, got %r" % (f, lo_hi, d))
+        table[name] = (d, (float(lo_hi[0]), float(lo_hi[1])), str(entry["doc"]))
+    return table
+
+
+RIG_DEFAULTS = {kind: _load_defaults(kind) for kind in RIG_KINDS}
 
 
 @dataclass
