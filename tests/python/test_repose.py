@@ -265,8 +265,12 @@ def test_build_uses_the_cards_and_records_the_reading(tmp_path):
     R = 0.5 * 5 * D_MAX
     mass_target = math.pi * R ** 2 * (5 * D_MAX) * 0.58 * 2600.0
     assert ctx["masses"].sum() == pytest.approx(mass_target, rel=0.03)
-    # dt from the smallest sphere's Rayleigh time
-    assert spec["scene"]["dt"] == pytest.approx(0.2 * repose.rayleigh_time_s(radii.min(), 2600, 0.24e9, 0.3))
+    # dt: the smaller of 0.2 x the smallest sphere's Rayleigh time and 0.7 x the dashpots' limit;
+    # with Table 5's wall restitution 0.1 (EDEM damping) the dashpot governs
+    ts = ctx["time_step"]
+    assert ts["dt_rayleigh_s"] == pytest.approx(0.2 * repose.rayleigh_time_s(radii.min(), 2600, 0.24e9, 0.3))
+    assert spec["scene"]["dt"] == min(ts["dt_rayleigh_s"], ts["dt_damping_s"])
+    assert ts["governed_by"] == "damping" and ts["dt_damping_s"] < ts["dt_rayleigh_s"]
 
 
 def test_shipped_test_files_load_and_build():

@@ -37,6 +37,7 @@ from . import materials as mat_mod
 from . import psd as psd_mod
 from . import rigs
 from . import staged
+from . import timestep
 from ._version import __version__
 from .packing import random_cloud
 
@@ -58,7 +59,8 @@ _SECTIONS = {
     "particles": {"fines", "fines_diameter_m", "min_diameter_m", "seed", "fill_solid_fraction"},
     "rig": None,  # checked by rigs.rig_parameters
     "run": {"engine", "threads", "time_step_safety", "native_damping_model", "settle_energy_ratio",
-            "max_fill_s", "max_settle_s", "snapshot_every_s", "native_parity", "max_overlap_fraction"},
+            "max_fill_s", "max_settle_s", "snapshot_every_s", "native_parity", "max_overlap_fraction",
+            "damping_stability_margin", "damping_reference_overlap"},
     "measure": {"sectors", "band", "bin_width_dmax"},
 }
 _INTERACTION_KEYS = {"restitution", "friction_static", "friction_dynamic", "rolling_model",
@@ -70,7 +72,10 @@ _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  # at 3-4 m/s: with the seed's 0.24 GPa a sphere squeezed between the plate and a
                  # falling one overlaps ~17 % of r; the settled heap stays far below 1 %
                  # (docs/repose_tests.md, "Overlap guard")
-                 "max_overlap_fraction": 0.3}
+                 "max_overlap_fraction": 0.3,
+                 # dt <= margin x the dashpots' stable step at an overlap of 5 % of r_min
+                 # (yadeext/timestep.py); the margin covers several contacts on one sphere
+                 "damping_stability_margin": 0.7, "damping_reference_overlap": 0.05}
 _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter_m": None,
                       "seed": 1, "fill_solid_fraction": 0.58}
 _MEASURE_DEFAULTS = {"sectors": 8, "band": [0.25, 0.75], "bin_width_dmax": 1.0}
@@ -159,6 +164,10 @@ def check_test(raw, path="<test>"):
         r[k] = _num(path, "run." + k, r[k], 1e-3, 1e4)
     r["max_overlap_fraction"] = _num(path, "run.max_overlap_fraction", r["max_overlap_fraction"],
                                      0.001, 0.5)
+    r["damping_stability_margin"] = _num(path, "run.damping_stability_margin",
+                                         r["damping_stability_margin"], 0.05, 1.0)
+    r["damping_reference_overlap"] = _num(path, "run.damping_reference_overlap",
+                                          r["damping_reference_overlap"], 0.001, 0.5)
     if r["native_damping_model"] not in ("edem", "yade", "exact"):
         _fail(path, "run.native_damping_model", "must be 'edem', 'yade' or 'exact', got %r"
               % r["native_damping_model"])
@@ -262,7 +271,24 @@ def build_test(test, engine=None):
     centres, z_top = random_cloud(radii, dict(fr, z0=0.0) if fr["shape"] == "cylinder" else fr, rng)
     run = test["run"]
     t_r = rayleigh_time_s(float(radii.min()), part.density_kg_m3, part.young_modulus_Pa, part.poisson_ratio)
-    dt = run["time_step_safety"] * t_r
+    # the dashpots' explicit stability (yadeext/timestep.py) can be stricter than the Rayleigh time
+    # with a low restitution: dt is the smaller of the two
+    damping_model = "yade" if (engine == "yade" or run["native_parity"] == "yade") else run["native_damping_model"]
+    r_min = float(radii.min())
+    dt_damp = {
+        "particle_particle": timestep.damping_time_step_limit(
+            r_min, part.density_kg_m3, part.young_modulus_Pa, part.poisson_ratio, pp["restitution"],
+            damping_model, overlap_fraction=run["damping_reference_overlap"]),
+        "particle_wall": timestep.damping_time_step_limit(
+            r_min, part.density_kg_m3, part.young_modulus_Pa, part.poisson_ratio, pw["restitution"],
+            damping_model, E2=wall.young_modulus_Pa, nu2=wall.poisson_ratio, wall=True,
+            overlap_fraction=run["damping_reference_overlap"])}
+    dt_rayleigh = run["time_step_safety"] * t_r
+    dt_damping = run["damping_stability_margin"] * min(dt_damp.values())
+    dt = min(dt_rayleigh, dt_damping)
+    time_step = {"dt_s": dt, "rayleigh_time_s": t_r, "dt_rayleigh_s": dt_rayleigh,
+                 "dt_damping_s": dt_damping, "damping_limits_s": dt_damp, "damping_model": damping_model,
+                 "governed_by": "rayleigh" if dt_rayleigh <= dt_damping else "damping"}
     desc = {"name": test["test"]["name"], "gravity": [0.0, 0.0, -G], "dt": dt,
             "materials": [{"name": c.name, "density": c.density_kg_m3, "young_modulus": c.young_modulus_Pa,
                            "poisson_ratio": c.poisson_ratio} for c in (part, wall)],
@@ -284,6 +310,7 @@ def build_test(test, engine=None):
                  "max_duration_s": run["max_settle_s"]}]}
     context = {"test": test, "engine": engine, "rig": rig, "particle": part, "wall": wall,
                "sample": sample, "radii": radii, "masses": masses, "dt": dt, "rayleigh_time_s": t_r,
+               "time_step": time_step,
                "kinetic_energy_threshold_J": ke_threshold, "d50_m": d50, "d_max_m": d_max,
                "interaction_sources": {"particle_particle": pp_src, "particle_wall": pw_src},
                "cloud_top_m": z_top}
@@ -443,7 +470,7 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
         "particle_count": n, "particles_left_on_rig": on_rig,
         "total_particle_mass_kg": float(ctx["masses"].sum()),
         "simulated_time_s": float(res["stages"][-1]["t_end_s"]), "steps": int(res["steps"]),
-        "dt_s": float(res["dt"]), "rayleigh_time_s": ctx["rayleigh_time_s"],
+        "dt_s": float(res["dt"]), "rayleigh_time_s": ctx["rayleigh_time_s"], "time_step": ctx["time_step"],
         "wall_time_s": wall_s, "engine_wall_time_s": float(res["wall_time_s"]),
         "particle_steps_per_s": float(res["particle_steps_per_s"]), "threads": run["threads"],
         "stages": res["stages"],
