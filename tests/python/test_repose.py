@@ -55,10 +55,14 @@ def test_drained_door_sits_under_the_floor_and_slides_under_it():
     xa, xb = rig.parameters["slot_x_m"]
     assert xb - xa == pytest.approx(5 * D_MAX)
     x = np.array(door["vertices"])[:, 0]
+    y = np.array(door["vertices"])[:, 1]
+    W = rig.parameters["width_m"]
     assert x.min() < xa and x.max() > xb       # closes the slot with overlap
+    assert y.min() < 0 and y.max() > W         # and across the whole width
     tr = rig.act_stage["translations"][0]
-    travel = tr["velocity"][0] * rig.act_stage["duration_s"]
-    assert x.min() + travel > xb               # fully open at the end
+    assert tr["velocity"][0] == 0 and tr["velocity"][2] == 0   # slides across the width: symmetric in x
+    travel = tr["velocity"][1] * rig.act_stage["duration_s"]
+    assert y.min() + travel > W                # fully open at the end
 
 
 @pytest.mark.parametrize("kind,field,value", [
@@ -67,10 +71,16 @@ def test_drained_door_sits_under_the_floor_and_slides_under_it():
     ("box", "gate_speed_m_s", -1.0),
     ("drained", "slot_width_dmax", 1.0),
     ("cylinder_lift", "segments", True),
+    ("cylinder_lift", "segments", 12.5),
 ])
 def test_rig_out_of_range_is_an_error_naming_the_field(kind, field, value):
     with pytest.raises(ValueError, match=field):
         rigs.build_rig(kind, D_MAX, "steel", {field: value}, where="t.toml: rig")
+
+
+def test_drained_slot_must_leave_floor():
+    with pytest.raises(ValueError, match="slot_width_dmax"):
+        rigs.build_rig("drained", D_MAX, "steel", {"length_dmax": 8.0, "slot_width_dmax": 6.0})
 
 
 def test_rig_unknown_field():
@@ -344,3 +354,45 @@ def test_rig_parameter_files_are_checked(tmp_path):
         _load_defaults("cylinder_lift", str(tmp_path))
     with pytest.raises(ValueError, match="missing"):
         _load_defaults("box", str(tmp_path))
+
+
+def test_kinetic_energy_criterion_ignores_spheres_below_z_min():
+    """A sphere in free fall far below the rig (spillage) must not hold a settle stage."""
+    spec = _lift_spec()
+    sp = spec["scene"]["spheres"]
+    sp["centers"].append([0.2, 0.2, -1.0])       # outside the plate, falling for ever
+    sp["radii"].append(0.01)
+    sp["materials"].append("ore")
+    spec["stages"] = [{"name": "settle", "kinetic_energy_below_J": 1e-6, "max_duration_s": 0.3}]
+    held = staged.run_staged_native(copy.deepcopy(spec), progress=False)
+    assert held["stages"][0]["converged"] is False
+    spec["kinetic_energy_z_min"] = -0.5
+    free = staged.run_staged_native(spec, progress=False)
+    assert free["stages"][0]["converged"] is True
+    assert free["stages"][0]["t_end_s"] < 0.3
+
+
+def test_min_duration_holds_a_kinetic_stage():
+    spec = _lift_spec()
+    spec["stages"] = [{"name": "rest", "kinetic_energy_below_J": 1.0, "min_duration_s": 0.1,
+                       "max_duration_s": 0.3}]
+    res = staged.run_staged_native(spec, progress=False)
+    assert res["stages"][0]["converged"] is True
+    assert 0.1 - res["dt"] <= res["stages"][0]["t_end_s"] < 0.15
+
+
+def test_failed_run_replaces_stale_outputs_with_a_failure_record(tmp_path):
+    from yadeext.errors import PhysicsError
+    out = tmp_path / "out"
+    (out / "vtk").mkdir(parents=True)
+    (out / "vtk" / "spheres_0000.vtu").write_text("stale")
+    (out / "result.json").write_text('{"angle_of_repose_deg": 99.0}')
+    (out / "spheres.pvd").write_text("stale")
+    # an overlap guard of 0.1 % of the radius trips as soon as the fill lands
+    text = MINIMAL.replace("[run]", "[run]\nmax_overlap_fraction = 0.001")
+    with pytest.raises(PhysicsError):
+        repose.run_test(_write(tmp_path, text), out_dir=str(out), progress=False)
+    saved = json.loads((out / "result.json").read_text())
+    assert saved["status"] == "failed" and "overlap" in saved["error"]
+    assert saved["angle_of_repose_deg"] is None
+    assert not (out / "vtk").exists() and not (out / "spheres.pvd").exists()

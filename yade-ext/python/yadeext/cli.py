@@ -3,7 +3,7 @@
 Runs one repose test (yadeext.repose) and writes result.json, the VTK series and the heap-profile
 PNG into DIR (default out/<test name>_<engine>).  Exit codes: 0 done, 2 bad input (file, field
 and allowed range in the message), 3 physics the chosen engine lacks, 4 a physics blow-up, 5 no slope
-to measure (result.json says why).
+to measure (result.json says why), 6 the engine process failed (YADE crashed or timed out).
 """
 import argparse
 import json
@@ -32,6 +32,9 @@ def _cmd_run(a):
     except ValueError as e:
         sys.stderr.write("yadeext run: %s\n" % e)
         return 2
+    except (RuntimeError, TimeoutError) as e:
+        sys.stderr.write("yadeext run: the engine failed: %s\n" % e)
+        return 6
     if res["angle_of_repose_deg"] is None:
         sys.stderr.write("yadeext run: no angle could be measured (%s); outputs in %s\n"
                          % (res["measurement_error"], out))

@@ -36,6 +36,7 @@ from . import angle as angle_mod
 from . import materials as mat_mod
 from . import psd as psd_mod
 from . import rigs
+from . import scene_description as sd
 from . import staged
 from . import timestep
 from ._version import __version__
@@ -61,7 +62,7 @@ _SECTIONS = {
     "run": {"engine", "threads", "time_step_safety", "native_damping_model", "settle_energy_ratio",
             "max_fill_s", "max_settle_s", "snapshot_every_s", "native_parity", "max_overlap_fraction",
             "damping_stability_margin", "damping_reference_overlap"},
-    "measure": {"sectors", "band", "bin_width_dmax"},
+    "measure": {"sectors", "strips", "band", "bin_width_dmean"},
 }
 _INTERACTION_KEYS = {"restitution", "friction_static", "friction_dynamic", "rolling_model",
                      "rolling_friction", "rolling_damping", "rolling_stiffness"}
@@ -78,7 +79,7 @@ _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  "damping_stability_margin": 0.7, "damping_reference_overlap": 0.05}
 _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter_m": None,
                       "seed": 1, "fill_solid_fraction": 0.58}
-_MEASURE_DEFAULTS = {"sectors": 8, "band": [0.25, 0.75], "bin_width_dmax": 1.0}
+_MEASURE_DEFAULTS = {"sectors": 8, "strips": 4, "band": [0.25, 0.75], "bin_width_dmean": 1.0}
 
 
 def _fail(path, field, msg):
@@ -180,7 +181,8 @@ def check_test(raw, path="<test>"):
     if (not isinstance(b, list) or len(b) != 2 or not all(isinstance(x, (int, float)) for x in b)
             or not 0.0 <= b[0] < b[1] <= 1.0):
         _fail(path, "measure.band", "must be [lo, hi] with 0 <= lo < hi <= 1, got %r" % (b,))
-    ms["bin_width_dmax"] = _num(path, "measure.bin_width_dmax", ms["bin_width_dmax"], 0.2, 5.0)
+    ms["strips"] = _num(path, "measure.strips", ms["strips"], 2, 64, integer=True)
+    ms["bin_width_dmean"] = _num(path, "measure.bin_width_dmean", ms["bin_width_dmean"], 0.2, 5.0)
     raw["measure"] = ms
     raw["rig"] = dict(raw.get("rig", {}))
     raw["_path"] = path
@@ -248,6 +250,26 @@ def build_test(test, engine=None):
     pw, pw_src = _interaction(path, pw_card, m["parameter_set"], m["dynamic_column_as"],
                               test["interaction"]["particle_wall"], part.name, wall.name,
                               "particle_wall")
+    # the two interactions as the engines will see them: checked now, so a bad override names the
+    # file and the pair (scene_description's ranges and model names)
+    for it, where in ((pp, "particle_particle"), (pw, "particle_wall")):
+        probe = {"gravity": [0.0, 0.0, -G], "dt": 1.0,
+                 "materials": [{"name": c.name, "density": c.density_kg_m3, "young_modulus": c.young_modulus_Pa,
+                                "poisson_ratio": c.poisson_ratio} for c in (part, wall)],
+                 "interactions": [it],
+                 "spheres": {"centers": [[0.0, 0.0, 1.0]], "radii": [1e-3], "materials": [part.name]},
+                 "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0],
+                            "material": wall.name, "half_size": 1.0}],
+                 "run": {"steps": 1, "record_every": 1}}
+        # the probe holds one sphere and one wall, so only the pair under test is needed: give the
+        # other pair a neutral stand-in
+        other = [part.name, part.name] if where == "particle_wall" else [part.name, wall.name]
+        probe["interactions"].append({"materials": other, "restitution": 0.5, "friction_static": 0.5})
+        try:
+            sd.validate(probe)
+        except ValueError as e:
+            msg = str(e).replace("field 'interactions[0]", "field 'interaction.%s" % where)
+            raise TestFileError("%s: %s" % (path, msg)) from None
     dist = psd_mod.SizeDistribution(part.psd["sizes_m"], part.psd["passing_fraction"], name=part.name)
     pa = test["particles"]
     d_max = dist.d_max_m
@@ -302,8 +324,12 @@ def build_test(test, engine=None):
     # the pour: a cloud of height h falls for about sqrt(2h/g) before the kinetic criterion can hold
     spec = {"scene": desc, "wall_labels": rig.wall_labels, "snapshot_every_s": run["snapshot_every_s"],
             "max_overlap_fraction": run["max_overlap_fraction"],
+            # spillage on the catch floor (below the base, z < 0) does not hold a stage
+            "kinetic_energy_z_min": 0.0,
             "stages": [
+                # not before the top of the cloud has had time to land
                 {"name": "fill", "kinetic_energy_below_J": ke_threshold,
+                 "min_duration_s": math.sqrt(2 * z_top / G),
                  "max_duration_s": run["max_fill_s"] + math.sqrt(2 * z_top / G)},
                 dict(copy.deepcopy(rig.act_stage)),
                 {"name": "settle", "kinetic_energy_below_J": ke_threshold,
@@ -320,7 +346,7 @@ def build_test(test, engine=None):
 def measure_angle(rig, centres, radii, measure, d_mean_m):
     """Angle of the slope the rig left, with the settings of the test's [measure] section."""
     ms = rig.measure
-    bin_w = measure["bin_width_dmax"] * d_mean_m
+    bin_w = measure["bin_width_dmean"] * d_mean_m
     band = tuple(measure["band"])
     if ms["kind"] == "cone":
         res = angle_mod.measure_cone(centres, radii, axis_xy=tuple(ms["axis_xy"]), base_z=ms["base_z"],
@@ -330,28 +356,43 @@ def measure_angle(rig, centres, radii, measure, d_mean_m):
     if ms["kind"] == "wedge":
         res = angle_mod.measure_wedge(centres, radii, origin=ms["origin"], direction=ms["direction"],
                                       width_axis=ms["width_axis"], base_z=ms["base_z"], band=band,
-                                      bin_width_m=bin_w, strips=max(2, min(measure["sectors"], 4)),
+                                      bin_width_m=bin_w, strips=measure["strips"],
                                       x_range_m=tuple(ms["x_range_m"]), rising=True,
                                       width_range_m=(0.0, ms["width_m"]))
         return res.to_dict(), [res]
     # trough: two wedges rising away from the slot edges
     xa, xb = ms["slot_x_m"]
     L = ms["length_m"]
-    strips = max(2, min(measure["sectors"], 4))
-    left = angle_mod.measure_wedge(centres, radii, origin=[xa, 0.0, 0.0], direction=[-1.0, 0.0, 0.0],
+    strips = measure["strips"]
+    sides, errors = {}, {}
+    try:
+        sides["left"] = angle_mod.measure_wedge(centres, radii, origin=[xa, 0.0, 0.0], direction=[-1.0, 0.0, 0.0],
                                    width_axis=[0.0, 1.0, 0.0], base_z=ms["base_z"], band=band,
                                    bin_width_m=bin_w, strips=strips, x_range_m=(0.0, xa), rising=True,
                                    width_range_m=(0.0, ms["width_m"]))
-    right = angle_mod.measure_wedge(centres, radii, origin=[xb, 0.0, 0.0], direction=[1.0, 0.0, 0.0],
+    except ValueError as e:
+        errors["left"] = str(e)
+    try:
+        sides["right"] = angle_mod.measure_wedge(centres, radii, origin=[xb, 0.0, 0.0], direction=[1.0, 0.0, 0.0],
                                     width_axis=[0.0, 1.0, 0.0], base_z=ms["base_z"], band=band,
                                     bin_width_m=bin_w, strips=strips, x_range_m=(0.0, L - xb),
                                     rising=True, width_range_m=(0.0, ms["width_m"]))
-    sec = list(left.sector_angles_deg) + list(right.sector_angles_deg)
-    out = {"angle_deg": float(np.mean(sec)), "spread_deg": float(np.std(sec, ddof=1)),
-           "sector_angles_deg": [float(a) for a in sec], "sides": {"left": left.to_dict(),
-                                                                    "right": right.to_dict()},
-           "fit_residual_m": float(math.sqrt(0.5 * (left.fit_residual_m ** 2 + right.fit_residual_m ** 2)))}
-    return out, [left, right]
+    except ValueError as e:
+        errors["right"] = str(e)
+    if not sides:
+        raise ValueError("neither side of the slot could be measured: left: %s; right: %s"
+                         % (errors["left"], errors["right"]))
+    # each side's mean is one reading; the angle is their mean, the spread the std over all strips
+    # of both sides (a left/right difference shows in side_angles_deg)
+    sec = [a for res in sides.values() for a in res.sector_angles_deg]
+    out = {"angle_deg": float(np.mean([r.angle_deg for r in sides.values()])),
+           "spread_deg": float(np.std(sec, ddof=1)),
+           "sector_angles_deg": [float(a) for a in sec],
+           "side_angles_deg": {k: float(r.angle_deg) for k, r in sides.items()},
+           "sides_used": sorted(sides), "side_errors": errors,
+           "sides": {k: r.to_dict() for k, r in sides.items()},
+           "fit_residual_m": float(math.sqrt(np.mean([r.fit_residual_m ** 2 for r in sides.values()])))}
+    return out, [sides[k] for k in ("left", "right") if k in sides]
 
 
 def _git_version():
@@ -369,8 +410,21 @@ def _git_version():
 def _atomic_json(path, obj):
     tmp = os.path.join(os.path.dirname(path) or ".", "." + os.path.basename(path) + ".tmp")
     with open(tmp, "w") as f:
-        json.dump(obj, f, indent=2, sort_keys=False, default=_json_default)
+        json.dump(_no_nan(obj), f, indent=2, sort_keys=False, default=_json_default, allow_nan=False)
     os.replace(tmp, path)
+
+
+def _no_nan(o):
+    """NaN/inf -> None recursively, so result.json stays strict JSON."""
+    if isinstance(o, dict):
+        return {k: _no_nan(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_no_nan(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _no_nan(o.tolist())
+    if isinstance(o, (float, np.floating)) and not math.isfinite(float(o)):
+        return None
+    return o
 
 
 def _json_default(o):
@@ -425,6 +479,8 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
     run = test["run"]
     if out_dir:
         os.makedirs(out_dir, exist_ok=True)
+        _clear_outputs(out_dir)
+    git = _git_version()  # before the run: edits during a long run are not attributed to it
     n = len(ctx["radii"])
     if progress:
         import sys
@@ -433,12 +489,22 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
                             ctx["sample"].policy if hasattr(ctx["sample"], "policy") else "",
                             ctx["dt"], run["time_step_safety"], ctx["rig"].kind))
     t0 = time.perf_counter()
-    if engine == "native":
-        res = staged.run_staged_native(spec, parity=run["native_parity"],
-                                       damping_model=None if run["native_parity"] else run["native_damping_model"],
-                                       threads=run["threads"], progress=progress)
-    else:
-        res = staged.run_staged_yade(spec, threads=run["threads"], progress=progress)
+    try:
+        if engine == "native":
+            res = staged.run_staged_native(spec, parity=run["native_parity"],
+                                           damping_model=None if run["native_parity"] else run["native_damping_model"],
+                                           threads=run["threads"], progress=progress)
+        else:
+            res = staged.run_staged_yade(spec, threads=run["threads"], progress=progress)
+    except Exception as e:
+        # a failed run leaves a result.json that says so (never a stale one from an earlier run)
+        if out_dir:
+            _atomic_json(os.path.join(out_dir, "result.json"), {
+                "test": test["test"]["name"], "kind": test["test"]["kind"], "engine": engine,
+                "status": "failed", "error": "%s: %s" % (type(e).__name__, e),
+                "angle_of_repose_deg": None, "particle_count": n, "wall_time_s": time.perf_counter() - t0,
+                "code_version": {"yadeext": __version__, "git": git}, "test_file": test["_path"]})
+        raise
     wall_s = time.perf_counter() - t0
     radii = np.asarray(res["radii"])
     final = np.asarray(res["final"]["positions"])
@@ -462,6 +528,7 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
     on_rig = int(np.sum(final[:, 2] > rig.measure.get("base_z", 0.0) - 0.5 * radii.min()))
     result = {
         "test": test["test"]["name"], "kind": test["test"]["kind"], "engine": engine,
+        "status": "ok" if measured["angle_deg"] is not None else "no_slope",
         "angle_of_repose_deg": measured["angle_deg"], "angle_spread_deg": measured["spread_deg"],
         "sector_angles_deg": measured.get("sector_angles_deg"),
         "angle_fit_residual_m": measured.get("fit_residual_m"),
@@ -483,7 +550,7 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
             "run": run, "measure": test["measure"],
             "kinetic_energy_threshold_J": ctx["kinetic_energy_threshold_J"],
             "native_damping_model": res.get("damping_model")},
-        "code_version": {"yadeext": __version__, "git": _git_version(),
+        "code_version": {"yadeext": __version__, "git": git,
                          "engine": res.get("version") or res.get("yade_version"),
                          "python": platform.python_version()},
         "test_file": test["_path"],
@@ -495,13 +562,26 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
             png = os.path.join(out_dir, "heap_profile.png")
             title = "%s (%s): %.1f° ± %.1f°" % (test["test"]["name"], engine, measured["angle_deg"],
                                                 measured["spread_deg"])
-            if len(results) == 1:
+            if len(results) == 1 or rig.kind != "drained":
                 angle_mod.plot_profile(results[0], png, title=title)
             else:
                 _plot_trough(results, png, title)
             result["profile_png"] = png
         _atomic_json(os.path.join(out_dir, "result.json"), result)
     return result
+
+
+def _clear_outputs(out_dir):
+    """Remove a previous run's outputs from out_dir, so nothing stale is left beside the new ones."""
+    import shutil
+    for name in ("result.json", "spheres.pvd", "walls.pvd", "heap_profile.png", "heap_profile_right.png"):
+        try:
+            os.remove(os.path.join(out_dir, name))
+        except FileNotFoundError:
+            pass
+    vtk_dir = os.path.join(out_dir, "vtk")
+    if os.path.isdir(vtk_dir):
+        shutil.rmtree(vtk_dir)
 
 
 def _plot_trough(results, png, title):

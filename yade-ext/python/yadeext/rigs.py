@@ -9,7 +9,7 @@ All lengths in m, speeds in m/s; z is up, the base plate / box floor is at z = 0
   the floor runs on past the gate by ``runout_m`` so the slumped material leaves the box; the
   slope left inside is a wedge rising from the gate towards the back wall.
 * ``drained``: a box whose floor has a slot across its whole width at its centre, closed by a
-  door plate just under the floor; the door slides away along x, the material drains, and
+  door plate just under the floor; the door slides away across the width (y), the material drains, and
   the slope left on either side of the slot is the drained angle (a V-shaped trough).
 
 Every rig has a catch floor ``catch_depth_m`` below the base, large enough for what leaves
@@ -102,6 +102,8 @@ def rig_parameters(kind, d_max_m, overrides=None, where="rig"):
         if not lo <= v <= hi:
             raise ValueError("%s: field %r = %r is outside the allowed range [%g, %g] (%s)"
                              % (where, name, v, lo, hi, doc))
+        if name == "segments" and not float(v).is_integer():
+            raise ValueError("%s: field %r must be an integer, got %r" % (where, name, v))
         p[name] = int(v) if name == "segments" else float(v)
     p["d_max_m"] = float(d_max_m)
     return p
@@ -199,16 +201,21 @@ def build_rig(kind, d_max_m, wall_material, overrides=None, where="rig"):
     H_fill = p["fill_height_ratio"] * L
     H = p["box_height_ratio"] * H_fill
     s = p["slot_width_dmax"] * d
+    if s > L - 4 * d:
+        raise ValueError("%s: field 'slot_width_dmax' = %g leaves less than 2 d_max of floor on each side of "
+                         "the slot in a box of length_dmax = %g" % (where, p["slot_width_dmax"], p["length_dmax"]))
     xa, xb = 0.5 * (L - s), 0.5 * (L + s)
     door_gap = 0.02 * d        # under the floor by more than any contact overlap, so a sphere on the floor never touches it
     door_len = s + 2 * d       # overlaps the floor by d on each side: no crack at the slot edges
-    travel = door_len + d
+    # the door slides across the width (y), under a side wall: symmetric in x, so neither slope
+    # sees the door drag its bottom layer towards it
+    travel = W + 2 * d         # its near edge (at y = -d) ends d beyond the far side wall
     v = p["door_speed_m_s"]
     catch_z = -p["catch_depth_ratio"] * L
     walls = [
         _rect((0.5 * xa, 0.5 * W, 0.0), (0.5 * xa, 0, 0), (0, 0.5 * W, 0), mat),                 # floor left
         _rect((0.5 * (xb + L), 0.5 * W, 0.0), (0.5 * (L - xb), 0, 0), (0, 0.5 * W, 0), mat),     # floor right
-        _rect((0.5 * L, 0.5 * W, -door_gap), (0.5 * door_len, 0, 0), (0, 0.5 * W, 0), mat),      # door
+        _rect((0.5 * L, 0.5 * W, -door_gap), (0.5 * door_len, 0, 0), (0, 0.5 * W + d, 0), mat),  # door
         _rect((0.0, 0.5 * W, 0.5 * H), (0, 0.5 * W, 0), (0, 0, 0.5 * H), mat),
         _rect((L, 0.5 * W, 0.5 * H), (0, 0.5 * W, 0), (0, 0, 0.5 * H), mat),
         _rect((0.5 * L, 0.0, 0.5 * H), (0.5 * L, 0, 0), (0, 0, 0.5 * H), mat),
@@ -221,9 +228,9 @@ def build_rig(kind, d_max_m, wall_material, overrides=None, where="rig"):
     return Rig(kind, p, walls, labels,
                fill_region={"shape": "box", "lo": [0.0, 0.0, 0.0], "hi": [L, W, None]},
                fill_height_m=H_fill,
-               # the door slides under the right-hand floor (walls do not touch each other)
+               # walls do not touch each other: the door passes under the side wall y = W
                act_stage={"name": "open_door", "duration_s": travel / v,
-                          "translations": [{"wall": 2, "velocity": [v, 0.0, 0.0]}]},
+                          "translations": [{"wall": 2, "velocity": [0.0, v, 0.0]}]},
                measure={"kind": "trough", "slot_x_m": [xa, xb], "length_m": L, "width_m": W,
                         "base_z": 0.0},
                bulk_region={"shape": "box", "lo": [0.0, 0.0, 0.0], "hi": [L, W, None]},

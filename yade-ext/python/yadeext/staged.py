@@ -14,8 +14,11 @@ like a lab protocol::
         {"name": "settle", "kinetic_energy_below_J": 1e-4, "max_duration_s": 4.0}]}
 
 A stage either runs for a fixed ``duration_s`` or until the total kinetic energy (translational
-plus rotational, of the spheres) falls below ``kinetic_energy_below_J``, checked every
-``check_every_s`` (default max_duration/200, at least 50 steps) and at most ``max_duration_s``.
+plus rotational, of the spheres; only those with centre above ``kinetic_energy_z_min`` if the spec
+gives one, so spillage on a catch floor does not hold the stage) falls below
+``kinetic_energy_below_J``, checked every ``check_every_s`` (default max_duration/200, at least 50
+steps), not before ``min_duration_s`` (default 0) and at most ``max_duration_s``.  The same
+definition (I = 0.4 m r^2, leapfrog mid-step velocities) is computed on both engines.
 ``translations`` move a wall rigidly at a constant velocity during the stage (only with
 ``duration_s``, so both engines move it by exactly velocity x duration); each wall moves in at
 most one stage (the native engine holds one translation window per wall).
@@ -54,9 +57,10 @@ from .progress import ProgressLine
 __all__ = ["validate_staged", "run_staged_native", "run_staged_yade", "wall_displacements",
            "total_planned_time_s"]
 
-_SPEC_KEYS = {"scene", "stages", "wall_labels", "snapshot_every_s", "max_overlap_fraction"}
+_SPEC_KEYS = {"scene", "stages", "wall_labels", "snapshot_every_s", "max_overlap_fraction",
+              "kinetic_energy_z_min"}
 _STAGE_KEYS = {"name", "duration_s", "kinetic_energy_below_J", "max_duration_s", "check_every_s",
-               "translations"}
+               "min_duration_s", "translations"}
 
 
 def _err(field, msg):
@@ -89,6 +93,11 @@ def validate_staged(spec):
     if len(labels) != nw or not all(isinstance(s, str) and s for s in labels):
         _err("wall_labels", "must be %d non-empty strings (one per wall), got %r" % (nw, labels))
     out["wall_labels"] = list(labels)
+    kz = spec.get("kinetic_energy_z_min")
+    if kz is not None and (isinstance(kz, bool) or not isinstance(kz, numbers.Real)
+                           or not math.isfinite(float(kz))):
+        _err("kinetic_energy_z_min", "must be a finite height [m] or absent, got %r" % (kz,))
+    out["kinetic_energy_z_min"] = None if kz is None else float(kz)
     mo = spec.get("max_overlap_fraction")
     out["max_overlap_fraction"] = None if mo is None else _pos_num(mo, "max_overlap_fraction")
     if mo is not None and out["max_overlap_fraction"] > 0.5:
@@ -117,7 +126,7 @@ def validate_staged(spec):
             _err(f, "give exactly one of duration_s or kinetic_energy_below_J (with max_duration_s)")
         if has_d:
             s["duration_s"] = _pos_num(st["duration_s"], f + ".duration_s")
-            for key in ("max_duration_s", "check_every_s"):
+            for key in ("max_duration_s", "check_every_s", "min_duration_s"):
                 if st.get(key) is not None:
                     _err(f + "." + key, "only with kinetic_energy_below_J")
         else:
@@ -128,6 +137,11 @@ def validate_staged(spec):
             s["max_duration_s"] = _pos_num(st["max_duration_s"], f + ".max_duration_s")
             ce = st.get("check_every_s")
             s["check_every_s"] = None if ce is None else _pos_num(ce, f + ".check_every_s")
+            md = st.get("min_duration_s")
+            s["min_duration_s"] = 0.0 if md is None else _pos_num(md, f + ".min_duration_s", allow_zero=True)
+            if s["min_duration_s"] > s["max_duration_s"]:
+                _err(f + ".min_duration_s", "must not exceed max_duration_s (%g s), got %r"
+                     % (s["max_duration_s"], md))
         for j, tr in enumerate(st.get("translations") or []):
             g = "%s.translations[%d]" % (f, j)
             if not has_d:
@@ -186,12 +200,26 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
     next_snap = [0.0]
 
     def snap(stage_name, force=False):
+        if force and snapshots and abs(snapshots[-1]["time_s"] - scene.time) < 0.5 * scene.dt:
+            return  # the periodic snapshot of this very step is already there
         if force or (snap_every is not None and scene.time >= next_snap[0] - 0.5 * scene.dt):
             snapshots.append({"time_s": float(scene.time), "stage": stage_name,
                               "positions": np.array(scene.positions)})
             if snap_every is not None:
                 while next_snap[0] <= scene.time + 0.5 * scene.dt:
                     next_snap[0] += snap_every
+
+    masses = np.asarray(scene.masses)
+    inertia = 0.4 * masses * np.asarray(scene.radii) ** 2   # solid spheres
+    z_min = spec["kinetic_energy_z_min"]
+
+    def kinetic():
+        """Translational + rotational kinetic energy of the spheres above z_min (all if None)."""
+        v, w = np.asarray(scene.velocities), np.asarray(scene.angular_velocities)
+        e = 0.5 * masses * np.einsum("ij,ij->i", v, v) + 0.5 * inertia * np.einsum("ij,ij->i", w, w)
+        if z_min is not None:
+            e = e[np.asarray(scene.positions)[:, 2] > z_min]
+        return float(e.sum())
 
     total = total_planned_time_s(spec)
     bar = ProgressLine(total, label=label, particles=n) if progress else None
@@ -225,11 +253,12 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
                 snap(st["name"])
                 if bar:
                     bar.update(done_planned + scene.time - t0, scene.steps - steps0)
-                if scene.energy()["kinetic"] < st["kinetic_energy_below_J"]:
+                if (scene.time - t0 >= st["min_duration_s"] - 0.5 * scene.dt
+                        and kinetic() < st["kinetic_energy_below_J"]):
                     converged = True
                     break
         done_planned += planned
-        ke = float(scene.energy()["kinetic"])
+        ke = kinetic()
         log.append({"name": st["name"], "t_start_s": t0, "t_end_s": float(scene.time),
                     "steps": int(round((scene.time - t0) / scene.dt)), "kinetic_energy_J": ke,
                     "converged": converged})
@@ -299,6 +328,9 @@ def run_staged_yade(spec, threads=1, progress=True, timeout=None, workdir=None):
         for line in tail:
             if line.startswith("UnsupportedPhysicsError:"):
                 raise yade_runner.UnsupportedPhysicsError(line.split(":", 1)[1].strip())
+            if line.startswith("PhysicsError:"):
+                from .errors import PhysicsError
+                raise PhysicsError("YADE: " + line.split(":", 1)[1].strip())
         raise RuntimeError("YADE staged run failed (rc=%d): %s\n--- stderr tail ---\n%s"
                            % (rc, " ".join(cmd), text[-4000:]))
     with open(out_path) as f:

@@ -30,13 +30,28 @@ def _v(x):
     return [float(x[0]), float(x[1]), float(x[2])]
 
 
-def _kinetic_energy(bodies, ids):
+class _Blowup(RuntimeError):
+    pass
+
+
+def _kinetic_energy(bodies, ids, z_min=None):
     ke = 0.0
     for i in ids:
         s = bodies[i].state
+        if z_min is not None and s.pos[2] <= z_min:
+            continue
         v, w, I = s.vel, s.angVel, s.inertia
         ke += 0.5 * s.mass * v.squaredNorm() + 0.5 * (I[0] * w[0] ** 2 + I[1] * w[1] ** 2 + I[2] * w[2] ** 2)
+    if not math.isfinite(ke):
+        # YADE has no guard of its own: a NaN would otherwise run on to the stage's time limit
+        raise _Blowup("non-finite kinetic energy at iteration %d (t = %g s): the simulation blew up"
+                      % (_O().iter, _O().time))
     return ke
+
+
+def _O():
+    from yade import O
+    return O
 
 
 def run(spec, threads=1, quiet=False):
@@ -48,6 +63,7 @@ def run(spec, threads=1, quiet=False):
     n = len(sphere_ids)
     bodies = O.bodies
     snap_every = spec.get("snapshot_every_s")
+    z_min = spec.get("kinetic_energy_z_min")
     snapshots = []
     next_snap = [0.0]
 
@@ -55,6 +71,8 @@ def run(spec, threads=1, quiet=False):
         return [_v(bodies[i].state.pos) for i in sphere_ids]
 
     def snap(stage, force=False):
+        if force and snapshots and abs(snapshots[-1]["time_s"] - O.time) < 0.5 * dt:
+            return
         if force or (snap_every is not None and O.time >= next_snap[0] - 0.5 * dt):
             snapshots.append({"time_s": float(O.time), "stage": stage, "positions": positions()})
             if snap_every is not None:
@@ -100,6 +118,7 @@ def run(spec, threads=1, quiet=False):
             chunk = snap_every or st["duration_s"] / 50.0
             while O.time < t_end - 0.5 * dt:
                 steps += advance(min(chunk, t_end - O.time))
+                _kinetic_energy(bodies, sphere_ids)  # raises on a blow-up (non-finite state)
                 snap(st["name"])
                 if bar:
                     bar.update(done_planned + O.time - t0, steps)
@@ -112,7 +131,8 @@ def run(spec, threads=1, quiet=False):
                 snap(st["name"])
                 if bar:
                     bar.update(done_planned + O.time - t0, steps)
-                if _kinetic_energy(bodies, sphere_ids) < st["kinetic_energy_below_J"]:
+                if (O.time - t0 >= st.get("min_duration_s", 0.0) - 0.5 * dt
+                        and _kinetic_energy(bodies, sphere_ids, z_min) < st["kinetic_energy_below_J"]):
                     converged = True
                     break
         if engines:
@@ -124,7 +144,7 @@ def run(spec, threads=1, quiet=False):
         done_planned += planned
         log.append({"name": st["name"], "t_start_s": t0, "t_end_s": float(O.time),
                     "steps": int(round((O.time - t0) / dt)),
-                    "kinetic_energy_J": _kinetic_energy(bodies, sphere_ids), "converged": converged})
+                    "kinetic_energy_J": _kinetic_energy(bodies, sphere_ids, z_min), "converged": converged})
         snap(st["name"], force=True)
     wall = time.time() - t_wall0
     if bar:
@@ -157,7 +177,11 @@ def main(argv=None):
     except yr.UnsupportedPhysicsError as e:
         sys.stderr.write("UnsupportedPhysicsError: %s\n" % e)
         return 3
-    res = run(spec, a.threads, a.quiet)
+    try:
+        res = run(spec, a.threads, a.quiet)
+    except _Blowup as e:
+        sys.stderr.write("PhysicsError: %s\n" % e)
+        return 4
     tmp = a.out + ".tmp"
     with open(tmp, "w") as f:
         json.dump(res, f)
