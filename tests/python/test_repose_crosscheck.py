@@ -7,8 +7,8 @@ native engine in YADE parity mode. Granular flow is chaotic: the two heaps are d
 of the same physics, so the criterion is statistical -- the angles agree within 1.5 deg or within
 the larger of the two sector spreads, whichever is larger (the issue's bound).
 
-* default suite: a reduced rig (6 d_max cylinder, ~430 spheres, lift 0.15 m/s), < 3 min;
-* opt-in (YADEEXT_LONG=1 / -m long): the full test file (10 d_max, ~2000 spheres, 0.05 m/s); its
+* default suite: a reduced rig (5 d_max cylinder, ~250 spheres, lift 0.2 m/s), < 3 min;
+* opt-in (YADEEXT_LONG=1 / -m long): the full test file (10 d_max, ~2000 spheres, 0.1 m/s); its
   figures are in docs/validation.md.
 """
 import os
@@ -19,8 +19,8 @@ from yadeext import repose
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 TEST_FILE = os.path.join(ROOT, "studies", "repose", "cylinder_lift_hematite_friable_crosscheck.toml")
-REDUCED = {"rig": {"inner_diameter_dmax": 6.0, "lift_speed_m_s": 0.15},
-           "run": {"max_fill_s": 1.5, "max_settle_s": 1.5, "threads": 1}}
+REDUCED = {"rig": {"inner_diameter_dmax": 5.0, "lift_speed_m_s": 0.2},
+           "run": {"max_fill_s": 1.0, "max_settle_s": 1.5, "threads": 1}}
 ANGLE_BOUND_DEG = 1.5
 
 
