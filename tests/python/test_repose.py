@@ -396,3 +396,28 @@ def test_failed_run_replaces_stale_outputs_with_a_failure_record(tmp_path):
     assert saved["status"] == "failed" and "overlap" in saved["error"]
     assert saved["angle_of_repose_deg"] is None
     assert not (out / "vtk").exists() and not (out / "spheres.pvd").exists()
+
+
+def test_lift_stops_once_the_wall_clears_the_particles():
+    st = {"duration_s": 10.0, "translations": [{"wall": 0, "velocity": [0.0, 0.0, 0.05]}],
+          "clear_particles": {"wall_bottom_z_m": 0.0, "clearance_m": 0.02}}
+    pos = np.array([[0, 0, 0.1], [0, 0, 0.29], [0, 0, -0.5]])
+    r = np.array([0.01, 0.01, 0.01])
+    # top sphere top 0.30 m + clearance 0.02 m at 0.05 m/s; the sphere below z_min (catch floor) is ignored
+    assert staged.stage_duration(st, pos, r, z_min=0.0) == pytest.approx(0.32 / 0.05)
+    assert staged.stage_duration(dict(st, duration_s=1.0), pos, r, z_min=0.0) == 1.0   # upper bound
+    assert staged.stage_duration({"duration_s": 2.0}, pos, r) == 2.0
+    spec = _lift_spec()
+    spec["stages"][1]["clear_particles"] = {"wall_bottom_z_m": 0.0, "clearance_m": 0.0}
+    spec["stages"][1]["translations"][0]["velocity"] = [0.05, 0.0, 0.0]
+    with pytest.raises(ValueError, match="moving up"):
+        staged.validate_staged(spec)
+
+
+def test_rig_walls_are_raised_to_hold_the_poured_cloud(tmp_path):
+    spec, ctx = repose.build_test(repose.load_test(_write(tmp_path, MINIMAL)))
+    assert ctx["raised_walls"] is not None
+    tube = np.array(spec["scene"]["walls"][1]["vertices"])
+    assert tube[:, 2].max() >= ctx["cloud_top_m"]
+    top = (np.array(spec["scene"]["spheres"]["centers"])[:, 2] + np.array(spec["scene"]["spheres"]["radii"])).max()
+    assert tube[:, 2].max() > top

@@ -291,6 +291,24 @@ def build_test(test, engine=None):
                                       min_diameter_m=pa["min_diameter_m"])
     radii = 0.5 * np.asarray(sample.diameters_m)
     centres, z_top = random_cloud(radii, dict(fr, z0=0.0) if fr["shape"] == "cylinder" else fr, rng)
+    # the walls must hold the poured cloud (about twice the fill height: random addition jams near a
+    # solid fraction of 0.3), or spheres land on the rim and ride up with the lifted tube (seen)
+    height_key = "tube_height_ratio" if rig.kind == "cylinder_lift" else "box_height_ratio"
+    height_now = rig.parameters["tube_height_m" if rig.kind == "cylinder_lift" else "box_height_m"]
+    raised_walls = None
+    if z_top + d_max > height_now:
+        ratio = (z_top + d_max) / rig.fill_height_m
+        hi = rigs.RIG_DEFAULTS[rig.kind][height_key][1][1]
+        if ratio > hi:
+            _fail(path, "rig." + height_key, "the poured cloud needs walls %.2f x the fill height, above "
+                  "the allowed %g: lower the fill height" % (ratio, hi))
+        try:
+            rig = rigs.build_rig(test["test"]["kind"], d_max, wall.name, dict(test["rig"], **{height_key: ratio}),
+                                 where="%s: rig" % path)
+        except ValueError as e:
+            raise TestFileError(str(e)) from None
+        raised_walls = {"parameter": height_key, "from_m": height_now, "to_m": z_top + d_max,
+                        "why": "hold the poured cloud (top %.3f m)" % z_top}
     run = test["run"]
     t_r = rayleigh_time_s(float(radii.min()), part.density_kg_m3, part.young_modulus_Pa, part.poisson_ratio)
     # the dashpots' explicit stability (yadeext/timestep.py) can be stricter than the Rayleigh time
@@ -339,7 +357,7 @@ def build_test(test, engine=None):
                "time_step": time_step,
                "kinetic_energy_threshold_J": ke_threshold, "d50_m": d50, "d_max_m": d_max,
                "interaction_sources": {"particle_particle": pp_src, "particle_wall": pw_src},
-               "cloud_top_m": z_top}
+               "cloud_top_m": z_top, "raised_walls": raised_walls}
     return staged.validate_staged(spec), context
 
 
@@ -546,7 +564,8 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
             "particle_material": _card_dict(ctx["particle"]), "wall_material": _card_dict(ctx["wall"]),
             "interactions": spec["scene"]["interactions"],
             "interaction_sources": ctx["interaction_sources"],
-            "rig": rig.parameters, "particles": test["particles"], "psd_sample": _report(ctx["sample"]),
+            "rig": rig.parameters, "rig_walls_raised": ctx["raised_walls"], "cloud_top_m": ctx["cloud_top_m"],
+            "particles": test["particles"], "psd_sample": _report(ctx["sample"]),
             "run": run, "measure": test["measure"],
             "kinetic_energy_threshold_J": ctx["kinetic_energy_threshold_J"],
             "native_damping_model": res.get("damping_model")},

@@ -13,12 +13,17 @@ like a lab protocol::
          "translations": [{"wall": 1, "velocity": [0, 0, 0.05]}]},
         {"name": "settle", "kinetic_energy_below_J": 1e-4, "max_duration_s": 4.0}]}
 
-A stage either runs for a fixed ``duration_s`` or until the total kinetic energy (translational
-plus rotational, of the spheres; only those with centre above ``kinetic_energy_z_min`` if the spec
-gives one, so spillage on a catch floor does not hold the stage) falls below
-``kinetic_energy_below_J``, checked every ``check_every_s`` (default max_duration/200, at least 50
-steps), not before ``min_duration_s`` (default 0) and at most ``max_duration_s``.  The same
-definition (I = 0.4 m r^2, leapfrog mid-step velocities) is computed on both engines.
+A stage either runs for a fixed ``duration_s`` or until the translational kinetic energy of the
+spheres (only those with centre above ``kinetic_energy_z_min`` if the spec gives one, so spillage
+on a catch floor does not hold the stage) falls below ``kinetic_energy_below_J``, checked every
+``check_every_s`` (default max_duration/200, at least 50 steps), not before ``min_duration_s``
+(default 0) and at most ``max_duration_s``.  Rotation is left out on purpose: Hertz-Mindlin has no
+resistance to spin about a contact normal, so a sphere resting on the plate can spin for ever
+(seen) without moving the heap.  The same definition (leapfrog mid-step velocities) is computed on
+both engines.  A fixed stage whose single translation moves a wall up may carry
+``clear_particles: {"wall_bottom_z_m", "clearance_m"}``: it then ends (and the wall stops) as soon
+as the wall's bottom is clearance_m above the highest sphere top at the stage start, duration_s
+being the upper bound (a cylinder or gate lifted just clear of the fill).
 ``translations`` move a wall rigidly at a constant velocity during the stage (only with
 ``duration_s``, so both engines move it by exactly velocity x duration); each wall moves in at
 most one stage (the native engine holds one translation window per wall).
@@ -60,7 +65,7 @@ __all__ = ["validate_staged", "run_staged_native", "run_staged_yade", "wall_disp
 _SPEC_KEYS = {"scene", "stages", "wall_labels", "snapshot_every_s", "max_overlap_fraction",
               "kinetic_energy_z_min"}
 _STAGE_KEYS = {"name", "duration_s", "kinetic_energy_below_J", "max_duration_s", "check_every_s",
-               "min_duration_s", "translations"}
+               "min_duration_s", "translations", "clear_particles"}
 
 
 def _err(field, msg):
@@ -142,6 +147,16 @@ def validate_staged(spec):
             if s["min_duration_s"] > s["max_duration_s"]:
                 _err(f + ".min_duration_s", "must not exceed max_duration_s (%g s), got %r"
                      % (s["max_duration_s"], md))
+        cp = st.get("clear_particles")
+        if cp is not None:
+            g = f + ".clear_particles"
+            if not has_d or not isinstance(cp, dict) or set(cp) != {"wall_bottom_z_m", "clearance_m"}:
+                _err(g, "needs duration_s (the upper bound) and exactly the keys wall_bottom_z_m, clearance_m")
+            trs = st.get("translations") or []
+            if len(trs) != 1 or not float(np.asarray(trs[0]["velocity"], float).reshape(3)[2]) > 0:
+                _err(g, "needs exactly one translation moving up (velocity z > 0)")
+            s["clear_particles"] = {"wall_bottom_z_m": float(cp["wall_bottom_z_m"]),
+                                    "clearance_m": _pos_num(cp["clearance_m"], g + ".clearance_m", allow_zero=True)}
         for j, tr in enumerate(st.get("translations") or []):
             g = "%s.translations[%d]" % (f, j)
             if not has_d:
@@ -163,6 +178,22 @@ def validate_staged(spec):
         norm.append(s)
     out["stages"] = norm
     return out
+
+
+def stage_duration(stage, positions, radii, z_min=None):
+    """A fixed stage's duration: duration_s, or, with clear_particles, the time the (upward) moving
+    wall needs until its bottom is clearance_m above the highest sphere top (never above duration_s)."""
+    d = stage["duration_s"]
+    cp = stage.get("clear_particles")
+    if cp is None:
+        return d
+    top = positions[:, 2] + radii
+    if z_min is not None:
+        top = top[positions[:, 2] > z_min]
+    if top.size == 0:
+        return d
+    vz = stage["translations"][0]["velocity"][2]
+    return min(d, max(0.0, float(top.max()) - cp["wall_bottom_z_m"] + cp["clearance_m"]) / vz)
 
 
 def total_planned_time_s(spec):
@@ -214,9 +245,9 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
     z_min = spec["kinetic_energy_z_min"]
 
     def kinetic():
-        """Translational + rotational kinetic energy of the spheres above z_min (all if None)."""
-        v, w = np.asarray(scene.velocities), np.asarray(scene.angular_velocities)
-        e = 0.5 * masses * np.einsum("ij,ij->i", v, v) + 0.5 * inertia * np.einsum("ij,ij->i", w, w)
+        """Translational kinetic energy of the spheres above z_min (all if None)."""
+        v = np.asarray(scene.velocities)
+        e = 0.5 * masses * np.einsum("ij,ij->i", v, v)
         if z_min is not None:
             e = e[np.asarray(scene.positions)[:, 2] > z_min]
         return float(e.sum())
@@ -235,10 +266,11 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
         planned = st.get("duration_s") or st["max_duration_s"]
         converged = None
         if "duration_s" in st:
+            duration = stage_duration(st, np.asarray(scene.positions), np.asarray(scene.radii), z_min)
             for tr in st["translations"]:
-                scene.set_translation(wall_ids[tr["wall"]], tr["velocity"], t0, t0 + st["duration_s"])
-            t_end = t0 + st["duration_s"]
-            chunk = snap_every or st["duration_s"] / 50.0
+                scene.set_translation(wall_ids[tr["wall"]], tr["velocity"], t0, t0 + duration)
+            t_end = t0 + duration
+            chunk = snap_every or duration / 50.0
             while scene.time < t_end - 0.5 * scene.dt:
                 scene.run(duration=min(chunk, t_end - scene.time))
                 snap(st["name"])

@@ -40,8 +40,8 @@ def _kinetic_energy(bodies, ids, z_min=None):
         s = bodies[i].state
         if z_min is not None and s.pos[2] <= z_min:
             continue
-        v, w, I = s.vel, s.angVel, s.inertia
-        ke += 0.5 * s.mass * v.squaredNorm() + 0.5 * (I[0] * w[0] ** 2 + I[1] * w[1] ** 2 + I[2] * w[2] ** 2)
+        # translational only, as the native executor (staged.py: spin about a contact normal is free)
+        ke += 0.5 * s.mass * s.vel.squaredNorm()
     if not math.isfinite(ke):
         # YADE has no guard of its own: a NaN would otherwise run on to the stage's time limit
         raise _Blowup("non-finite kinetic energy at iteration %d (t = %g s): the simulation blew up"
@@ -114,8 +114,16 @@ def run(spec, threads=1, quiet=False):
         if engines:
             O.engines = O.engines[:-1] + [e for e, _ in engines] + O.engines[-1:]
         if st.get("duration_s") is not None:
-            t_end = t0 + st["duration_s"]
-            chunk = snap_every or st["duration_s"] / 50.0
+            duration = st["duration_s"]
+            cp = st.get("clear_particles")
+            if cp is not None:  # same rule as staged.stage_duration
+                tops = [bodies[i].state.pos[2] + bodies[i].shape.radius for i in sphere_ids
+                        if z_min is None or bodies[i].state.pos[2] > z_min]
+                if tops:
+                    vz = st["translations"][0]["velocity"][2]
+                    duration = min(duration, max(0.0, max(tops) - cp["wall_bottom_z_m"] + cp["clearance_m"]) / vz)
+            t_end = t0 + duration
+            chunk = snap_every or duration / 50.0
             while O.time < t_end - 0.5 * dt:
                 steps += advance(min(chunk, t_end - O.time))
                 _kinetic_energy(bodies, sphere_ids)  # raises on a blow-up (non-finite state)
