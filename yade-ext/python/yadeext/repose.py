@@ -502,10 +502,12 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
     n = len(ctx["radii"])
     if progress:
         import sys
-        sys.stderr.write("[%s] %s on %s: %d spheres (%s), dt = %.3e s (%.2f x Rayleigh), rig %s\n"
+        ts = ctx["time_step"]
+        sys.stderr.write("[%s] %s on %s: %d spheres (fines: %s), dt = %.3e s (%.2f x Rayleigh time; set by "
+                         "the %s limit), rig %s\n"
                          % (test["test"]["name"], test["test"]["kind"], engine, n,
-                            ctx["sample"].policy if hasattr(ctx["sample"], "policy") else "",
-                            ctx["dt"], run["time_step_safety"], ctx["rig"].kind))
+                            getattr(ctx["sample"], "policy", ""), ctx["dt"], ctx["dt"] / ts["rayleigh_time_s"],
+                            "dashpot" if ts["governed_by"] == "damping" else "Rayleigh", ctx["rig"].kind))
     t0 = time.perf_counter()
     try:
         if engine == "native":
