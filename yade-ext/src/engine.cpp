@@ -203,6 +203,25 @@ void Engine::validate() {
         skin = pos.empty() ? 0.0 : 0.25 * rmin;
     }
     max_gap_ = pairs.max_interaction_gap(max_radius());
+    // per material pair: how far beyond contact it is tracked, and whether it may use the far list
+    {
+        const int nm = pairs.size();
+        const double rmax = max_radius();
+        pair_gap_.assign(static_cast<size_t>(nm) * nm, 0.0);
+        pair_far_.assign(static_cast<size_t>(nm) * nm, 0);
+        any_far_ = false;
+        for (int a = 0; a < nm; ++a)
+            for (int b = 0; b < nm; ++b) {
+                if (!pairs.is_set(a, b)) continue;
+                const contact::PairParams& pp = pairs.get(a, b);
+                const double g = contact::max_interaction_gap(pp.adhesion, rmax, pp.hertz.effective_modulus);
+                pair_gap_[a * nm + b] = g;
+                const bool far = (pp.adhesion.model == contact::AdhesionModel::Constant ||
+                                  pp.adhesion.model == contact::AdhesionModel::Linear) && g > 0.0;
+                pair_far_[a * nm + b] = far ? 1 : 0;
+                any_far_ = any_far_ || far;
+            }
+    }
     // energy of lifting every sphere by 1/1000 of its radius: noise floor of the runaway check
     energy_floor_ = 0.0;
     // (|g| = 9.81 in a zero-g scene: the constant adhesion model still pulls with that weight)
@@ -271,8 +290,29 @@ bool Engine::needs_rebuild() const {
 
 void Engine::rebuild() {
     const int n = static_cast<int>(pos.size());
+    if (!pending_build_pos_.empty()) {
+        // replay a checkpoint's last build: spheres and walls as they were then, then back to now, with the
+        // displacement since that build as the drift would have tracked it (exact: a max of norm2)
+        std::vector<Vec3> x_build;
+        x_build.swap(pending_build_pos_);
+        if (static_cast<int>(x_build.size()) == n) {
+            const double t_now = time;
+            pos.swap(x_build);
+            time = pending_build_time_;
+            update_walls(time);
+            rebuild();
+            pos.swap(x_build);
+            time = t_now;
+            update_walls(time);
+            double max_d2 = 0.0;
+            for (int i = 0; i < n; ++i) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
+            max_displacement2_ = max_d2;
+            return;
+        }
+    }
     ++neighbour_builds;
     build_skin_ = skin;
+    build_time_ = time;
     const double rmax = max_radius();
     const double gap = max_gap_;  // adhesion acting across a gap: detection reaches that far too
     const double cell = std::max(2.0 * rmax + skin + gap, 1e-12);
@@ -304,35 +344,84 @@ void Engine::rebuild() {
         return static_cast<int>(std::unique(out, out + 27) - out);
     };
 
-    // pass 1: count, pass 2: fill (both per sphere, deterministic)
-    std::vector<int> count(n + 1, 0);
-    std::vector<int> new_offset(n + 1, 0);
-    std::vector<int> new_j;
+    // pass 1: count, pass 2: fill (both per sphere, deterministic). A pair is listed within its own
+    // material pair's reach (r_i + r_j + skin + its interaction gap). An adhesive-distance pair whose gap
+    // is at least the skin cannot touch before the next rebuild (that comes before any pair distance has
+    // changed by more than the skin): it goes to the far list, in the rows of both spheres, the others
+    // to the near list (row i, j > i). The far bound has a margin far above the rounding of the distances.
+    const int nm = pairs.size();
+    const double* const pgap = pair_gap_.data();
+    const unsigned char* const pfar = pair_far_.data();
+    const bool use_far = any_far_ && far_pair_list_;
+    std::vector<int> count(n + 1, 0), fcount(n + 1, 0);
+    std::vector<int> new_offset(n + 1, 0), new_far_offset(n + 1, 0);
+    std::vector<int> new_j, new_far_j;
     for (int pass = 0; pass < 2; ++pass) {
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
         for (int i = 0; i < n; ++i) {
             uint64_t b[27];
             const int nb = buckets_of(cx[i], cy[i], cz[i], b);
-            int c = 0;
+            int c = 0, cf = 0;
             int* out = pass == 1 ? new_j.data() + new_offset[i] : nullptr;
+            int* fout = pass == 1 ? new_far_j.data() + new_far_offset[i] : nullptr;
+            const int mi = material[i] * nm;
             for (int q = 0; q < nb; ++q)
                 for (int s = cell_start[b[q]]; s < cell_start[b[q] + 1]; ++s) {
                     const int j = sorted[s];
-                    if (j <= i) continue;
-                    const double reach = radius[i] + radius[j] + skin + gap;
-                    if (norm2(pos[i] - pos[j]) < reach * reach) {
-                        if (out) out[c] = j;
-                        ++c;
+                    if (j == i || (j < i && !use_far)) continue;
+                    const int mp = mi + material[j];
+                    const double rs = radius[i] + radius[j];
+                    const double reach = rs + skin + pgap[mp];
+                    const double d2 = norm2(pos[i] - pos[j]);
+                    if (!(d2 < reach * reach)) continue;
+                    if (use_far && pfar[mp]) {
+                        const double near = rs + skin * (1.0 + 1e-6) + 1e-9 * rs;
+                        if (d2 >= near * near) {
+                            if (fout) fout[cf] = j;
+                            ++cf;
+                            continue;
+                        }
                     }
+                    if (j < i) continue;
+                    if (out) out[c] = j;
+                    ++c;
                 }
-            if (pass == 0) count[i] = c;
-            else std::sort(out, out + c);
+            if (pass == 0) {
+                count[i] = c;
+                fcount[i] = cf;
+            } else {
+                std::sort(out, out + c);
+                std::sort(fout, fout + cf);
+            }
         }
         if (pass == 0) {
-            for (int i = 0; i < n; ++i) new_offset[i + 1] = new_offset[i] + count[i];
+            for (int i = 0; i < n; ++i) {
+                new_offset[i + 1] = new_offset[i] + count[i];
+                new_far_offset[i + 1] = new_far_offset[i] + fcount[i];
+            }
             new_j.assign(new_offset[n], 0);
+            new_far_j.assign(new_far_offset[n], 0);
         }
     }
+    // far list: row i's j > i entries (export and energy) and their slots in far_aux_
+    far_offset_.swap(new_far_offset);
+    far_j_.swap(new_far_j);
+    far_upper_.assign(n, 0);
+    far_aux_offset_.assign(n + 1, 0);
+    far_row_mat_.assign(n, -1);
+    for (int i = 0; i < n; ++i) {
+        const int* const row = far_j_.data() + far_offset_[i];
+        const int len = far_offset_[i + 1] - far_offset_[i];
+        const int lower = static_cast<int>(std::upper_bound(row, row + len, i) - row);
+        far_upper_[i] = far_offset_[i] + lower;
+        far_aux_offset_[i + 1] = far_aux_offset_[i] + (len - lower);
+        int m = len > 0 ? material[row[0]] : -1;
+        for (int q = 1; q < len && m >= 0; ++q)
+            if (material[row[q]] != m) m = -1;
+        far_row_mat_[i] = m;
+    }
+    far_aux_.assign(far_aux_offset_[n], FarAux{});
+    far_force_.assign(far_j_.empty() ? 0 : n, Vec3{});
     // carry contact histories over
     std::vector<ContactHistory> new_hist(new_j.size());
     if (!nl_offset_.empty() && static_cast<int>(nl_offset_.size()) == n + 1) {
@@ -699,10 +788,164 @@ inline void Engine::drift_and_diagnose(int i, bool drift, bool diag, bool have_b
     }
 }
 
+// The far-pair loop for a row whose partners all have one material (so one PairParams): two entries at a
+// time, lanes 0 and 1 = entries k and k + 1, each lane with exactly the operations of the scalar loop in
+// far_row (so each pair's force is the same bits); the two lanes are summed apart and added at the end,
+// in a fixed order (the result does not depend on the thread count). Inputs are structure-of-arrays copies.
+struct FarLanes {
+    const int* fj;
+    const double *x, *y, *z, *r, *m;  // per sphere
+    Vec3 xi;
+    double ri, mi, da, g, frac, e43;  // frac: force fraction (constant) or stiffness fraction (linear)
+    const contact::AdhesionParams* adhesion;
+    void* faux;  // Engine::FarAux*, indexed by entry (energy passes)
+    int fu;      // first entry with j > i
+};
+
+typedef double v2d __attribute__((vector_size(16)));
+
+template <bool kConstant, bool kEnergy, class Aux>
+inline void far_lane_pair(const FarLanes& L, int k, int j0, int j1, bool two, v2d& ax, v2d& ay, v2d& az, v2d& om,
+                          double& el) {
+    const v2d X = {L.xi.x, L.xi.x}, Y = {L.xi.y, L.xi.y}, Z = {L.xi.z, L.xi.z}, RI = {L.ri, L.ri};
+    const v2d DA = {L.da, L.da}, ZERO = {0.0, 0.0}, ONE = {1.0, 1.0}, FRAC = {L.frac, L.frac};
+    const v2d dx = X - v2d{L.x[j0], L.x[j1]}, dy = Y - v2d{L.y[j0], L.y[j1]}, dz = Z - v2d{L.z[j0], L.z[j1]};
+    const v2d d2 = dx * dx + dy * dy + dz * dz;  // norm2's order
+    const v2d rj = {L.r[j0], L.r[j1]};
+    const v2d rs = RI + rj;
+    const v2d cut = rs + DA;
+    const v2d dist = {std::sqrt(d2[0]), std::sqrt(d2[1])};
+    const v2d ov = rs - dist;
+    om = ov > om ? ov : om;
+    auto in = (d2 < cut * cut) & (-ov < DA);  // the cut-off, then constant/linear_adhesion_force's own test
+    if (!two) in[1] = 0;
+    v2d fa, rr = ZERO;
+    if (kConstant) {
+        const v2d MI = {L.mi, L.mi}, G = {L.g, L.g};
+        const v2d mj = {L.m[j0], L.m[j1]};
+        fa = (FRAC * (MI < mj ? MI : mj)) * G;  // (f m_ref) |g|, m_ref = adhesion_reference_mass
+    } else {
+        const v2d E43 = {L.e43, L.e43};
+        rr = (RI * rj) / rs * DA;  // R* d_a
+        const v2d kc = FRAC * (E43 * v2d{std::sqrt(rr[0]), std::sqrt(rr[1])});
+        fa = ov >= ZERO ? kc * DA : kc * (DA + ov);
+    }
+    const v2d inv = ONE / dist;
+    const v2d nx = inv * dx, ny = inv * dy, nz = inv * dz;
+    const v2d fn = ZERO - fa;
+    ax += in ? fn * nx : ZERO;
+    ay += in ? fn * ny : ZERO;
+    az += in ? fn * nz : ZERO;
+    if (kEnergy) {
+        Aux* const faux = static_cast<Aux*>(L.faux);
+        for (int l = 0; l < (two ? 2 : 1); ++l) {
+            if (k + l < L.fu) continue;
+            if (!in[l]) {
+                faux[k + l] = Aux{};
+                continue;
+            }
+            el += kConstant ? -fa[l] * (L.da + ov[l])
+                            : contact::linear_adhesion_energy(*L.adhesion, ov[l], L.e43 * std::sqrt(rr[l]));
+            faux[k + l] = Aux{Vec3{nx[l], ny[l], nz[l]}, ov[l], fn[l]};
+        }
+    }
+}
+
+// Sum of the far forces of entries [k0, k1) (see far_lane_pair); omax: largest overlap seen.
+template <bool kConstant, bool kEnergy, class Aux>
+Vec3 far_lanes_impl(const FarLanes& L, int k0, int k1, double& el, double& omax) {
+    const v2d ZERO = {0.0, 0.0};
+    v2d ax = ZERO, ay = ZERO, az = ZERO, om = {omax, omax};
+    int k = k0;
+    for (; k + 1 < k1; k += 2) far_lane_pair<kConstant, kEnergy, Aux>(L, k, L.fj[k], L.fj[k + 1], true, ax, ay, az, om, el);
+    if (k < k1) far_lane_pair<kConstant, kEnergy, Aux>(L, k, L.fj[k], L.fj[k], false, ax, ay, az, om, el);
+    omax = om[0] > om[1] ? om[0] : om[1];
+    return Vec3{ax[0] + ax[1], ay[0] + ay[1], az[0] + az[1]};
+}
+
+// Far pairs (adhesive-distance pairs that were at least a skin apart at the last build): the force that
+// evaluate_contact gives across a gap, F = -F_a n on i (n from j to i), no torque, no history, computed
+// with the same kernels and operations (so each pair's force is bitwise the full path's). Both spheres of
+// a pair evaluate it (symmetric rows): d_ji = -d_ij exactly, so the two forces are exact opposites.
+template <bool kEnergy>
+__attribute__((noinline)) Vec3 Engine::far_row(int i, double& el, double& max_overlap) {
+    const Vec3* const P = pos.data();
+    const SphereHot* const H = hot_.data();
+    const int* const fj = far_j_.data();
+    const SphereHot hi = H[i];
+    const Vec3 xi = P[i];
+    const contact::PairParams* const row = pairs.data() + hi.material * pairs.size();
+    const double g = gravity_magnitude_;
+    const int k0 = far_offset_[i], k1 = far_offset_[i + 1], fu = far_upper_[i];
+    FarAux* const faux = far_aux_.data() + far_aux_offset_[i] - fu;  // faux[k] for k >= fu
+    double omax = max_overlap;
+    if (far_row_mat_[i] >= 0) {
+        // every partner has the same material: the vectorised loop (far_lanes)
+        const contact::PairParams& pp = row[far_row_mat_[i]];
+        const size_t n = pos.size();
+        const double* const soa = far_soa_.data();
+        FarLanes L;
+        L.fj = fj;
+        L.x = soa; L.y = soa + n; L.z = soa + 2 * n; L.r = soa + 3 * n; L.m = soa + 4 * n;
+        L.xi = xi; L.ri = hi.radius; L.mi = hi.mass;
+        L.da = pp.adhesion.adhesive_distance;
+        L.g = g;
+        L.adhesion = &pp.adhesion;
+        L.e43 = (4.0 / 3.0) * pp.hertz.effective_modulus;
+        L.faux = faux;
+        L.fu = fu;
+        Vec3 ff;
+        if (pp.adhesion.model == contact::AdhesionModel::Constant) {
+            L.frac = pp.adhesion.force_fraction;
+            ff = far_lanes_impl<true, kEnergy, FarAux>(L, k0, k1, el, omax);
+        } else {
+            L.frac = pp.adhesion.stiffness_fraction;
+            ff = far_lanes_impl<false, kEnergy, FarAux>(L, k0, k1, el, omax);
+        }
+        max_overlap = omax;
+        return ff;
+    }
+    Vec3 ff{};
+    for (int k = k0; k < k1; ++k) {
+        const int j = fj[k];
+        const Vec3 d = xi - P[j];
+        const double dist2 = norm2(d);
+        const SphereHot& hj = H[j];
+        const contact::PairParams& pp = row[hj.material];
+        const double rs = hi.radius + hj.radius;
+        const double da = pp.adhesion.adhesive_distance;
+        const double cut = rs + da;
+        if (!(dist2 < cut * cut)) {
+            if (kEnergy && k >= fu) faux[k] = FarAux{};
+            continue;
+        }
+        const double dist = std::sqrt(dist2);
+        const double overlap = rs - dist;
+        omax = overlap > omax ? overlap : omax;
+        double ua = 0.0;
+        const double fa = contact::distance_gap_attraction(pp.adhesion, pp.hertz.effective_modulus, hi.radius * hj.radius / rs,
+                                                           overlap, contact::adhesion_reference_mass(hi.mass, hj.mass), g,
+                                                           kEnergy ? &ua : nullptr);
+        const Vec3 nrm = (1.0 / dist) * d;
+        const double fn = 0.0 - fa;
+        ff += fn * nrm;
+        if (kEnergy && k >= fu) {
+            el += ua;
+            faux[k] = FarAux{nrm, overlap, fn};
+        }
+    }
+    max_overlap = omax;
+    return ff;
+}
+
 // One parallel region: (1) sphere-sphere contacts per neighbour-list row and wall contacts per sphere,
 // (2) after a barrier, the fixed-order gather per sphere, fused with kick + drift when integrating.
 void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_energy) {
-    if (needs_rebuild()) rebuild();
+    if (needs_rebuild()) {
+        const bool replay = !pending_build_pos_.empty();
+        rebuild();
+        if (replay && needs_rebuild()) rebuild();  // the replayed build was due for renewal by now
+    }
     if (hot_dirty_ || hot_.size() != pos.size()) refresh_hot();
     if (pair_const_dirty_ || pair_const_.size() != nl_j_.size()) refresh_pair_const();
     const PairConst* const PC = pair_const_.data();
@@ -730,9 +973,26 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     gravity_magnitude_ = norm(gravity) > 0.0 ? norm(gravity) : 9.81;  // constant adhesion in a zero-g scene
     int bad = -1, bad_pair = -1;
     std::string wall_error;
-#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ad, ww, ke, pe, cw, wel, wdd, wfd, wrd) reduction(max : max_d2, bad)
+    // far list (adhesive-distance pairs beyond the skin at the last build)
+    const bool has_far = !far_j_.empty();
+    Vec3* const ffar = far_force_.data();
+    long far_touch = 0;
+    if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
+    double* const soa = far_soa_.data();
+#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ad, ww, ke, pe, cw, wel, wdd, wfd, wrd, far_touch) reduction(max : max_d2, bad)
     {
         int my_bad = -1;
+        long my_far_touch = 0;
+        if (has_far) {  // structure-of-arrays copy for the vectorised far loop (far_lanes_impl)
+#pragma omp for schedule(static)
+            for (int i = 0; i < n; ++i) {
+                soa[i] = P[i].x;
+                soa[n + i] = P[i].y;
+                soa[2 * n + i] = P[i].z;
+                soa[3 * n + i] = H[i].radius;
+                soa[4 * n + i] = H[i].mass;
+            }
+        }
 #pragma omp for schedule(static) nowait
         for (int i = 0; i < n; ++i) {
             const Vec3 xi = P[i], vi = V[i], wi = W[i];
@@ -756,6 +1016,22 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                     continue;
                 }
                 const double dist = std::sqrt(dist2);
+                if (contact::is_distance_model(row[hj.material].adhesion.model) && !(rs - dist > 0.0)) {
+                    // adhesive distance across a gap: the attraction alone (as evaluate_contact), no springs
+                    const contact::PairParams& pg = row[hj.material];
+                    double ua = 0.0;
+                    const double fa = contact::distance_gap_attraction(pg.adhesion, pg.hertz.effective_modulus, PC[k].radius,
+                                                                       rs - dist, PC[k].reference_mass, gravity_magnitude_,
+                                                                       want_energy ? &ua : nullptr);
+                    const Vec3 nrm = (1.0 / dist) * d;
+                    const double fn = 0.0 - fa;
+                    if (live[k]) hist[k] = ContactHistory{};
+                    out[k] = PairOut{fn * nrm, Vec3{}, Vec3{}};
+                    aux[k] = PairAux{nrm, rs - dist, fn};
+                    live[k] = 1;
+                    el += ua;
+                    continue;
+                }
                 contact::ContactState cs;
                 cs.normal = (1.0 / dist) * d;
                 cs.overlap = rs - dist;
@@ -792,6 +1068,11 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 ad += o.adhesion_dissipated;
                 if (cs.overlap > lim * std::min(hi.radius, hj.radius) && my_bad < 0) my_bad = k;
             }
+            if (has_far) {
+                double omax = -kInf;
+                ffar[i] = want_energy ? far_row<true>(i, el, omax) : far_row<false>(i, el, omax);
+                if (omax > 0.0) ++my_far_touch;  // cannot happen with the build margin; rebuild next step
+            }
             if (wcoff[i] != wcoff[i + 1]) {
                 try {
                     sphere_wall_contacts(i, want_energy, wel, wdd, wfd, wrd, ad, ww);
@@ -801,6 +1082,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 }
             }
         }
+        far_touch += my_far_touch;
         if (my_bad >= 0) {
 #pragma omp critical
             if (bad_pair < 0 || my_bad < bad_pair) bad_pair = my_bad;
@@ -822,6 +1104,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                     f -= out[k].f;
                     t += out[k].tj;
                 }
+                if (has_far) f += ffar[i];
                 const int s1 = wsoff[i + 1];
                 for (int s = wsoff[i]; s < s1 && slots[s].active; ++s) {  // active slots come first, in contact order
                     f += slots[s].force_on_sphere;
@@ -844,6 +1127,10 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                            ") at " + fmt_step(steps_done, time) + ": time step too large or impact too fast for this stiffness");
     }
     if (!wall_error.empty()) throw PhysicsError(wall_error);
+    if (far_touch > 0) {  // a far pair touched (rounding at the skin bound): it goes to the near list
+        far_touch_ += far_touch;
+        need_rebuild_ = true;
+    }
     // wall resultants (serial, fixed order: slots are stored by sphere)
     for (Wall& w : walls) { w.force = {}; w.torque = {}; }
     for (const WallContactSlot& sl : ws_) {
@@ -986,11 +1273,25 @@ std::vector<Engine::PairView> Engine::sphere_contacts() const {
     std::vector<PairView> out;
     const int n = static_cast<int>(pos.size());
     if (static_cast<int>(nl_offset_.size()) != n + 1) return out;
-    for (int i = 0; i < n; ++i)
-        for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k)
+    const bool far = static_cast<int>(far_offset_.size()) == n + 1 && static_cast<int>(far_aux_offset_.size()) == n + 1;
+    for (int i = 0; i < n; ++i) {
+        // near entries and the far entries j > i (as of the last energy pass), merged by j
+        int q = far ? far_upper_[i] : 0;
+        const int q1 = far ? far_offset_[i + 1] : 0;
+        auto far_until = [&](int jmax) {
+            for (; q < q1 && far_j_[q] < jmax; ++q) {
+                const FarAux& a = far_aux_[far_aux_offset_[i] + (q - far_upper_[i])];
+                if (a.fn != 0.0) out.push_back({i, far_j_[q], a.normal, a.overlap, a.fn, a.fn * a.normal, ContactHistory{}});
+            }
+        };
+        for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
+            far_until(nl_j_[k]);
             // touching, or an adhesive pair acting across a gap (JKR neck in tension, adhesive distance)
             if (pair_aux_[k].overlap > 0.0 || norm2(pair_out_[k].f) > 0.0 || (nl_hist_[k].flags & contact::kAdhesionAttached))
                 out.push_back({i, nl_j_[k], pair_aux_[k].normal, pair_aux_[k].overlap, pair_aux_[k].fn, pair_out_[k].f, nl_hist_[k]});
+        }
+        far_until(n);
+    }
     return out;
 }
 

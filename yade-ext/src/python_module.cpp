@@ -280,6 +280,16 @@ void restore_contacts(Engine& e, const bp::object& i, const bp::object& j, const
     e.mark_dirty();
 }
 
+// the last neighbour build, for checkpoints (Engine::restore_build_state)
+np::ndarray build_positions(const Engine& e) {
+    return rows_out(e.build_current() ? e.build_positions() : std::vector<Vec3>{});  // stale: nothing to replay
+}
+void restore_build_state(Engine& e, double t, const bp::object& x) {
+    const std::vector<Vec3> xv = vec3_rows(x, "build positions");
+    if (xv.size() != e.pos.size()) throw std::invalid_argument("build positions must have one row per sphere");
+    e.restore_build_state(t, xv);
+}
+
 np::ndarray wall_force(const Engine& e, int w) { return vec3_out(e.walls.at(w).force); }
 np::ndarray wall_torque(const Engine& e, int w) { return vec3_out(e.walls.at(w).torque); }
 np::ndarray wall_vertices(const Engine& e, int w) { return rows_out(e.walls.at(w).vertices); }
@@ -371,6 +381,9 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def("forces_valid", &forces_valid)
         .def("contacts", &contacts)
         .def("restore_contacts", &restore_contacts)
+        .def("build_time", &Engine::build_time)
+        .def("build_positions", &build_positions)
+        .def("restore_build_state", &restore_build_state)
         .def("wall_force", &wall_force)
         .def("wall_torque", &wall_torque)
         .def("wall_vertices", &wall_vertices)
@@ -386,6 +399,7 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def("num_walls", &num_walls)
         .add_property("gravity", &get_gravity, &set_gravity)
         .add_property("integrator", &get_integrator, &set_integrator)
+        .add_property("far_pair_list", &Engine::far_pair_list, &Engine::set_far_pair_list)
         .def_readwrite("dt", &Engine::dt)
         .def_readwrite("skin", &Engine::skin)
         .def_readwrite("threads", &Engine::threads)

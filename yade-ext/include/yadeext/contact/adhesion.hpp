@@ -536,6 +536,24 @@ YE_HD inline AdhesiveNormal distance_adhesion_normal(const AdhesionParams& p, co
     return r;
 }
 
+// The attraction F_a [N] of an adhesive-distance pair (Constant or Linear) across a gap (overlap <= 0): what
+// distance_adhesion_normal gives there (force = -F_a, no Hertz part, no damping, no tangential force), with the
+// same operations. E = E*, R = R*, m_ref and |g| as for distance_adhesion_normal; `energy`, when given,
+// receives the potential (its `energy`). For the engine's cheap path of pairs that are not touching.
+YE_HD inline double distance_gap_attraction(const AdhesionParams& p, double E, double R, double overlap,
+                                            double reference_mass, double gravity_magnitude, double* energy) {
+    if (p.model == AdhesionModel::Constant) {
+        const double fa = constant_adhesion_force(p, overlap, reference_mass, gravity_magnitude);
+        if (energy) *energy = -fa * (p.adhesive_distance + overlap);
+        return fa;
+    }
+    const double kref = linear_adhesion_reference_stiffness(E, R, p.adhesive_distance);
+    if (energy) *energy = linear_adhesion_energy(p, overlap, kref);
+    return linear_adhesion_force(p, overlap, kref);
+}
+
+YE_HD inline bool is_distance_model(AdhesionModel m) { return m == AdhesionModel::Constant || m == AdhesionModel::Linear; }
+
 // ---------------------------------------------------------------------------------------------------------
 // Dispatcher and the Coulomb load.
 

@@ -144,6 +144,16 @@ public:
     // restoring a checkpoint: histories matched after the next rebuild
     void restore_pair_history(int i, int j, const ContactHistory& h) { pending_pairs_.push_back({i, j, h}); }
     void restore_wall_history(int sphere, const WallContactSlot& s) { pending_walls_.push_back({sphere, s}); }
+    // the last neighbour build (time and sphere positions), for checkpoints: a restored run first replays
+    // that build (same lists, same near/far split, same later rebuild steps), so it continues bitwise
+    double build_time() const { return build_time_; }
+    const std::vector<Vec3>& build_positions() const { return pos_at_build_; }
+    bool build_current() const { return !need_rebuild_ && pos_at_build_.size() == pos.size(); }  // no set-up change since
+    void restore_build_state(double t, const std::vector<Vec3>& x) {
+        pending_build_time_ = t;
+        pending_build_pos_ = x;
+        need_rebuild_ = true;
+    }
     void mark_dirty() { need_rebuild_ = true; forces_valid_ = false; hot_dirty_ = true; }
     // after pair parameters change: re-validate (interaction ranges) and refresh per-pair constants
     void pairs_changed() { mark_dirty(); validated_ = false; }
@@ -158,6 +168,10 @@ public:
         energy_initialised_ = true;
     }
     bool forces_valid() const { return forces_valid_; }
+    // adhesive-distance pairs that cannot touch before the next rebuild go to a separate far list
+    // (adhesive force only, no history); off: every pair takes the full contact path (for tests)
+    void set_far_pair_list(bool on) { far_pair_list_ = on; mark_dirty(); }
+    bool far_pair_list() const { return far_pair_list_; }
 
 private:
     void validate();
@@ -169,6 +183,10 @@ private:
     // The stored elastic energy (energy.elastic) is only evaluated with want_energy.
     void force_pass(bool integrate, double h_kick, bool diag, bool want_energy);
     void refresh_hot();
+    // far pairs of sphere i (row of the far list): sum of their adhesive forces on i; with kEnergy also
+    // their potential (entries j > i) into el and the export records; max_overlap: largest overlap seen
+    template <bool kEnergy>
+    Vec3 far_row(int i, double& el, double& max_overlap);
     void refresh_pair_const();
     void sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ad,
                               double& ww);
@@ -200,6 +218,22 @@ private:
     std::vector<PairConst> pair_const_;
     bool pair_const_dirty_ = true;
     std::vector<Vec3> pos_at_build_;
+    // far list: adhesive-distance (constant/linear) pairs whose gap at the last build was at least the
+    // skin, so they cannot touch before the next rebuild: the adhesive force alone, no history, no
+    // per-pair output. Symmetric CSR (row i lists every far partner j != i, sorted), so that each sphere
+    // sums its own far forces without a gather (each pair is evaluated from both ends, bitwise opposite).
+    std::vector<int> far_offset_, far_j_;
+    std::vector<int> far_upper_;  // per sphere: first entry of its row with j > i (export and energy)
+    std::vector<int> far_aux_offset_;  // per sphere: where its j > i entries start in far_aux_
+    std::vector<int> far_row_mat_;     // per sphere: the material of all its far partners, -1 if mixed
+    struct FarAux { Vec3 normal{}; double overlap = 0.0, fn = 0.0; };  // export only: written on energy passes
+    std::vector<FarAux> far_aux_;
+    std::vector<Vec3> far_force_;  // per sphere: sum of its far forces (pair loop -> gather)
+    std::vector<double> far_soa_;  // 5 n: x, y, z (copied at each force pass), radius, mass of every sphere
+    std::vector<double> pair_gap_;       // per material pair: interaction gap bound (max_interaction_gap at r_max)
+    std::vector<unsigned char> pair_far_;  // per material pair: adhesive-distance model (far list allowed)
+    bool any_far_ = false, far_pair_list_ = true;
+    long far_touch_ = 0;  // far pairs found touching (rounding at the skin bound): forces a rebuild
     // wall candidates and contact slots, CSR by sphere
     struct WallCandidate { int sphere, wall, tri; };
     std::vector<int> wc_offset_;
@@ -212,6 +246,9 @@ private:
     std::vector<PendingPair> pending_pairs_;
     std::vector<PendingWall> pending_walls_;
     double build_skin_ = 0.0;
+    double build_time_ = 0.0;  // engine time of the last neighbour build
+    double pending_build_time_ = 0.0;
+    std::vector<Vec3> pending_build_pos_;  // restore_build_state: replayed by the next rebuild
     double last_step_external_work_ = 0.0;  // |wall + constraint work| of the last step (J)
     double initial_potential_ = 0.0;  // potential energy when the books were opened (J)
     double max_gap_ = 0.0;             // largest adhesive interaction gap of any pair (m), set by validate()
