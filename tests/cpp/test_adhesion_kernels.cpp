@@ -218,6 +218,47 @@ TEST(JkrSolver, DimensionlessCoreIsExactOverAllDecades) {
     EXPECT_TRUE(std::isfinite(jkr_solve_excess(std::numeric_limits<double>::denorm_min())));
 }
 
+TEST(JkrSolver, WarmStartConvergesFromAnyStart) {
+    // jkr_solve_excess_warm from the root, from near it (a contact that moved a little since the last step),
+    // from far off and from invalid starts: always within 4 eps of the root (as the cold solver), at most
+    // 3 warm steps plus a cold solve; starts within 1e-7 (a float of the root) take 1 step, within 1e-3 at
+    // most 2, within 5 %
+    // at most 3 without falling back.
+    const double rel[] = {0.0, 1e-15, -1e-15, 1e-9, -1e-9, 1e-6, -1e-6, 1e-4, -1e-4, 1e-3, -1e-3, 0.05, -0.05,
+                          0.5, -0.5, 1.0, 9.0, 99.0, -0.99};
+    const double bad[] = {0.0, -1.0, NAN, INFINITY, -INFINITY, 1e300, 1e80, std::numeric_limits<double>::denorm_min(),
+                          std::numeric_limits<double>::min()};
+    int worst_near = 0, worst_far = 0;
+    double max_err = 0.0;
+    for (int k = -1200; k <= 1200; k += 3) {
+        const double e = std::pow(10.0, 0.25 * k);
+        const LD vr = ref_excess_root(static_cast<LD>(e));
+        auto check = [&](double v0, int max_it) {
+            int it = 0;
+            const double v = jkr_solve_excess_warm(e, v0, &it);
+            const double err = static_cast<double>(fabsl(static_cast<LD>(v) - vr) / vr);
+            max_err = std::fmax(max_err, err);
+            EXPECT_LT(err, 4.0 * kEps) << "e = " << e << " start " << v0;
+            EXPECT_LE(it, max_it) << "e = " << e << " start " << v0;
+            return it;
+        };
+        const double root = static_cast<double>(vr);
+        for (double r : rel) {
+            const double v0 = root * (1.0 + r);
+            const double a = std::fabs(r);
+            const int it = check(v0, a <= 1e-7 ? 1 : a <= 1e-3 ? 2 : a <= 0.05 ? 3 : 6);
+            (a <= 1e-3 ? worst_near : worst_far) = std::max(a <= 1e-3 ? worst_near : worst_far, it);
+        }
+        for (double v0 : bad) check(v0, 6);
+    }
+    std::printf("[ jkr warm ] max relative error %.2e; steps: <= %d from within 1e-3, <= %d from anywhere\n", max_err,
+                worst_near, worst_far);
+    EXPECT_EQ(jkr_solve_excess_warm(0.0, 1.0), 0.0);
+    EXPECT_EQ(jkr_solve_excess_warm(-1.0, 1.0), 0.0);
+    EXPECT_TRUE(std::isinf(jkr_solve_excess_warm(INFINITY, 1.0)));
+    EXPECT_TRUE(std::isnan(jkr_solve_excess_warm(NAN, 1.0)));
+}
+
 TEST(JkrSolver, MatchesBruteForceFromDeltaCToLargeOverlap) {
     // delta = delta_c + |delta_c| x with x from 1e-8 to 1e12 (the required range delta_c .. 1e4 |delta_c|
     // and beyond): relative error < 1e-12 against a long-double bisection of the original JKR equation.
@@ -450,6 +491,75 @@ TEST(JkrStateMachine, ScriptedApproachRetreat) {
     const AdhesiveNormal r0 = jkr_normal(jkr_params(0.0, JkrBreak::Displacement), h, c.R, 1e-4, att);
     EXPECT_EQ(r0.force, hertz_normal(h, c.R, 1e-4).force);
     EXPECT_EQ(jkr_normal(jkr_params(0.0, JkrBreak::Displacement), h, c.R, -1e-9, att).force, 0.0);
+}
+
+TEST(JkrStateMachine, CachedConstantsAndWarmStartGiveTheSameContact) {
+    // jkr_constants holds exactly the values jkr_normal computes per call; jkr_normal_cached with a cold start
+    // (root 0 every call) is bitwise jkr_normal; warm-started along a path it follows the same state machine
+    // (attach, break, release) with forces and radii within the solver's accuracy, and keeps root = v of the
+    // last call.
+    for (const Case& c : kCases) {
+        const HertzParams h{c.E};
+        for (JkrBreak ctl : {JkrBreak::Displacement, JkrBreak::Force}) {
+            const AdhesionParams p = jkr_params(c.w, ctl);
+            const JkrConstants k = jkr_constants(c.w, c.R, c.E, ctl);
+            const JkrScales s = jkr_scales(c.w, c.R, c.E);
+            EXPECT_EQ(k.scales.contact_radius, s.contact_radius);
+            EXPECT_EQ(k.scales.overlap, s.overlap);
+            EXPECT_EQ(k.scales.force, s.force);
+            EXPECT_EQ(k.delta_c, jkr_break_overlap(c.w, c.R, c.E, JkrBreak::Displacement));
+            EXPECT_EQ(k.break_overlap, jkr_break_overlap(c.w, c.R, c.E, ctl));
+            EXPECT_EQ(-k.break_overlap, max_interaction_gap(p, c.R, c.E));
+            EXPECT_EQ(k.loop_energy, jkr_hysteresis_energy(c.w, c.R, c.E, ctl));
+            EXPECT_EQ(k.pulloff_force, jkr_pulloff_force(c.w, c.R));
+            const double L = std::fabs(k.delta_c);
+            std::vector<double> path;
+            for (int i = 0; i <= 400; ++i) path.push_back(-2.0 * L + 8.0 * L * i / 400);   // approach, attach, load
+            for (int i = 1; i <= 800; ++i) path.push_back(6.0 * L - 9.0 * L * i / 800);    // unload through the break
+            for (int i = 1; i <= 400; ++i) path.push_back(-3.0 * L + 5.0 * L * i / 400);   // back into contact
+            bool a0 = false, a1 = false, a2 = false;
+            float cold = 0.0f, warm = 0.0f;
+            int breaks = 0;
+            for (double d : path) {
+                const AdhesiveNormal r0 = jkr_normal(p, h, c.R, d, a0);
+                cold = 0.0f;
+                const AdhesiveNormal r1 = jkr_normal_cached(p, k, c.E, d, a1, cold);
+                const AdhesiveNormal r2 = jkr_normal_cached(p, k, c.E, d, a2, warm);
+                EXPECT_EQ(a0, a1);
+                EXPECT_EQ(a0, a2);
+                EXPECT_EQ(r0.force, r1.force);
+                EXPECT_EQ(r0.energy, r1.energy);
+                EXPECT_EQ(r0.contact_radius, r1.contact_radius);
+                EXPECT_EQ(r0.damping_stiffness, r1.damping_stiffness);
+                EXPECT_EQ(r0.repulsive_force, r1.repulsive_force);
+                EXPECT_EQ(r0.adhesive_force, r1.adhesive_force);
+                EXPECT_EQ(r0.pulloff_force, r1.pulloff_force);
+                EXPECT_EQ(r0.released, r1.released);
+                EXPECT_EQ(r0.touching, r1.touching);
+                EXPECT_EQ(r0.interacting, r1.interacting);
+                EXPECT_EQ(r0.released, r2.released);
+                EXPECT_EQ(r0.touching, r2.touching);
+                // both roots are within 4 eps of the exact v (JkrSolver tests): they differ by <= 8 eps, a = a_c (1+v)^2
+                // by <= 16 eps (+ rounding), P = F u^3 (u^3/6 - 1) by <= 6 (F u^6/6 + F u^3) x 8 eps
+                EXPECT_NEAR(r2.contact_radius, r0.contact_radius, 20.0 * kEps * r0.contact_radius);
+                EXPECT_NEAR(r2.force, r0.force, 64.0 * kEps * (std::fabs(r0.repulsive_force) + r0.adhesive_force));
+                EXPECT_NEAR(r2.energy, r0.energy, 1e-12 * k.loop_energy + 64.0 * kEps * std::fabs(r0.energy));
+                if (a2) {
+                    const double e = jkr_excess(c.w, c.R, c.E, d, s);
+                    const double v = jkr_solve_excess(e < 0.0 ? 0.0 : e);
+                    EXPECT_NEAR(static_cast<double>(warm), v, 1e-7 * v) << d;  // v of this call, as a float
+                } else {
+                    EXPECT_EQ(warm, 0.0f);
+                }
+                breaks += r0.released > 0.0;
+            }
+            EXPECT_EQ(breaks, 1);
+            EXPECT_TRUE(a0);
+            bool a3 = true;
+            float w3 = 0.5f;
+            EXPECT_EQ(jkr_normal_cached(p, k, c.E, 0.5 * L, a3, w3, false).energy, 0.0);  // energy only when asked
+        }
+    }
 }
 
 TEST(JkrStateMachine, CycleWorkEqualsLoopEnergyAndBookkeepingCloses) {

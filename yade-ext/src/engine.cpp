@@ -554,6 +554,7 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
     found.clear();
     const Vec3 x = pos[i];
     const double r = radius[i];
+    const WallPairConst* const wpc = wall_const_.empty() ? nullptr : wall_const_.data() + static_cast<size_t>(i) * n_wall_mats_;
     for (int c = wc_offset_[i]; c < wc_offset_[i + 1]; ++c) {
         const WallCandidate& wc = wc_[c];
         const Wall& w = walls[wc.wall];
@@ -561,10 +562,9 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         double d;
         const contact::PairParams& pw = pairs.get(material[i], w.material);
         // adhesive pairs interact across a gap up to their interaction distance
-        const double reach = pw.adhesion.model == contact::AdhesionModel::None
+        const double reach = pw.adhesion.model == contact::AdhesionModel::None || !wpc
                                  ? r
-                                 : r + contact::max_interaction_gap(pw.adhesion, r * wall_radius_factor,
-                                                                    pw.hertz.effective_modulus);
+                                 : r + wpc[wall_mat_index_[wc.wall]].gap;  // max_interaction_gap, cached
         if (wc.tri < 0) {
             d = dot(x - w.point, w.normal);
             if (d >= reach) continue;
@@ -673,6 +673,7 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         cs.want_energy = want_energy;
         cs.reference_mass = mi;  // constant adhesive-distance model: the particle's weight against a wall
         cs.gravity_magnitude = gravity_magnitude_;
+        cs.jkr = wpc ? &wpc[wall_mat_index_[sl.wall]].jkr : nullptr;
         const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
         el += o.elastic_energy;
         dd += o.damping_dissipated;
@@ -744,12 +745,58 @@ void Engine::refresh_hot() {
     }
     hot_dirty_ = false;
     pair_const_dirty_ = true;
+    wall_const_dirty_ = true;
+}
+
+void Engine::refresh_wall_const() {
+    const int n = static_cast<int>(pos.size());
+    std::vector<int> mats;
+    wall_mat_index_.assign(walls.size(), 0);
+    for (size_t w = 0; w < walls.size(); ++w) {
+        const auto it = std::find(mats.begin(), mats.end(), walls[w].material);
+        wall_mat_index_[w] = static_cast<int>(it - mats.begin());
+        if (it == mats.end()) mats.push_back(walls[w].material);
+    }
+    n_wall_mats_ = static_cast<int>(mats.size());
+    bool any = false;
+    for (int a = 0; a < pairs.size() && !any; ++a)
+        for (int m : mats)
+            if (pairs.is_set(a, m) && pairs.get(a, m).adhesion.model != contact::AdhesionModel::None) any = true;
+    wall_const_.clear();
+    if (any) {
+        wall_const_.assign(static_cast<size_t>(n) * n_wall_mats_, WallPairConst{});
+#pragma omp parallel for num_threads(threads) schedule(static)
+        for (int i = 0; i < n; ++i)
+            for (int q = 0; q < n_wall_mats_; ++q) {
+                if (!pairs.is_set(material[i], mats[q])) continue;
+                const contact::PairParams& pp = pairs.get(material[i], mats[q]);
+                const double R = radius[i] * wall_radius_factor, E = pp.hertz.effective_modulus;
+                WallPairConst& c = wall_const_[static_cast<size_t>(i) * n_wall_mats_ + q];
+                if (pp.adhesion.model == contact::AdhesionModel::Jkr && pp.adhesion.work_of_adhesion > 0.0) {
+                    c.jkr = contact::jkr_constants(pp.adhesion.work_of_adhesion, R, E, pp.adhesion.break_control);
+                    c.gap = -c.jkr.break_overlap;  // = max_interaction_gap
+                } else {
+                    c.gap = contact::max_interaction_gap(pp.adhesion, R, E);
+                }
+            }
+    }
+    wall_const_factor_ = wall_radius_factor;
+    wall_const_dirty_ = false;
 }
 
 void Engine::refresh_pair_const() {
     const int n = static_cast<int>(pos.size());
     pair_const_.resize(nl_j_.size());
     const SphereHot* const H = hot_.data();
+    bool any_jkr = false;
+    for (int a = 0; a < pairs.size(); ++a)
+        for (int b = 0; b < pairs.size(); ++b)
+            if (pairs.is_set(a, b) && pairs.get(a, b).adhesion.model == contact::AdhesionModel::Jkr &&
+                pairs.get(a, b).adhesion.work_of_adhesion > 0.0)
+                any_jkr = true;
+    if (any_jkr) jkr_const_.assign(nl_j_.size(), contact::JkrConstants{});
+    else jkr_const_.clear();
+    contact::JkrConstants* const JC = any_jkr ? jkr_const_.data() : nullptr;
 #pragma omp parallel for num_threads(threads) schedule(static)
     for (int i = 0; i < n; ++i)
         for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
@@ -762,8 +809,14 @@ void Engine::refresh_pair_const() {
             // interaction cut-off: contact, or the adhesion range of an adhesive pair
             const contact::PairParams& pp = pairs.get(hi.material, hj.material);
             double cut = rs;
-            if (pp.adhesion.model != contact::AdhesionModel::None)
+            if (JC && pp.adhesion.model == contact::AdhesionModel::Jkr && pp.adhesion.work_of_adhesion > 0.0) {
+                // the JKR scales of this pair, once per build instead of per step (max_interaction_gap's value)
+                JC[k] = contact::jkr_constants(pp.adhesion.work_of_adhesion, pair_const_[k].radius,
+                                               pp.hertz.effective_modulus, pp.adhesion.break_control);
+                cut += -JC[k].break_overlap;
+            } else if (pp.adhesion.model != contact::AdhesionModel::None) {
                 cut += contact::max_interaction_gap(pp.adhesion, pair_const_[k].radius, pp.hertz.effective_modulus);
+            }
             pair_const_[k].cut2 = cut * cut;
             pair_const_[k].reference_mass = contact::adhesion_reference_mass(hi.mass, hj.mass);
         }
@@ -948,7 +1001,10 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     }
     if (hot_dirty_ || hot_.size() != pos.size()) refresh_hot();
     if (pair_const_dirty_ || pair_const_.size() != nl_j_.size()) refresh_pair_const();
+    if (wall_const_dirty_ || wall_const_factor_ != wall_radius_factor || wall_mat_index_.size() != walls.size())
+        refresh_wall_const();
     const PairConst* const PC = pair_const_.data();
+    const contact::JkrConstants* const JC = jkr_const_.empty() ? nullptr : jkr_const_.data();
     const int n = static_cast<int>(pos.size());
     const contact::PairParams* const table = pairs.data();
     const int nmat = pairs.size();
@@ -1053,6 +1109,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 cs.want_energy = want_energy;
                 cs.reference_mass = PC[k].reference_mass;
                 cs.gravity_magnitude = gravity_magnitude_;
+                cs.jkr = JC ? JC + k : nullptr;
                 const contact::ContactOutput o = contact::evaluate_contact(pp, cs, hist[k]);
                 out[k].f = o.force_i;
                 out[k].ti = o.torque_i;

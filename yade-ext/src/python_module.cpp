@@ -238,37 +238,45 @@ bp::dict contacts(const Engine& e) {
     std::vector<double> overlap(n), fn(n);
     std::vector<Vec3> normal(n), force(n), ft(n), mr(n), point(n);
     std::vector<long> flags(n);
+    std::vector<double> jkr_root(n);
     size_t k = 0;
     for (const auto& c : pc) {
         ii[k] = c.i; jj[k] = c.j; normal[k] = c.normal; overlap[k] = c.overlap; fn[k] = c.normal_force;
         force[k] = c.force_on_i; ft[k] = c.history.tangential_force; mr[k] = c.history.rolling_torque;
-        flags[k] = c.history.flags; sliding[k] = (c.history.flags & 1u) ? 1 : 0; ++k;
+        flags[k] = c.history.flags; sliding[k] = (c.history.flags & 1u) ? 1 : 0;
+        jkr_root[k] = c.history.jkr_root; ++k;
     }
     for (const auto& c : wc) {
         ii[k] = c.first; jj[k] = -1 - c.second.wall; normal[k] = c.second.normal; overlap[k] = c.second.overlap;
         fn[k] = c.second.normal_force; force[k] = c.second.force_on_sphere; ft[k] = c.second.history.tangential_force;
         mr[k] = c.second.history.rolling_torque; flags[k] = c.second.history.flags; point[k] = c.second.point;
-        sliding[k] = (c.second.history.flags & 1u) ? 1 : 0; ++k;
+        sliding[k] = (c.second.history.flags & 1u) ? 1 : 0;
+        jkr_root[k] = c.second.history.jkr_root; ++k;
     }
     bp::dict d;
     d["i"] = vec_out(ii); d["j"] = vec_out(jj); d["normal"] = rows_out(normal); d["overlap"] = vec_out(overlap);
     d["normal_force"] = vec_out(fn); d["force"] = rows_out(force); d["tangential_force"] = rows_out(ft);
     d["rolling_torque"] = rows_out(mr); d["flags"] = vec_out(flags); d["sliding"] = vec_out(sliding);
     d["wall_point"] = rows_out(point);
+    d["jkr_root"] = vec_out(jkr_root);  // JKR warm start (history; a float widened to double)
     return d;
 }
 
 void restore_contacts(Engine& e, const bp::object& i, const bp::object& j, const bp::object& normal,
-                      const bp::object& ft, const bp::object& mr, const bp::object& flags) {
+                      const bp::object& ft, const bp::object& mr, const bp::object& flags, const bp::object& jkr_root) {
     np::ndarray ia = as_i64(i), ja = as_i64(j), fa = as_i64(flags);
+    np::ndarray ra = np::from_object(jkr_root, np::dtype::get_builtin<double>(), np::ndarray::C_CONTIGUOUS);
     const std::vector<Vec3> nv = vec3_rows(normal, "normal"), fv = vec3_rows(ft, "tangential_force"),
                             mv = vec3_rows(mr, "rolling_torque");
     const long* ip = reinterpret_cast<const long*>(ia.get_data());
     const long* jp = reinterpret_cast<const long*>(ja.get_data());
     const long* fp = reinterpret_cast<const long*>(fa.get_data());
+    const bool have_root = ra.get_nd() == 1 && static_cast<size_t>(ra.shape(0)) == nv.size();
+    const double* rp = reinterpret_cast<const double*>(ra.get_data());
     for (size_t k = 0; k < nv.size(); ++k) {
         yadeext::contact::ContactHistory h;
         h.tangential_force = fv[k]; h.rolling_torque = mv[k]; h.flags = static_cast<unsigned>(fp[k]);
+        h.jkr_root = have_root ? static_cast<float>(rp[k]) : 0.0f;
         if (jp[k] >= 0) {
             e.restore_pair_history(static_cast<int>(ip[k]), static_cast<int>(jp[k]), h);
         } else {

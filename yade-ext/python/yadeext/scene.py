@@ -476,7 +476,7 @@ class Scene:
             forces=self.forces, torques=self.torques,
             energy=np.frombuffer(json.dumps(self.energy()).encode(), dtype=np.uint8),
             contact_i=c["i"], contact_j=c["j"], contact_normal=c["normal"], contact_ft=c["tangential_force"],
-            contact_mr=c["rolling_torque"], contact_flags=c["flags"],
+            contact_mr=c["rolling_torque"], contact_flags=c["flags"], contact_jkr_root=c["jkr_root"],
             # the last neighbour build: replayed on load, so that the restored run splits and renews its
             # neighbour lists exactly as the uninterrupted one (bitwise continuation)
             build_time=np.array([self._e.build_time()]), build_positions=self._e.build_positions())
@@ -519,7 +519,9 @@ class Scene:
                                       np.ascontiguousarray(z["contact_j"], dtype=np.int64),
                                       np.ascontiguousarray(z["contact_normal"]), np.ascontiguousarray(z["contact_ft"]),
                                       np.ascontiguousarray(z["contact_mr"]),
-                                      np.ascontiguousarray(z["contact_flags"], dtype=np.int64))
+                                      np.ascontiguousarray(z["contact_flags"], dtype=np.int64),
+                                      np.ascontiguousarray(z["contact_jkr_root"] if "contact_jkr_root" in z.files
+                                                           else np.zeros(len(z["contact_i"])), dtype=np.float64))
             if "build_positions" in z.files and len(z["build_positions"]) == len(ids) and len(ids):
                 scene._e.restore_build_state(float(z["build_time"][0]), np.ascontiguousarray(z["build_positions"]))
             if len(ids):

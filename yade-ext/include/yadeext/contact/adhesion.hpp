@@ -162,7 +162,8 @@ YE_HD inline double jkr_solve_excess(double e, int* iterations = nullptr) {
     const double r = std::sqrt(e);
     // g = (v^2 + 2v)^2 + 2v^2: for huge e, v = sqrt(1 + sqrt e) - 1 to relative 1/(2 v^2); avoids overflow
     if (e > 1e300) return r / (std::sqrt(1.0 + r) + 1.0);
-    double v = std::fmin(0.40824829046386302 * r, r / (std::sqrt(1.0 + r) + 1.0));  // 0.408.. = 1/sqrt(6)
+    const double v6 = 0.40824829046386302 * r, vq = r / (std::sqrt(1.0 + r) + 1.0);  // 0.408.. = 1/sqrt(6)
+    double v = vq < v6 ? vq : v6;  // fmin (both finite and > 0 here), without the libm call
     double lo = 0.5 * v, hi = 2.0 * v;  // a bracket with room for the rounding of the start
     int it = 0;
     while (it < 80) {
@@ -182,6 +183,46 @@ YE_HD inline double jkr_solve_excess(double e, int* iterations = nullptr) {
     }
     if (iterations) *iterations = it;
     return v;
+}
+
+// jkr_solve_excess started from a previous root v0 (the same contact one step earlier): unsafeguarded Halley
+// steps from v0, accepted by the rule of jkr_solve_excess applied to the Newton part q = g/g' of the step
+// (|q| below 1e-6 v: the error left is ~(1e-6)^3, at rounding; the relative condition number of v in e is
+// at most 1/2 and g''/g' <= 3/v, so a small q means a small error), at most 3 steps; a start that does
+// not converge by then, or a step
+// that leaves (0, 1e75), falls back to jkr_solve_excess from scratch. So the result is always within
+// rounding of the root (tested for any start: the root, near it, far off, 0, negative, NaN, inf), only
+// its last bits may depend on v0. A contact that moved little since the last step needs 1 or 2 steps
+// instead of 2 or 3 plus the start (two square roots and a division). `iterations` counts all steps.
+YE_HD inline double jkr_solve_excess_warm(double e, double v0, int* iterations = nullptr) {
+    if (iterations) *iterations = 0;
+    if (!(e > 0.0) || !(e < 1e300) || !(v0 > 0.0) || !(v0 < 1e75)) return jkr_solve_excess(e, iterations);
+    double v = v0;
+    for (int it = 1; it <= 3; ++it) {
+        const double g = v * v * (6.0 + v * (4.0 + v)) - e;
+        if (g == 0.0) {
+            if (iterations) *iterations = it;
+            return v;
+        }
+        const double d1 = v * (12.0 + v * (12.0 + 4.0 * v));
+        const double d2 = 12.0 + v * (24.0 + 12.0 * v);
+        const double inv = 1.0 / d1;
+        const double q = g * inv;
+        const double step = q / (1.0 - 0.5 * q * d2 * inv);
+        const double vn = v - step;
+        if (!(vn > 0.0 && vn < 1e75)) break;
+        v = vn;
+        // the Newton part q, not the step: a start far below the root can make Halley's denominator huge
+        // (and the step tiny) while q is large; |q| <= 1e-6 v also bounds q g''/g' by 3e-6 (step ~ q)
+        if (std::fabs(q) <= 1e-6 * v) {
+            if (iterations) *iterations = it;
+            return v;
+        }
+    }
+    int cold = 0;
+    const double r = jkr_solve_excess(e, &cold);
+    if (iterations) *iterations = 3 + cold;
+    return r;
 }
 
 namespace detail {
@@ -420,6 +461,67 @@ YE_HD inline AdhesiveNormal jkr_normal(const AdhesionParams& p, const HertzParam
     r.damping_stiffness = jkr_damping_stiffness(E, a);
     r.contact_radius = a;
     r.energy = q.scales.force * q.scales.overlap * (jkr_energy_poly(q.v) - jkr_energy_poly(std::cbrt(4.0) - 1.0));
+    r.touching = r.interacting = true;
+    return r;
+}
+
+// Everything of jkr_normal that depends only on the pair (w, E, the break control) and R*: computed once per
+// pair (the engine: per neighbour-list entry, when the list is built) instead of at every step; w > 0.
+struct JkrConstants {
+    JkrScales scales;            // jkr_scales(w, R, E)
+    double delta_c = 0.0;        // jkr_delta_c (correctly rounded), m
+    double break_overlap = 0.0;  // jkr_break_overlap for the control, m (< 0)
+    double loop_energy = 0.0;    // jkr_loop_energy for the control, J
+    double pulloff_force = 0.0;  // jkr_pulloff_force, N
+};
+
+YE_HD inline JkrConstants jkr_constants(double w, double R, double E, JkrBreak control) {
+    JkrConstants c;
+    c.scales = jkr_scales(w, R, E);
+    c.delta_c = jkr_delta_c(w, R, E, c.scales);
+    c.break_overlap = control == JkrBreak::Displacement ? c.delta_c : -std::cbrt(3.0) * c.scales.overlap;
+    c.loop_energy = jkr_loop_energy(c.scales, control);
+    c.pulloff_force = jkr_pulloff_force(w, R);
+    return c;
+}
+
+// jkr_normal with the pair's JkrConstants (w > 0; the same operations on the same values, so the same
+// result) and the a(delta) solve warm-started from `root`, the v = sqrt(a/a_c) - 1 of the contact's last
+// call (0: none), which it updates (0 when the contact is not attached). Only the last bits of a may
+// depend on the start (jkr_solve_excess_warm). with_energy = false leaves r.energy at 0.
+YE_HD inline AdhesiveNormal jkr_normal_cached(const AdhesionParams& p, const JkrConstants& c, double E, double overlap,
+                                              bool& attached, float& root, bool with_energy = true) {
+    AdhesiveNormal r;
+    if (!attached && !(overlap >= 0.0)) {
+        root = 0.0f;
+        return r;
+    }
+    const JkrScales& s = c.scales;
+    const double y = s.overlap;
+    const double e0 = (overlap + 3.0 * y) / y;
+    const double e = !(e0 < 1.0) ? e0 : (overlap - c.delta_c) / y;  // jkr_excess
+    if (attached) {
+        const bool broken = p.break_control == JkrBreak::Displacement ? e < 0.0 : overlap < c.break_overlap;
+        if (broken) {
+            attached = false;
+            root = 0.0f;
+            r.released = c.loop_energy;
+            return r;
+        }
+    }
+    attached = true;
+    const double v = jkr_solve_excess_warm(e < 0.0 ? 0.0 : e, static_cast<double>(root));
+    root = static_cast<float>(v);
+    const double u = 1.0 + v;
+    const double a = s.contact_radius * u * u;
+    const double u3 = u * u * u;
+    r.repulsive_force = s.force * u3 * u3 / 6.0;
+    r.adhesive_force = s.force * u3;
+    r.force = s.force * u3 * (u3 / 6.0 - 1.0);  // jkr_force_at
+    r.pulloff_force = c.pulloff_force;
+    r.damping_stiffness = jkr_damping_stiffness(E, a);
+    r.contact_radius = a;
+    if (with_energy) r.energy = s.force * s.overlap * (jkr_energy_poly(v) - jkr_energy_poly(std::cbrt(4.0) - 1.0));
     r.touching = r.interacting = true;
     return r;
 }

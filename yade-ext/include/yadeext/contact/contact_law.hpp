@@ -35,6 +35,7 @@ struct ContactHistory {
     Vec3 tangential_force{};  // elastic tangential force on i, N
     Vec3 rolling_torque{};    // model C spring torque on i, N m
     unsigned flags = 0;
+    float jkr_root = 0.0f;    // JKR: v = sqrt(a/a_c) - 1 of the last step, the start of the next solve (0: none)
 };
 
 struct ContactState {
@@ -50,6 +51,7 @@ struct ContactState {
     double dt = 0.0;
     double reference_mass = 0.0;     // kg, constant adhesive-distance model (adhesion_reference_mass)
     double gravity_magnitude = 9.81; // m/s^2, constant adhesive-distance model
+    const JkrConstants* jkr = nullptr;  // JKR: the pair's cached constants (jkr_constants), or null: computed here
     bool want_energy = true;  // false: elastic_energy is left at 0 (the dissipated energies are always computed)
 };
 
@@ -128,8 +130,11 @@ YE_HD inline void tangential_and_rolling(const PairParams& p, const ContactState
 YE_HD inline ContactOutput evaluate_adhesive_contact(const PairParams& p, const ContactState& s, ContactHistory& h) {
     ContactOutput out;
     bool attached = (h.flags & kAdhesionAttached) != 0u;
-    const AdhesiveNormal an = adhesive_normal(p.adhesion, p.hertz, s.effective_radius, s.overlap, s.reference_mass,
-                                              s.gravity_magnitude, attached);
+    const AdhesiveNormal an = s.jkr && p.adhesion.model == AdhesionModel::Jkr && p.adhesion.work_of_adhesion > 0.0
+                                  ? jkr_normal_cached(p.adhesion, *s.jkr, p.hertz.effective_modulus, s.overlap, attached,
+                                                      h.jkr_root, s.want_energy)
+                                  : adhesive_normal(p.adhesion, p.hertz, s.effective_radius, s.overlap, s.reference_mass,
+                                                    s.gravity_magnitude, attached);
     h.flags = attached ? (h.flags | kAdhesionAttached) : (h.flags & ~kAdhesionAttached);
     out.adhesion_dissipated = an.released;
     if (!an.interacting) {

@@ -216,6 +216,16 @@ private:
     // per neighbour-list entry constants: effective radius and mass (refreshed after rebuilds and hot_ refreshes)
     struct PairConst { double radius, mass, cut2, reference_mass; };
     std::vector<PairConst> pair_const_;
+    std::vector<contact::JkrConstants> jkr_const_;  // per entry, when any pair is JKR (else empty)
+    // per sphere and wall material (adhesive sphere-wall pairs only): interaction gap and JKR constants
+    // for R* = r * wall_radius_factor (refreshed with the sphere constants or when the factor changes)
+    struct WallPairConst { double gap = 0.0; contact::JkrConstants jkr; };
+    std::vector<WallPairConst> wall_const_;  // [sphere * n_wall_mats + wall_mat_index_[wall]]; empty: none adhesive
+    std::vector<int> wall_mat_index_;
+    int n_wall_mats_ = 0;
+    bool wall_const_dirty_ = true;
+    double wall_const_factor_ = 0.0;
+    void refresh_wall_const();
     bool pair_const_dirty_ = true;
     std::vector<Vec3> pos_at_build_;
     // far list: adhesive-distance (constant/linear) pairs whose gap at the last build was at least the
