@@ -368,7 +368,7 @@ void Engine::rebuild() {
             for (int q = 0; q < nb; ++q)
                 for (int s = cell_start[b[q]]; s < cell_start[b[q] + 1]; ++s) {
                     const int j = sorted[s];
-                    if (j == i || (j < i && !use_far)) continue;
+                    if (j <= i) continue;
                     const int mp = mi + material[j];
                     const double rs = radius[i] + radius[j];
                     const double reach = rs + skin + pgap[mp];
@@ -382,7 +382,6 @@ void Engine::rebuild() {
                             continue;
                         }
                     }
-                    if (j < i) continue;
                     if (out) out[c] = j;
                     ++c;
                 }
@@ -403,25 +402,31 @@ void Engine::rebuild() {
             new_far_j.assign(new_far_offset[n], 0);
         }
     }
-    // far list: row i's j > i entries (export and energy) and their slots in far_aux_
+    // far list: CSR by i (j > i), its reverse index (entries where a sphere is j, by i), per-row material
     far_offset_.swap(new_far_offset);
     far_j_.swap(new_far_j);
-    far_upper_.assign(n, 0);
-    far_aux_offset_.assign(n + 1, 0);
+    const size_t mf = far_j_.size();
     far_row_mat_.assign(n, -1);
     for (int i = 0; i < n; ++i) {
         const int* const row = far_j_.data() + far_offset_[i];
         const int len = far_offset_[i + 1] - far_offset_[i];
-        const int lower = static_cast<int>(std::upper_bound(row, row + len, i) - row);
-        far_upper_[i] = far_offset_[i] + lower;
-        far_aux_offset_[i + 1] = far_aux_offset_[i] + (len - lower);
         int m = len > 0 ? material[row[0]] : -1;
         for (int q = 1; q < len && m >= 0; ++q)
             if (material[row[q]] != m) m = -1;
         far_row_mat_[i] = m;
     }
-    far_aux_.assign(far_aux_offset_[n], FarAux{});
-    far_force_.assign(far_j_.empty() ? 0 : n, Vec3{});
+    far_rev_offset_.assign(n + 1, 0);
+    for (size_t k = 0; k < mf; ++k) ++far_rev_offset_[far_j_[k] + 1];
+    for (int i = 0; i < n; ++i) far_rev_offset_[i + 1] += far_rev_offset_[i];
+    far_rev_.assign(mf, 0);
+    {
+        std::vector<int> fill(far_rev_offset_.begin(), far_rev_offset_.end() - 1);
+        for (int i = 0; i < n; ++i)
+            for (int k = far_offset_[i]; k < far_offset_[i + 1]; ++k) far_rev_[fill[far_j_[k]]++] = k;
+    }
+    far_aux_.assign(mf, FarAux{});
+    far_pair_force_.assign(3 * mf, 0.0);
+    far_force_.assign(mf ? n : 0, Vec3{});
     // carry contact histories over
     std::vector<ContactHistory> new_hist(new_j.size());
     if (!nl_offset_.empty() && static_cast<int>(nl_offset_.size()) == n + 1) {
@@ -841,154 +846,206 @@ inline void Engine::drift_and_diagnose(int i, bool drift, bool diag, bool have_b
     }
 }
 
-// The far-pair loop for a row whose partners all have one material (so one PairParams): two entries at a
-// time, lanes 0 and 1 = entries k and k + 1, each lane with exactly the operations of the scalar loop in
-// far_row (so each pair's force is the same bits); the two lanes are summed apart and added at the end,
-// in a fixed order (the result does not depend on the thread count). Inputs are structure-of-arrays copies.
-struct FarLanes {
-    const int* fj;
-    const double *x, *y, *z, *r, *m;  // per sphere
-    Vec3 xi;
-    double ri, mi, da, g, frac, e43;  // frac: force fraction (constant) or stiffness fraction (linear)
-    const contact::AdhesionParams* adhesion;
-    void* faux;  // Engine::FarAux*, indexed by entry (energy passes)
-    int fu;      // first entry with j > i
+// ---------------------------------------------------------------- far pairs
+// Far pairs (adhesive-distance pairs that were at least a skin apart at the last build) get the force that
+// evaluate_contact gives across a gap, F = -F_a n on i (n from j to i), no torque, no history, with the same
+// kernels and operations, so each pair's force is the same bits as on the full path. Both spheres of a pair
+// evaluate it (symmetric rows): d_ji = -d_ij exactly, so the two forces are exact opposites.
+
+namespace {
+
+struct FarPass {
+    const int *off, *fj, *rowmat, *mat;
+    const double *x, *y, *z, *r, *m;  // structure-of-arrays copy of the spheres (far_soa_)
+    const contact::PairParams* table;
+    int nmat;
+    double g;
+    Vec3* ffar;      // per sphere: sum over its row (the forces on i)
+    double *fx, *fy, *fz;  // per entry: the pair's force on i (its j subtracts it in the gather)
+    FarAux* faux;
 };
 
-typedef double v2d __attribute__((vector_size(16)));
-
-template <bool kConstant, bool kEnergy, class Aux>
-inline void far_lane_pair(const FarLanes& L, int k, int j0, int j1, bool two, v2d& ax, v2d& ay, v2d& az, v2d& om,
-                          double& el) {
-    const v2d X = {L.xi.x, L.xi.x}, Y = {L.xi.y, L.xi.y}, Z = {L.xi.z, L.xi.z}, RI = {L.ri, L.ri};
-    const v2d DA = {L.da, L.da}, ZERO = {0.0, 0.0}, ONE = {1.0, 1.0}, FRAC = {L.frac, L.frac};
-    const v2d dx = X - v2d{L.x[j0], L.x[j1]}, dy = Y - v2d{L.y[j0], L.y[j1]}, dz = Z - v2d{L.z[j0], L.z[j1]};
-    const v2d d2 = dx * dx + dy * dy + dz * dz;  // norm2's order
-    const v2d rj = {L.r[j0], L.r[j1]};
-    const v2d rs = RI + rj;
-    const v2d cut = rs + DA;
-    const v2d dist = {std::sqrt(d2[0]), std::sqrt(d2[1])};
-    const v2d ov = rs - dist;
-    om = ov > om ? ov : om;
-    auto in = (d2 < cut * cut) & (-ov < DA);  // the cut-off, then constant/linear_adhesion_force's own test
-    if (!two) in[1] = 0;
-    v2d fa, rr = ZERO;
-    if (kConstant) {
-        const v2d MI = {L.mi, L.mi}, G = {L.g, L.g};
-        const v2d mj = {L.m[j0], L.m[j1]};
-        fa = (FRAC * (MI < mj ? MI : mj)) * G;  // (f m_ref) |g|, m_ref = adhesion_reference_mass
-    } else {
-        const v2d E43 = {L.e43, L.e43};
-        rr = (RI * rj) / rs * DA;  // R* d_a
-        const v2d kc = FRAC * (E43 * v2d{std::sqrt(rr[0]), std::sqrt(rr[1])});
-        fa = ov >= ZERO ? kc * DA : kc * (DA + ov);
-    }
-    const v2d inv = ONE / dist;
-    const v2d nx = inv * dx, ny = inv * dy, nz = inv * dz;
-    const v2d fn = ZERO - fa;
-    ax += in ? fn * nx : ZERO;
-    ay += in ? fn * ny : ZERO;
-    az += in ? fn * nz : ZERO;
-    if (kEnergy) {
-        Aux* const faux = static_cast<Aux*>(L.faux);
-        for (int l = 0; l < (two ? 2 : 1); ++l) {
-            if (k + l < L.fu) continue;
-            if (!in[l]) {
-                faux[k + l] = Aux{};
-                continue;
-            }
-            el += kConstant ? -fa[l] * (L.da + ov[l])
-                            : contact::linear_adhesion_energy(*L.adhesion, ov[l], L.e43 * std::sqrt(rr[l]));
-            faux[k + l] = Aux{Vec3{nx[l], ny[l], nz[l]}, ov[l], fn[l]};
-        }
-    }
+// One far pair, scalar: the attraction fa (>= 0, 0 beyond range), normal and overlap. The operations the
+// vector lanes below repeat (they must stay the same, lane by lane).
+inline bool far_pair(const FarPass& F, int i, int j, const contact::PairParams& pp, double& fa, Vec3& nrm,
+                     double& overlap, double* ua) {
+    const Vec3 d = Vec3{F.x[i], F.y[i], F.z[i]} - Vec3{F.x[j], F.y[j], F.z[j]};
+    const double dist2 = norm2(d);
+    const double rs = F.r[i] + F.r[j];
+    const double cut = rs + pp.adhesion.adhesive_distance;
+    if (!(dist2 < cut * cut)) return false;
+    const double dist = std::sqrt(dist2);
+    overlap = rs - dist;
+    fa = contact::distance_gap_attraction(pp.adhesion, pp.hertz.effective_modulus, F.r[i] * F.r[j] / rs, overlap,
+                                          contact::adhesion_reference_mass(F.m[i], F.m[j]), F.g, ua);
+    nrm = (1.0 / dist) * d;
+    return true;
 }
 
-// Sum of the far forces of entries [k0, k1) (see far_lane_pair); omax: largest overlap seen.
-template <bool kConstant, bool kEnergy, class Aux>
-Vec3 far_lanes_impl(const FarLanes& L, int k0, int k1, double& el, double& omax) {
-    const v2d ZERO = {0.0, 0.0};
-    v2d ax = ZERO, ay = ZERO, az = ZERO, om = {omax, omax};
-    int k = k0;
-    for (; k + 1 < k1; k += 2) far_lane_pair<kConstant, kEnergy, Aux>(L, k, L.fj[k], L.fj[k + 1], true, ax, ay, az, om, el);
-    if (k < k1) far_lane_pair<kConstant, kEnergy, Aux>(L, k, L.fj[k], L.fj[k], false, ax, ay, az, om, el);
-    omax = om[0] > om[1] ? om[0] : om[1];
-    return Vec3{ax[0] + ax[1], ay[0] + ay[1], az[0] + az[1]};
-}
-
-// Far pairs (adhesive-distance pairs that were at least a skin apart at the last build): the force that
-// evaluate_contact gives across a gap, F = -F_a n on i (n from j to i), no torque, no history, computed
-// with the same kernels and operations (so each pair's force is bitwise the full path's). Both spheres of
-// a pair evaluate it (symmetric rows): d_ji = -d_ij exactly, so the two forces are exact opposites.
-template <bool kEnergy>
-__attribute__((noinline)) Vec3 Engine::far_row(int i, double& el, double& max_overlap) {
-    const Vec3* const P = pos.data();
-    const SphereHot* const H = hot_.data();
-    const int* const fj = far_j_.data();
-    const SphereHot hi = H[i];
-    const Vec3 xi = P[i];
-    const contact::PairParams* const row = pairs.data() + hi.material * pairs.size();
-    const double g = gravity_magnitude_;
-    const int k0 = far_offset_[i], k1 = far_offset_[i + 1], fu = far_upper_[i];
-    FarAux* const faux = far_aux_.data() + far_aux_offset_[i] - fu;  // faux[k] for k >= fu
-    double omax = max_overlap;
-    if (far_row_mat_[i] >= 0) {
-        // every partner has the same material: the vectorised loop (far_lanes)
-        const contact::PairParams& pp = row[far_row_mat_[i]];
-        const size_t n = pos.size();
-        const double* const soa = far_soa_.data();
-        FarLanes L;
-        L.fj = fj;
-        L.x = soa; L.y = soa + n; L.z = soa + 2 * n; L.r = soa + 3 * n; L.m = soa + 4 * n;
-        L.xi = xi; L.ri = hi.radius; L.mi = hi.mass;
-        L.da = pp.adhesion.adhesive_distance;
-        L.g = g;
-        L.adhesion = &pp.adhesion;
-        L.e43 = (4.0 / 3.0) * pp.hertz.effective_modulus;
-        L.faux = faux;
-        L.fu = fu;
-        Vec3 ff;
-        if (pp.adhesion.model == contact::AdhesionModel::Constant) {
-            L.frac = pp.adhesion.force_fraction;
-            ff = far_lanes_impl<true, kEnergy, FarAux>(L, k0, k1, el, omax);
-        } else {
-            L.frac = pp.adhesion.stiffness_fraction;
-            ff = far_lanes_impl<false, kEnergy, FarAux>(L, k0, k1, el, omax);
-        }
-        max_overlap = omax;
-        return ff;
-    }
+// Row i, one pair at a time (rows whose partners have different materials).
+__attribute__((noinline)) Vec3 far_row_scalar(const FarPass& F, int i) {
+    const contact::PairParams* const row = F.table + F.mat[i] * F.nmat;
     Vec3 ff{};
-    for (int k = k0; k < k1; ++k) {
-        const int j = fj[k];
-        const Vec3 d = xi - P[j];
-        const double dist2 = norm2(d);
-        const SphereHot& hj = H[j];
-        const contact::PairParams& pp = row[hj.material];
-        const double rs = hi.radius + hj.radius;
-        const double da = pp.adhesion.adhesive_distance;
-        const double cut = rs + da;
-        if (!(dist2 < cut * cut)) {
-            if (kEnergy && k >= fu) faux[k] = FarAux{};
+    for (int k = F.off[i]; k < F.off[i + 1]; ++k) {
+        const int j = F.fj[k];
+        double fa, overlap;
+        Vec3 nrm;
+        Vec3 f{};
+        if (far_pair(F, i, j, row[F.mat[j]], fa, nrm, overlap, nullptr)) {
+            f = (0.0 - fa) * nrm;
+            ff += f;
+        }
+        F.fx[k] = f.x;
+        F.fy[k] = f.y;
+        F.fz[k] = f.z;
+    }
+    return ff;
+}
+
+// Energy and export records of row i (energy passes only; the forces are not touched); omax: largest
+// overlap seen (a far pair cannot touch with the build margin; checked here, on the energy passes).
+void far_export_row(const FarPass& F, int i, double& el, double& omax) {
+    const contact::PairParams* const row = F.table + F.mat[i] * F.nmat;
+    for (int k = F.off[i]; k < F.off[i + 1]; ++k) {
+        const int j = F.fj[k];
+        double fa, overlap, ua = 0.0;
+        Vec3 nrm;
+        if (!far_pair(F, i, j, row[F.mat[j]], fa, nrm, overlap, &ua)) {
+            F.faux[k] = FarAux{};
             continue;
         }
-        const double dist = std::sqrt(dist2);
-        const double overlap = rs - dist;
+        el += ua;
         omax = overlap > omax ? overlap : omax;
-        double ua = 0.0;
-        const double fa = contact::distance_gap_attraction(pp.adhesion, pp.hertz.effective_modulus, hi.radius * hj.radius / rs,
-                                                           overlap, contact::adhesion_reference_mass(hi.mass, hj.mass), g,
-                                                           kEnergy ? &ua : nullptr);
-        const Vec3 nrm = (1.0 / dist) * d;
-        const double fn = 0.0 - fa;
-        ff += fn * nrm;
-        if (kEnergy && k >= fu) {
-            el += ua;
-            faux[k] = FarAux{nrm, overlap, fn};
+        F.faux[k] = FarAux{nrm, overlap, 0.0 - fa};
+    }
+}
+
+// Row i when every partner has one material (one PairParams): four entries at a time, lanes 0..3 = entries
+// k..k+3, each lane with exactly far_pair's operations (so each pair's force is the same bits); the lanes are
+// summed apart and combined at the end as (l0 + l1) + (l2 + l3): a fixed order, so the result does not depend
+// on the thread count. The vector type is 4 doubles on any machine: the AVX2 clone (chosen at run time where
+// the CPU has it) and the SSE2 default compute the same lanes with the same IEEE operations (no FMA is
+// enabled), so they give the same bits. Each pair's force is also stored for its j (subtracted in the gather).
+typedef double v4d __attribute__((vector_size(32)));
+typedef double v4du __attribute__((vector_size(32), aligned(8)));  // unaligned vector store
+
+struct FarLaneConst {
+    v4d X, Y, Z, RI, MI, DA, FRAC, G, E43;
+};
+
+// Entries k .. k + nl - 1 (nl <= 4; lanes >= nl are masked off and not stored) of row i.
+template <bool kConstant, bool kFull>
+__attribute__((always_inline)) inline void far_lanes(const FarPass& F, const FarLaneConst& C, int k, int nl, v4d& ax,
+                                                     v4d& ay, v4d& az) {
+    const v4d ZERO = {0.0, 0.0, 0.0, 0.0}, ONE = {1.0, 1.0, 1.0, 1.0};
+    int j[4];
+    if (kFull) {
+        for (int l = 0; l < 4; ++l) j[l] = F.fj[k + l];
+    } else {
+        for (int l = 0; l < 4; ++l) j[l] = F.fj[l < nl ? k + l : k];
+    }
+    const v4d dx = C.X - v4d{F.x[j[0]], F.x[j[1]], F.x[j[2]], F.x[j[3]]};
+    const v4d dy = C.Y - v4d{F.y[j[0]], F.y[j[1]], F.y[j[2]], F.y[j[3]]};
+    const v4d dz = C.Z - v4d{F.z[j[0]], F.z[j[1]], F.z[j[2]], F.z[j[3]]};
+    const v4d d2 = dx * dx + dy * dy + dz * dz;  // norm2's order
+    const v4d rj = {F.r[j[0]], F.r[j[1]], F.r[j[2]], F.r[j[3]]};
+    const v4d rs = C.RI + rj;
+    const v4d cut = rs + C.DA;
+    const v4d dist = {std::sqrt(d2[0]), std::sqrt(d2[1]), std::sqrt(d2[2]), std::sqrt(d2[3])};
+    const v4d ov = rs - dist;
+    auto in = (d2 < cut * cut) & (-ov < C.DA);  // the cut-off, then constant/linear_adhesion_force's own test
+    if (!kFull)
+        for (int l = nl; l < 4; ++l) in[l] = 0;
+    v4d fa;
+    if (kConstant) {
+        const v4d mj = {F.m[j[0]], F.m[j[1]], F.m[j[2]], F.m[j[3]]};
+        fa = (C.FRAC * (C.MI < mj ? C.MI : mj)) * C.G;  // (f m_ref) |g|, m_ref = adhesion_reference_mass
+    } else {
+        const v4d rr = (C.RI * rj) / rs * C.DA;  // R* d_a
+        const v4d kc = C.FRAC * (C.E43 * v4d{std::sqrt(rr[0]), std::sqrt(rr[1]), std::sqrt(rr[2]), std::sqrt(rr[3])});
+        fa = ov >= ZERO ? kc * C.DA : kc * (C.DA + ov);
+    }
+    const v4d inv = ONE / dist;
+    const v4d fn = ZERO - fa;
+    const v4d fx = in ? fn * (inv * dx) : ZERO, fy = in ? fn * (inv * dy) : ZERO, fz = in ? fn * (inv * dz) : ZERO;
+    ax += fx;
+    ay += fy;
+    az += fz;
+    if (kFull) {
+        *reinterpret_cast<v4du*>(F.fx + k) = fx;
+        *reinterpret_cast<v4du*>(F.fy + k) = fy;
+        *reinterpret_cast<v4du*>(F.fz + k) = fz;
+    } else {
+        for (int l = 0; l < nl; ++l) {
+            F.fx[k + l] = fx[l];
+            F.fy[k + l] = fy[l];
+            F.fz[k + l] = fz[l];
         }
     }
-    max_overlap = omax;
-    return ff;
+}
+
+template <bool kConstant>
+__attribute__((always_inline)) inline Vec3 far_row_lanes(const FarPass& F, int i, const contact::PairParams& pp) {
+    const double xi = F.x[i], yi = F.y[i], zi = F.z[i], ri = F.r[i], mi = F.m[i];
+    const double da = pp.adhesion.adhesive_distance, g = F.g;
+    const double frac = kConstant ? pp.adhesion.force_fraction : pp.adhesion.stiffness_fraction;
+    const double e43 = (4.0 / 3.0) * pp.hertz.effective_modulus;  // linear_adhesion_reference_stiffness
+    const FarLaneConst C{v4d{xi, xi, xi, xi},         v4d{yi, yi, yi, yi}, v4d{zi, zi, zi, zi},
+                         v4d{ri, ri, ri, ri},         v4d{mi, mi, mi, mi}, v4d{da, da, da, da},
+                         v4d{frac, frac, frac, frac}, v4d{g, g, g, g},     v4d{e43, e43, e43, e43}};
+    v4d ax = {0.0, 0.0, 0.0, 0.0}, ay = ax, az = ax;
+    const int k1 = F.off[i + 1];
+    int k = F.off[i];
+    for (; k + 4 <= k1; k += 4) far_lanes<kConstant, true>(F, C, k, 4, ax, ay, az);
+    if (k < k1) far_lanes<kConstant, false>(F, C, k, k1 - k, ax, ay, az);
+    return Vec3{(ax[0] + ax[1]) + (ax[2] + ax[3]), (ay[0] + ay[1]) + (ay[2] + ay[3]), (az[0] + az[1]) + (az[2] + az[3])};
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__AVX2__)
+#define YE_FAR_CLONES __attribute__((target_clones("avx2", "default"), noinline))
+#else
+#define YE_FAR_CLONES __attribute__((noinline))
+#endif
+// Far forces of the rows [i0, i1) into F.ffar and the per-entry arrays.
+YE_FAR_CLONES void far_forces(const FarPass& F, int i0, int i1) {
+    for (int i = i0; i < i1; ++i) {
+        const int rm = F.rowmat[i];
+        if (rm < 0) {
+            F.ffar[i] = far_row_scalar(F, i);
+            continue;
+        }
+        const contact::PairParams& pp = F.table[F.mat[i] * F.nmat + rm];
+        F.ffar[i] = pp.adhesion.model == contact::AdhesionModel::Constant ? far_row_lanes<true>(F, i, pp)
+                                                                          : far_row_lanes<false>(F, i, pp);
+    }
+}
+
+}  // namespace
+
+void Engine::far_block(int i0, int i1, bool want_energy, double& el, double& max_overlap) {
+    const size_t n = pos.size();
+    FarPass F;
+    F.off = far_offset_.data();
+    F.fj = far_j_.data();
+    F.rowmat = far_row_mat_.data();
+    F.mat = material.data();
+    F.x = far_soa_.data();
+    F.y = F.x + n;
+    F.z = F.y + n;
+    F.r = F.z + n;
+    F.m = F.r + n;
+    F.table = pairs.data();
+    F.nmat = pairs.size();
+    F.g = gravity_magnitude_;
+    F.ffar = far_force_.data();
+    const size_t mf = far_j_.size();
+    F.fx = far_pair_force_.data();
+    F.fy = F.fx + mf;
+    F.fz = F.fy + mf;
+    F.faux = far_aux_.data();
+    far_forces(F, i0, i1);
+    if (want_energy)
+        for (int i = i0; i < i1; ++i) far_export_row(F, i, el, max_overlap);
 }
 
 // One parallel region: (1) sphere-sphere contacts per neighbour-list row and wall contacts per sphere,
@@ -1031,7 +1088,12 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     std::string wall_error;
     // far list (adhesive-distance pairs beyond the skin at the last build)
     const bool has_far = !far_j_.empty();
-    Vec3* const ffar = far_force_.data();
+    const Vec3* const ffar = far_force_.data();
+    const int* const froff = far_rev_offset_.data();
+    const int* const frev = far_rev_.data();
+    const double* const pfx = far_pair_force_.data();
+    const double* const pfy = pfx + far_j_.size();
+    const double* const pfz = pfy + far_j_.size();
     long far_touch = 0;
     if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
     double* const soa = far_soa_.data();
@@ -1039,7 +1101,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     {
         int my_bad = -1;
         long my_far_touch = 0;
-        if (has_far) {  // structure-of-arrays copy for the vectorised far loop (far_lanes_impl)
+        if (has_far) {  // structure-of-arrays copy for the vectorised far loop (far_row_lanes)
 #pragma omp for schedule(static)
             for (int i = 0; i < n; ++i) {
                 soa[i] = P[i].x;
@@ -1047,6 +1109,15 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 soa[2 * n + i] = P[i].z;
                 soa[3 * n + i] = H[i].radius;
                 soa[4 * n + i] = H[i].mass;
+            }
+            // far pairs, in blocks of spheres (one call each: the vector loop and its set-up are per block)
+            constexpr int kFarBlock = 64;
+            const int nblocks = (n + kFarBlock - 1) / kFarBlock;
+#pragma omp for schedule(static) nowait
+            for (int b = 0; b < nblocks; ++b) {
+                double omax = -kInf;
+                far_block(b * kFarBlock, std::min(n, (b + 1) * kFarBlock), want_energy, el, omax);
+                if (omax > 0.0) ++my_far_touch;  // cannot happen with the build margin; then rebuild
             }
         }
 #pragma omp for schedule(static) nowait
@@ -1125,11 +1196,6 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 ad += o.adhesion_dissipated;
                 if (cs.overlap > lim * std::min(hi.radius, hj.radius) && my_bad < 0) my_bad = k;
             }
-            if (has_far) {
-                double omax = -kInf;
-                ffar[i] = want_energy ? far_row<true>(i, el, omax) : far_row<false>(i, el, omax);
-                if (omax > 0.0) ++my_far_touch;  // cannot happen with the build margin; rebuild next step
-            }
             if (wcoff[i] != wcoff[i + 1]) {
                 try {
                     sphere_wall_contacts(i, want_energy, wel, wdd, wfd, wrd, ad, ww);
@@ -1161,7 +1227,14 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                     f -= out[k].f;
                     t += out[k].tj;
                 }
-                if (has_far) f += ffar[i];
+                if (has_far) {  // far pairs: the row's sum (forces on i), then those where i is j
+                    f += ffar[i];
+                    const int r1 = froff[i + 1];
+                    for (int q = froff[i]; q < r1; ++q) {
+                        const int k = frev[q];
+                        f -= Vec3{pfx[k], pfy[k], pfz[k]};
+                    }
+                }
                 const int s1 = wsoff[i + 1];
                 for (int s = wsoff[i]; s < s1 && slots[s].active; ++s) {  // active slots come first, in contact order
                     f += slots[s].force_on_sphere;
@@ -1330,14 +1403,14 @@ std::vector<Engine::PairView> Engine::sphere_contacts() const {
     std::vector<PairView> out;
     const int n = static_cast<int>(pos.size());
     if (static_cast<int>(nl_offset_.size()) != n + 1) return out;
-    const bool far = static_cast<int>(far_offset_.size()) == n + 1 && static_cast<int>(far_aux_offset_.size()) == n + 1;
+    const bool far = static_cast<int>(far_offset_.size()) == n + 1 && far_aux_.size() == far_j_.size();
     for (int i = 0; i < n; ++i) {
-        // near entries and the far entries j > i (as of the last energy pass), merged by j
-        int q = far ? far_upper_[i] : 0;
+        // near entries and the far entries (as of the last energy pass), merged by j
+        int q = far ? far_offset_[i] : 0;
         const int q1 = far ? far_offset_[i + 1] : 0;
         auto far_until = [&](int jmax) {
             for (; q < q1 && far_j_[q] < jmax; ++q) {
-                const FarAux& a = far_aux_[far_aux_offset_[i] + (q - far_upper_[i])];
+                const FarAux& a = far_aux_[q];
                 if (a.fn != 0.0) out.push_back({i, far_j_[q], a.normal, a.overlap, a.fn, a.fn * a.normal, ContactHistory{}});
             }
         };

@@ -94,6 +94,9 @@ struct EnergyTotals {
     }
 };
 
+// export record of a far pair (Engine's far list): normal (j to i), overlap (< 0), normal force (< 0)
+struct FarAux { Vec3 normal{}; double overlap = 0.0, fn = 0.0; };
+
 class Engine {
 public:
     // --- set-up ---
@@ -183,10 +186,9 @@ private:
     // The stored elastic energy (energy.elastic) is only evaluated with want_energy.
     void force_pass(bool integrate, double h_kick, bool diag, bool want_energy);
     void refresh_hot();
-    // far pairs of sphere i (row of the far list): sum of their adhesive forces on i; with kEnergy also
+    // far pairs of spheres [i0, i1): far_force_[i] = sum of their adhesive forces on i; with want_energy also
     // their potential (entries j > i) into el and the export records; max_overlap: largest overlap seen
-    template <bool kEnergy>
-    Vec3 far_row(int i, double& el, double& max_overlap);
+    void far_block(int i0, int i1, bool want_energy, double& el, double& max_overlap);
     void refresh_pair_const();
     void sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ad,
                               double& ww);
@@ -229,16 +231,15 @@ private:
     bool pair_const_dirty_ = true;
     std::vector<Vec3> pos_at_build_;
     // far list: adhesive-distance (constant/linear) pairs whose gap at the last build was at least the
-    // skin, so they cannot touch before the next rebuild: the adhesive force alone, no history, no
-    // per-pair output. Symmetric CSR (row i lists every far partner j != i, sorted), so that each sphere
-    // sums its own far forces without a gather (each pair is evaluated from both ends, bitwise opposite).
+    // skin, so they cannot touch before the next rebuild: the adhesive force alone, no history. CSR by i
+    // (j > i) like the near list; a row's forces on i are summed in the pair loop (far_force_), each pair's
+    // force is kept for its j, which subtracts it in the gather (reverse index, in i order).
     std::vector<int> far_offset_, far_j_;
-    std::vector<int> far_upper_;  // per sphere: first entry of its row with j > i (export and energy)
-    std::vector<int> far_aux_offset_;  // per sphere: where its j > i entries start in far_aux_
+    std::vector<int> far_rev_offset_, far_rev_;  // entries where a sphere is j
     std::vector<int> far_row_mat_;     // per sphere: the material of all its far partners, -1 if mixed
-    struct FarAux { Vec3 normal{}; double overlap = 0.0, fn = 0.0; };  // export only: written on energy passes
-    std::vector<FarAux> far_aux_;
-    std::vector<Vec3> far_force_;  // per sphere: sum of its far forces (pair loop -> gather)
+    std::vector<FarAux> far_aux_;      // per entry, export only: written on energy passes
+    std::vector<double> far_pair_force_;  // 3 m: x, y, z of each entry's force on i
+    std::vector<Vec3> far_force_;  // per sphere: sum of its row's far forces (pair loop -> gather)
     std::vector<double> far_soa_;  // 5 n: x, y, z (copied at each force pass), radius, mass of every sphere
     std::vector<double> pair_gap_;       // per material pair: interaction gap bound (max_interaction_gap at r_max)
     std::vector<unsigned char> pair_far_;  // per material pair: adhesive-distance model (far list allowed)
