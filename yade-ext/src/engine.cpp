@@ -1001,7 +1001,7 @@ __attribute__((always_inline)) inline Vec3 far_row_lanes(const FarPass& F, int i
     return Vec3{(ax[0] + ax[1]) + (ax[2] + ax[3]), (ay[0] + ay[1]) + (ay[2] + ay[3]), (az[0] + az[1]) + (az[2] + az[3])};
 }
 
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__AVX2__)
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__AVX2__) && !defined(YADEEXT_FAR_NO_CLONES)
 #define YE_FAR_CLONES __attribute__((target_clones("avx2", "default"), noinline))
 #else
 #define YE_FAR_CLONES __attribute__((noinline))
