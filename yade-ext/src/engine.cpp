@@ -425,7 +425,7 @@ void Engine::rebuild() {
             for (int k = far_offset_[i]; k < far_offset_[i + 1]; ++k) far_rev_[fill[far_j_[k]]++] = k;
     }
     far_aux_.assign(mf, FarAux{});
-    far_pair_force_.assign(3 * mf, 0.0);
+    far_pair_force_.assign(mf, Vec3{});
     far_force_.assign(mf ? n : 0, Vec3{});
     // carry contact histories over
     std::vector<ContactHistory> new_hist(new_j.size());
@@ -860,8 +860,9 @@ struct FarPass {
     const contact::PairParams* table;
     int nmat;
     double g;
-    Vec3* ffar;      // per sphere: sum over its row (the forces on i)
-    double *fx, *fy, *fz;  // per entry: the pair's force on i (its j subtracts it in the gather)
+    Vec3* ffar;  // per sphere: sum over its row (the forces on i)
+    Vec3* pf;    // per entry: the pair's force on i (its j subtracts it in the gather; one record per entry,
+                 // so that the gather's scattered reads touch one cache line each)
     FarAux* faux;
 };
 
@@ -895,9 +896,7 @@ __attribute__((noinline)) Vec3 far_row_scalar(const FarPass& F, int i) {
             f = (0.0 - fa) * nrm;
             ff += f;
         }
-        F.fx[k] = f.x;
-        F.fy[k] = f.y;
-        F.fz[k] = f.z;
+        F.pf[k] = f;
     }
     return ff;
 }
@@ -927,7 +926,6 @@ void far_export_row(const FarPass& F, int i, double& el, double& omax) {
 // the CPU has it) and the SSE2 default compute the same lanes with the same IEEE operations (no FMA is
 // enabled), so they give the same bits. Each pair's force is also stored for its j (subtracted in the gather).
 typedef double v4d __attribute__((vector_size(32)));
-typedef double v4du __attribute__((vector_size(32), aligned(8)));  // unaligned vector store
 
 struct FarLaneConst {
     v4d X, Y, Z, RI, MI, DA, FRAC, G, E43;
@@ -971,17 +969,7 @@ __attribute__((always_inline)) inline void far_lanes(const FarPass& F, const Far
     ax += fx;
     ay += fy;
     az += fz;
-    if (kFull) {
-        *reinterpret_cast<v4du*>(F.fx + k) = fx;
-        *reinterpret_cast<v4du*>(F.fy + k) = fy;
-        *reinterpret_cast<v4du*>(F.fz + k) = fz;
-    } else {
-        for (int l = 0; l < nl; ++l) {
-            F.fx[k + l] = fx[l];
-            F.fy[k + l] = fy[l];
-            F.fz[k + l] = fz[l];
-        }
-    }
+    for (int l = 0; l < (kFull ? 4 : nl); ++l) F.pf[k + l] = Vec3{fx[l], fy[l], fz[l]};
 }
 
 template <bool kConstant>
@@ -1038,10 +1026,7 @@ void Engine::far_block(int i0, int i1, bool want_energy, double& el, double& max
     F.nmat = pairs.size();
     F.g = gravity_magnitude_;
     F.ffar = far_force_.data();
-    const size_t mf = far_j_.size();
-    F.fx = far_pair_force_.data();
-    F.fy = F.fx + mf;
-    F.fz = F.fy + mf;
+    F.pf = far_pair_force_.data();
     F.faux = far_aux_.data();
     far_forces(F, i0, i1);
     if (want_energy)
@@ -1091,9 +1076,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     const Vec3* const ffar = far_force_.data();
     const int* const froff = far_rev_offset_.data();
     const int* const frev = far_rev_.data();
-    const double* const pfx = far_pair_force_.data();
-    const double* const pfy = pfx + far_j_.size();
-    const double* const pfz = pfy + far_j_.size();
+    const Vec3* const pf = far_pair_force_.data();
     long far_touch = 0;
     if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
     double* const soa = far_soa_.data();
@@ -1232,7 +1215,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                     const int r1 = froff[i + 1];
                     for (int q = froff[i]; q < r1; ++q) {
                         const int k = frev[q];
-                        f -= Vec3{pfx[k], pfy[k], pfz[k]};
+                        f -= pf[k];
                     }
                 }
                 const int s1 = wsoff[i + 1];

@@ -238,7 +238,7 @@ private:
     std::vector<int> far_rev_offset_, far_rev_;  // entries where a sphere is j
     std::vector<int> far_row_mat_;     // per sphere: the material of all its far partners, -1 if mixed
     std::vector<FarAux> far_aux_;      // per entry, export only: written on energy passes
-    std::vector<double> far_pair_force_;  // 3 m: x, y, z of each entry's force on i
+    std::vector<Vec3> far_pair_force_;  // per entry: its force on i
     std::vector<Vec3> far_force_;  // per sphere: sum of its row's far forces (pair loop -> gather)
     std::vector<double> far_soa_;  // 5 n: x, y, z (copied at each force pass), radius, mass of every sphere
     std::vector<double> pair_gap_;       // per material pair: interaction gap bound (max_interaction_gap at r_max)
