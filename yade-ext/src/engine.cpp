@@ -418,11 +418,11 @@ void Engine::rebuild() {
     far_rev_offset_.assign(n + 1, 0);
     for (size_t k = 0; k < mf; ++k) ++far_rev_offset_[far_j_[k] + 1];
     for (int i = 0; i < n; ++i) far_rev_offset_[i + 1] += far_rev_offset_[i];
-    far_rev_.assign(mf, 0);
+    far_rev_.assign(mf, 0);  // entry k's slot in its j's reverse list: the pair force is stored there
     {
         std::vector<int> fill(far_rev_offset_.begin(), far_rev_offset_.end() - 1);
         for (int i = 0; i < n; ++i)
-            for (int k = far_offset_[i]; k < far_offset_[i + 1]; ++k) far_rev_[fill[far_j_[k]]++] = k;
+            for (int k = far_offset_[i]; k < far_offset_[i + 1]; ++k) far_rev_[k] = fill[far_j_[k]]++;
     }
     far_aux_.assign(mf, FarAux{});
     far_pair_force_.assign(mf, Vec3{});
@@ -861,8 +861,9 @@ struct FarPass {
     int nmat;
     double g;
     Vec3* ffar;  // per sphere: sum over its row (the forces on i)
-    Vec3* pf;    // per entry: the pair's force on i (its j subtracts it in the gather; one record per entry,
-                 // so that the gather's scattered reads touch one cache line each)
+    Vec3* pf;    // per entry: the pair's force on i, stored at the entry's slot in its j's reverse list, so
+                 // that j's gather reads its far forces in one contiguous run (slot: F.slot[k])
+    const int* slot;
     FarAux* faux;
 };
 
@@ -896,7 +897,7 @@ __attribute__((noinline)) Vec3 far_row_scalar(const FarPass& F, int i) {
             f = (0.0 - fa) * nrm;
             ff += f;
         }
-        F.pf[k] = f;
+        F.pf[F.slot[k]] = f;
     }
     return ff;
 }
@@ -969,7 +970,7 @@ __attribute__((always_inline)) inline void far_lanes(const FarPass& F, const Far
     ax += fx;
     ay += fy;
     az += fz;
-    for (int l = 0; l < (kFull ? 4 : nl); ++l) F.pf[k + l] = Vec3{fx[l], fy[l], fz[l]};
+    for (int l = 0; l < (kFull ? 4 : nl); ++l) F.pf[F.slot[k + l]] = Vec3{fx[l], fy[l], fz[l]};
 }
 
 template <bool kConstant>
@@ -1027,6 +1028,7 @@ void Engine::far_block(int i0, int i1, bool want_energy, double& el, double& max
     F.g = gravity_magnitude_;
     F.ffar = far_force_.data();
     F.pf = far_pair_force_.data();
+    F.slot = far_rev_.data();
     F.faux = far_aux_.data();
     far_forces(F, i0, i1);
     if (want_energy)
@@ -1075,7 +1077,6 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     const bool has_far = !far_j_.empty();
     const Vec3* const ffar = far_force_.data();
     const int* const froff = far_rev_offset_.data();
-    const int* const frev = far_rev_.data();
     const Vec3* const pf = far_pair_force_.data();
     long far_touch = 0;
     if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
@@ -1213,10 +1214,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 if (has_far) {  // far pairs: the row's sum (forces on i), then those where i is j
                     f += ffar[i];
                     const int r1 = froff[i + 1];
-                    for (int q = froff[i]; q < r1; ++q) {
-                        const int k = frev[q];
-                        f -= pf[k];
-                    }
+                    for (int q = froff[i]; q < r1; ++q) f -= pf[q];  // in i order (the reverse list's)
                 }
                 const int s1 = wsoff[i + 1];
                 for (int s = wsoff[i]; s < s1 && slots[s].active; ++s) {  // active slots come first, in contact order

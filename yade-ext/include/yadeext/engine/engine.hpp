@@ -235,10 +235,11 @@ private:
     // (j > i) like the near list; a row's forces on i are summed in the pair loop (far_force_), each pair's
     // force is kept for its j, which subtracts it in the gather (reverse index, in i order).
     std::vector<int> far_offset_, far_j_;
-    std::vector<int> far_rev_offset_, far_rev_;  // entries where a sphere is j
+    std::vector<int> far_rev_offset_;  // per sphere: its slots as j (in i order)
+    std::vector<int> far_rev_;         // per entry: its slot (where far_pair_force_ holds it)
     std::vector<int> far_row_mat_;     // per sphere: the material of all its far partners, -1 if mixed
     std::vector<FarAux> far_aux_;      // per entry, export only: written on energy passes
-    std::vector<Vec3> far_pair_force_;  // per entry: its force on i
+    std::vector<Vec3> far_pair_force_;  // per slot: the entry's force on i
     std::vector<Vec3> far_force_;  // per sphere: sum of its row's far forces (pair loop -> gather)
     std::vector<double> far_soa_;  // 5 n: x, y, z (copied at each force pass), radius, mass of every sphere
     std::vector<double> pair_gap_;       // per material pair: interaction gap bound (max_interaction_gap at r_max)
