@@ -1035,6 +1035,54 @@ void Engine::far_block(int i0, int i1, bool want_energy, double& el, double& max
         for (int i = i0; i < i1; ++i) far_export_row(F, i, el, max_overlap);
 }
 
+// The far pairs' part of the pair phase, called by every thread of force_pass's parallel region (its loops
+// are orphaned worksharing loops of that region; out of line, to keep the contact loop's registers): the
+// structure-of-arrays copy (then a barrier), then the far rows in blocks of spheres (one call each: the
+// vector loop and its set-up are per block; no barrier). Returns this thread's count of far pairs found
+// touching (impossible with the build margin; then the list is rebuilt).
+__attribute__((noinline)) long Engine::far_phase(bool want_energy, double& el) {
+    const int n = static_cast<int>(pos.size());
+    double* const soa = far_soa_.data();
+    const Vec3* const P = pos.data();
+    const SphereHot* const H = hot_.data();
+#pragma omp for schedule(static)
+    for (int i = 0; i < n; ++i) {
+        soa[i] = P[i].x;
+        soa[n + i] = P[i].y;
+        soa[2 * n + i] = P[i].z;
+        soa[3 * n + i] = H[i].radius;
+        soa[4 * n + i] = H[i].mass;
+    }
+    constexpr int kFarBlock = 64;
+    const int nblocks = (n + kFarBlock - 1) / kFarBlock;
+    long touch = 0;
+#pragma omp for schedule(static) nowait
+    for (int b = 0; b < nblocks; ++b) {
+        double omax = -kInf;
+        far_block(b * kFarBlock, std::min(n, (b + 1) * kFarBlock), want_energy, el, omax);
+        if (omax > 0.0) ++touch;
+    }
+    return touch;
+}
+
+// A near-list pair of an adhesive-distance model that is not touching: the attraction alone, as
+// evaluate_contact gives it across a gap (same kernels and operations), no springs (the history is cleared).
+// Out of line, to keep the contact loop's registers for the contact law. Returns the potential (want_energy).
+__attribute__((noinline)) double Engine::near_gap_pair(const contact::PairParams& pg, int k, const Vec3& d, double dist,
+                                                       double rs, bool want_energy) {
+    double ua = 0.0;
+    const PairConst& pc = pair_const_[k];
+    const double fa = contact::distance_gap_attraction(pg.adhesion, pg.hertz.effective_modulus, pc.radius, rs - dist,
+                                                       pc.reference_mass, gravity_magnitude_, want_energy ? &ua : nullptr);
+    const Vec3 nrm = (1.0 / dist) * d;
+    const double fn = 0.0 - fa;
+    if (pair_live_[k]) nl_hist_[k] = ContactHistory{};
+    pair_out_[k] = PairOut{fn * nrm, Vec3{}, Vec3{}};
+    pair_aux_[k] = PairAux{nrm, rs - dist, fn};
+    pair_live_[k] = 1;
+    return ua;
+}
+
 // One parallel region: (1) sphere-sphere contacts per neighbour-list row and wall contacts per sphere,
 // (2) after a barrier, the fixed-order gather per sphere, fused with kick + drift when integrating.
 void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_energy) {
@@ -1047,8 +1095,17 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     if (pair_const_dirty_ || pair_const_.size() != nl_j_.size()) refresh_pair_const();
     if (wall_const_dirty_ || wall_const_factor_ != wall_radius_factor || wall_mat_index_.size() != walls.size())
         refresh_wall_const();
+    // the pair loop with the adhesion fast paths (far list, gap path, cached JKR constants) only where a pair
+    // needs them: without, the plain contact loop has not a test more than before they existed
+    if (any_far_ || !jkr_const_.empty()) force_pass_impl<true>(integrate, h_kick, diag, want_energy);
+    else force_pass_impl<false>(integrate, h_kick, diag, want_energy);
+}
+
+template <bool kAdh>
+void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want_energy) {
     const PairConst* const PC = pair_const_.data();
-    const contact::JkrConstants* const JC = jkr_const_.empty() ? nullptr : jkr_const_.data();
+    const contact::JkrConstants* const JC = !kAdh || jkr_const_.empty() ? nullptr : jkr_const_.data();
+    const bool gap_path = kAdh && any_far_;  // some pair has an adhesive-distance model
     const int n = static_cast<int>(pos.size());
     const contact::PairParams* const table = pairs.data();
     const int nmat = pairs.size();
@@ -1074,36 +1131,17 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     int bad = -1, bad_pair = -1;
     std::string wall_error;
     // far list (adhesive-distance pairs beyond the skin at the last build)
-    const bool has_far = !far_j_.empty();
+    const bool has_far = kAdh && !far_j_.empty();
     const Vec3* const ffar = far_force_.data();
     const int* const froff = far_rev_offset_.data();
     const Vec3* const pf = far_pair_force_.data();
     long far_touch = 0;
     if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
-    double* const soa = far_soa_.data();
 #pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ad, ww, ke, pe, cw, wel, wdd, wfd, wrd, far_touch) reduction(max : max_d2, bad)
     {
         int my_bad = -1;
         long my_far_touch = 0;
-        if (has_far) {  // structure-of-arrays copy for the vectorised far loop (far_row_lanes)
-#pragma omp for schedule(static)
-            for (int i = 0; i < n; ++i) {
-                soa[i] = P[i].x;
-                soa[n + i] = P[i].y;
-                soa[2 * n + i] = P[i].z;
-                soa[3 * n + i] = H[i].radius;
-                soa[4 * n + i] = H[i].mass;
-            }
-            // far pairs, in blocks of spheres (one call each: the vector loop and its set-up are per block)
-            constexpr int kFarBlock = 64;
-            const int nblocks = (n + kFarBlock - 1) / kFarBlock;
-#pragma omp for schedule(static) nowait
-            for (int b = 0; b < nblocks; ++b) {
-                double omax = -kInf;
-                far_block(b * kFarBlock, std::min(n, (b + 1) * kFarBlock), want_energy, el, omax);
-                if (omax > 0.0) ++my_far_touch;  // cannot happen with the build margin; then rebuild
-            }
-        }
+        if (has_far) my_far_touch = far_phase(want_energy, el);  // (orphaned worksharing loops, out of line)
 #pragma omp for schedule(static) nowait
         for (int i = 0; i < n; ++i) {
             const Vec3 xi = P[i], vi = V[i], wi = W[i];
@@ -1127,20 +1165,9 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                     continue;
                 }
                 const double dist = std::sqrt(dist2);
-                if (contact::is_distance_model(row[hj.material].adhesion.model) && !(rs - dist > 0.0)) {
+                if (gap_path && !(rs - dist > 0.0) && contact::is_distance_model(row[hj.material].adhesion.model)) {
                     // adhesive distance across a gap: the attraction alone (as evaluate_contact), no springs
-                    const contact::PairParams& pg = row[hj.material];
-                    double ua = 0.0;
-                    const double fa = contact::distance_gap_attraction(pg.adhesion, pg.hertz.effective_modulus, PC[k].radius,
-                                                                       rs - dist, PC[k].reference_mass, gravity_magnitude_,
-                                                                       want_energy ? &ua : nullptr);
-                    const Vec3 nrm = (1.0 / dist) * d;
-                    const double fn = 0.0 - fa;
-                    if (live[k]) hist[k] = ContactHistory{};
-                    out[k] = PairOut{fn * nrm, Vec3{}, Vec3{}};
-                    aux[k] = PairAux{nrm, rs - dist, fn};
-                    live[k] = 1;
-                    el += ua;
+                    el += near_gap_pair(row[hj.material], k, d, dist, rs, want_energy);
                     continue;
                 }
                 contact::ContactState cs;
@@ -1164,7 +1191,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 cs.want_energy = want_energy;
                 cs.reference_mass = PC[k].reference_mass;
                 cs.gravity_magnitude = gravity_magnitude_;
-                cs.jkr = JC ? JC + k : nullptr;
+                if (JC) cs.jkr = JC + k;
                 const contact::ContactOutput o = contact::evaluate_contact(pp, cs, hist[k]);
                 out[k].f = o.force_i;
                 out[k].ti = o.torque_i;

@@ -185,7 +185,11 @@ private:
     // forces at the current state; with integrate, fused with kick (h_kick) + drift + diagnostics per sphere.
     // The stored elastic energy (energy.elastic) is only evaluated with want_energy.
     void force_pass(bool integrate, double h_kick, bool diag, bool want_energy);
+    template <bool kAdh>
+    void force_pass_impl(bool integrate, double h_kick, bool diag, bool want_energy);
     void refresh_hot();
+    long far_phase(bool want_energy, double& el);
+    double near_gap_pair(const contact::PairParams& pg, int k, const Vec3& d, double dist, double rs, bool want_energy);
     // far pairs of spheres [i0, i1): far_force_[i] = sum of their adhesive forces on i; with want_energy also
     // their potential (entries j > i) into el and the export records; max_overlap: largest overlap seen
     void far_block(int i0, int i1, bool want_energy, double& el, double& max_overlap);
