@@ -932,10 +932,12 @@ struct FarLaneConst {
     v4d X, Y, Z, RI, MI, DA, FRAC, G, E43;
 };
 
-// Entries k .. k + nl - 1 (nl <= 4; lanes >= nl are masked off and not stored) of row i.
-template <bool kConstant, bool kFull>
+// Entries k .. k + nl - 1 (nl <= 4; lanes >= nl are masked off and not stored) of row i. kExport (energy
+// passes): also the export records and the potential (eu, per lane) and the largest overlap (om); the
+// forces are the same operations either way.
+template <bool kConstant, bool kFull, bool kExport>
 __attribute__((always_inline)) inline void far_lanes(const FarPass& F, const FarLaneConst& C, int k, int nl, v4d& ax,
-                                                     v4d& ay, v4d& az) {
+                                                     v4d& ay, v4d& az, v4d& eu, v4d& om) {
     const v4d ZERO = {0.0, 0.0, 0.0, 0.0}, ONE = {1.0, 1.0, 1.0, 1.0};
     int j[4];
     if (kFull) {
@@ -955,26 +957,39 @@ __attribute__((always_inline)) inline void far_lanes(const FarPass& F, const Far
     auto in = (d2 < cut * cut) & (-ov < C.DA);  // the cut-off, then constant/linear_adhesion_force's own test
     if (!kFull)
         for (int l = nl; l < 4; ++l) in[l] = 0;
-    v4d fa;
+    v4d fa, kc = ZERO;
     if (kConstant) {
         const v4d mj = {F.m[j[0]], F.m[j[1]], F.m[j[2]], F.m[j[3]]};
         fa = (C.FRAC * (C.MI < mj ? C.MI : mj)) * C.G;  // (f m_ref) |g|, m_ref = adhesion_reference_mass
     } else {
         const v4d rr = (C.RI * rj) / rs * C.DA;  // R* d_a
-        const v4d kc = C.FRAC * (C.E43 * v4d{std::sqrt(rr[0]), std::sqrt(rr[1]), std::sqrt(rr[2]), std::sqrt(rr[3])});
+        kc = C.FRAC * (C.E43 * v4d{std::sqrt(rr[0]), std::sqrt(rr[1]), std::sqrt(rr[2]), std::sqrt(rr[3])});
         fa = ov >= ZERO ? kc * C.DA : kc * (C.DA + ov);
     }
     const v4d inv = ONE / dist;
     const v4d fn = ZERO - fa;
-    const v4d fx = in ? fn * (inv * dx) : ZERO, fy = in ? fn * (inv * dy) : ZERO, fz = in ? fn * (inv * dz) : ZERO;
+    const v4d nx = inv * dx, ny = inv * dy, nz = inv * dz;
+    const v4d fx = in ? fn * nx : ZERO, fy = in ? fn * ny : ZERO, fz = in ? fn * nz : ZERO;
     ax += fx;
     ay += fy;
     az += fz;
     for (int l = 0; l < (kFull ? 4 : nl); ++l) F.pf[F.slot[k + l]] = Vec3{fx[l], fy[l], fz[l]};
+    if (kExport) {
+        // potential: constant -F_a (d_a + delta); linear (in the gap) -k_c (d_a + delta)^2 / 2
+        const v4d s = C.DA + ov;
+        const v4d HALF = {0.5, 0.5, 0.5, 0.5};
+        const v4d u = kConstant ? (ZERO - fa) * s
+                                : (ov >= ZERO ? (ZERO - HALF * kc * C.DA * C.DA) - kc * C.DA * ov : (ZERO - HALF * kc) * s * s);
+        eu += in ? u : ZERO;
+        om = in ? (ov > om ? ov : om) : om;
+        for (int l = 0; l < (kFull ? 4 : nl); ++l)
+            F.faux[k + l] = in[l] ? FarAux{Vec3{nx[l], ny[l], nz[l]}, ov[l], fn[l]} : FarAux{};
+    }
 }
 
-template <bool kConstant>
-__attribute__((always_inline)) inline Vec3 far_row_lanes(const FarPass& F, int i, const contact::PairParams& pp) {
+template <bool kConstant, bool kExport>
+__attribute__((always_inline)) inline Vec3 far_row_lanes(const FarPass& F, int i, const contact::PairParams& pp,
+                                                         double& el, double& omax) {
     const double xi = F.x[i], yi = F.y[i], zi = F.z[i], ri = F.r[i], mi = F.m[i];
     const double da = pp.adhesion.adhesive_distance, g = F.g;
     const double frac = kConstant ? pp.adhesion.force_fraction : pp.adhesion.stiffness_fraction;
@@ -982,11 +997,16 @@ __attribute__((always_inline)) inline Vec3 far_row_lanes(const FarPass& F, int i
     const FarLaneConst C{v4d{xi, xi, xi, xi},         v4d{yi, yi, yi, yi}, v4d{zi, zi, zi, zi},
                          v4d{ri, ri, ri, ri},         v4d{mi, mi, mi, mi}, v4d{da, da, da, da},
                          v4d{frac, frac, frac, frac}, v4d{g, g, g, g},     v4d{e43, e43, e43, e43}};
-    v4d ax = {0.0, 0.0, 0.0, 0.0}, ay = ax, az = ax;
+    v4d ax = {0.0, 0.0, 0.0, 0.0}, ay = ax, az = ax, eu = ax, om = {omax, omax, omax, omax};
     const int k1 = F.off[i + 1];
     int k = F.off[i];
-    for (; k + 4 <= k1; k += 4) far_lanes<kConstant, true>(F, C, k, 4, ax, ay, az);
-    if (k < k1) far_lanes<kConstant, false>(F, C, k, k1 - k, ax, ay, az);
+    for (; k + 4 <= k1; k += 4) far_lanes<kConstant, true, kExport>(F, C, k, 4, ax, ay, az, eu, om);
+    if (k < k1) far_lanes<kConstant, false, kExport>(F, C, k, k1 - k, ax, ay, az, eu, om);
+    if (kExport) {
+        el += (eu[0] + eu[1]) + (eu[2] + eu[3]);
+        const double o01 = om[0] > om[1] ? om[0] : om[1], o23 = om[2] > om[3] ? om[2] : om[3];
+        omax = o01 > o23 ? o01 : o23;
+    }
     return Vec3{(ax[0] + ax[1]) + (ax[2] + ax[3]), (ay[0] + ay[1]) + (ay[2] + ay[3]), (az[0] + az[1]) + (az[2] + az[3])};
 }
 
@@ -995,17 +1015,20 @@ __attribute__((always_inline)) inline Vec3 far_row_lanes(const FarPass& F, int i
 #else
 #define YE_FAR_CLONES __attribute__((noinline))
 #endif
-// Far forces of the rows [i0, i1) into F.ffar and the per-entry arrays.
-YE_FAR_CLONES void far_forces(const FarPass& F, int i0, int i1) {
+// Far forces of the rows [i0, i1) into F.ffar and the per-entry arrays; with `exp` (energy passes) also the
+// potential (el), the export records and the largest overlap (omax).
+YE_FAR_CLONES void far_forces(const FarPass& F, int i0, int i1, bool exp, double& el, double& omax) {
     for (int i = i0; i < i1; ++i) {
         const int rm = F.rowmat[i];
         if (rm < 0) {
             F.ffar[i] = far_row_scalar(F, i);
+            if (exp) far_export_row(F, i, el, omax);
             continue;
         }
         const contact::PairParams& pp = F.table[F.mat[i] * F.nmat + rm];
-        F.ffar[i] = pp.adhesion.model == contact::AdhesionModel::Constant ? far_row_lanes<true>(F, i, pp)
-                                                                          : far_row_lanes<false>(F, i, pp);
+        const bool c = pp.adhesion.model == contact::AdhesionModel::Constant;
+        F.ffar[i] = exp ? (c ? far_row_lanes<true, true>(F, i, pp, el, omax) : far_row_lanes<false, true>(F, i, pp, el, omax))
+                        : (c ? far_row_lanes<true, false>(F, i, pp, el, omax) : far_row_lanes<false, false>(F, i, pp, el, omax));
     }
 }
 
@@ -1030,9 +1053,7 @@ void Engine::far_block(int i0, int i1, bool want_energy, double& el, double& max
     F.pf = far_pair_force_.data();
     F.slot = far_rev_.data();
     F.faux = far_aux_.data();
-    far_forces(F, i0, i1);
-    if (want_energy)
-        for (int i = i0; i < i1; ++i) far_export_row(F, i, el, max_overlap);
+    far_forces(F, i0, i1, want_energy, el, max_overlap);
 }
 
 // The far pairs' part of the pair phase, called by every thread of force_pass's parallel region (its loops
