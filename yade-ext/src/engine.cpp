@@ -659,6 +659,21 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         sl.history = hist[a].h;
         const Wall& w = walls[sl.wall];
         const contact::PairParams& pp = pairs.get(material[i], w.material);
+        if (!(sl.overlap > 0.0) && contact::is_distance_model(pp.adhesion.model)) {
+            // adhesive distance across a gap: the attraction alone, as evaluate_contact gives it, no springs
+            double ua = 0.0;
+            const double fa = contact::distance_gap_attraction(pp.adhesion, pp.hertz.effective_modulus, r * wall_radius_factor,
+                                                               sl.overlap, mi, gravity_magnitude_, want_energy ? &ua : nullptr);
+            const double fn = 0.0 - fa;
+            const Vec3 f = fn * sl.normal;
+            sl.history = ContactHistory{};
+            el += ua;
+            ww += dot(f, wall_velocity_at(w, sl.point)) * dt;
+            sl.normal_force = fn;
+            sl.force_on_sphere = f;
+            sl.torque_on_sphere = Vec3{};
+            continue;
+        }
         contact::ContactState cs;
         cs.normal = sl.normal;
         cs.overlap = sl.overlap;
