@@ -3,10 +3,12 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <vector>
 
 #include "yadeext/contact/adhesion.hpp"
+#include "yadeext/contact/pair_table.hpp"  // contact_law.hpp, make_pair_params
 
 using namespace yadeext;
 using namespace yadeext::contact;
@@ -790,4 +792,75 @@ TEST(AdhesionRange, MaxInteractionGapPerModel) {
     EXPECT_EQ(max_interaction_gap(jkr_params(0.0, JkrBreak::Force), c.R, c.E), 0.0);
     AdhesionParams none;
     EXPECT_EQ(max_interaction_gap(none, c.R, c.E), 0.0);
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// The written-out contact path of touching adhesive-distance pairs (contact_law.hpp) is the generic one
+
+TEST(AdhesiveDistance, WrittenOutContactPathIsTheAdhesivePath) {
+    // evaluate_distance_contact against evaluate_adhesive_contact over random touching states, both models,
+    // with and without rolling (model C) and tangential damping: every output and the history, bitwise.
+    unsigned long long st = 0x2545F4914F6CDD1Dull;
+    auto uni = [&]() { st = st * 6364136223846793005ull + 1442695040888963407ull; return static_cast<double>(st >> 11) * 0x1.0p-53; };
+    Material m{"m", 2600.0, 1e7, 0.3};
+    int checked = 0;
+    for (AdhesionModel model : {AdhesionModel::Constant, AdhesionModel::Linear})
+        for (RollingModel rm : {RollingModel::None, RollingModel::ModelC})
+            for (bool tdamp : {true, false}) {
+                PairSpec sp;
+                sp.restitution = 0.3;
+                sp.friction_static = 0.5;
+                sp.friction_dynamic = 0.4;
+                sp.damping_model = DampingModel::Exact;
+                sp.tangential_damping = tdamp;
+                sp.rolling_model = rm;
+                sp.rolling_friction = 0.1;
+                sp.rolling_damping = 0.3;
+                sp.adhesion = rocky_distance_adhesion(model, 10.0, model == AdhesionModel::Constant ? 0.5 : 1e-3);
+                const PairParams p = make_pair_params(m, m, sp);
+                for (int n = 0; n < 400; ++n) {
+                    ContactState s;
+                    const double th = 2.0 * M_PI * uni(), ph = std::acos(2.0 * uni() - 1.0);
+                    s.normal = Vec3{std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph)};
+                    s.overlap = 1e-4 * uni() * uni() + 1e-12;
+                    s.rel_velocity = Vec3{uni() - 0.5, uni() - 0.5, uni() - 0.5};
+                    s.omega_i = Vec3{10.0 * uni() - 5.0, 10.0 * uni() - 5.0, 10.0 * uni() - 5.0};
+                    s.omega_j = Vec3{10.0 * uni() - 5.0, 10.0 * uni() - 5.0, 10.0 * uni() - 5.0};
+                    s.lever_i = s.lever_j = 0.005;
+                    s.effective_radius = 0.0025;
+                    s.effective_mass = 7e-4;
+                    s.inv_inertia_i = s.inv_inertia_j = 1.0 / (0.4 * 1.4e-3 * 2.5e-5);
+                    s.rolling_inertia = 1e-8;
+                    s.dt = 1e-5;
+                    s.reference_mass = 1.4e-3;
+                    s.gravity_magnitude = 9.81;
+                    s.want_energy = (n % 2) == 0;
+                    ContactHistory h0;
+                    h0.tangential_force = Vec3{1e-3 * (uni() - 0.5), 1e-3 * (uni() - 0.5), 1e-3 * (uni() - 0.5)};
+                    h0.rolling_torque = Vec3{1e-6 * (uni() - 0.5), 1e-6 * (uni() - 0.5), 1e-6 * (uni() - 0.5)};
+                    h0.flags = static_cast<unsigned>(n % 8);
+                    ContactHistory h1 = h0, h2 = h0;
+                    const ContactOutput a = evaluate_adhesive_contact(p, s, h1);
+                    const ContactOutput b = evaluate_distance_contact(p, s, h2);
+                    const ContactOutput c = evaluate_contact_distance_fast(p, s, h0);
+                    for (const ContactOutput* o : {&b, &c}) {
+                        EXPECT_EQ(std::memcmp(&a.force_i, &o->force_i, sizeof(Vec3)), 0);
+                        EXPECT_EQ(std::memcmp(&a.torque_i, &o->torque_i, sizeof(Vec3)), 0);
+                        EXPECT_EQ(std::memcmp(&a.torque_j, &o->torque_j, sizeof(Vec3)), 0);
+                        EXPECT_EQ(a.normal_force, o->normal_force);
+                        EXPECT_EQ(a.elastic_energy, o->elastic_energy);
+                        EXPECT_EQ(a.damping_dissipated, o->damping_dissipated);
+                        EXPECT_EQ(a.friction_dissipated, o->friction_dissipated);
+                        EXPECT_EQ(a.rolling_dissipated, o->rolling_dissipated);
+                        EXPECT_EQ(a.adhesion_dissipated, o->adhesion_dissipated);
+                    }
+                    for (const ContactHistory* h : {&h2, &h0}) {
+                        EXPECT_EQ(std::memcmp(&h1.tangential_force, &h->tangential_force, sizeof(Vec3)), 0);
+                        EXPECT_EQ(std::memcmp(&h1.rolling_torque, &h->rolling_torque, sizeof(Vec3)), 0);
+                        EXPECT_EQ(h1.flags, h->flags);
+                    }
+                    ++checked;
+                }
+            }
+    EXPECT_EQ(checked, 3200);
 }

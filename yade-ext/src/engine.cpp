@@ -1133,15 +1133,16 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
         refresh_wall_const();
     // the pair loop with the adhesion fast paths (far list, gap path, cached JKR constants) only where a pair
     // needs them: without, the plain contact loop has not a test more than before they existed
-    if (any_far_ || !jkr_const_.empty()) force_pass_impl<true>(integrate, h_kick, diag, want_energy);
-    else force_pass_impl<false>(integrate, h_kick, diag, want_energy);
+    if (any_far_) force_pass_impl<true, true>(integrate, h_kick, diag, want_energy);
+    else if (!jkr_const_.empty()) force_pass_impl<true, false>(integrate, h_kick, diag, want_energy);
+    else force_pass_impl<false, false>(integrate, h_kick, diag, want_energy);
 }
 
-template <bool kAdh>
+template <bool kAdh, bool kDist>
 void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want_energy) {
     const PairConst* const PC = pair_const_.data();
     const contact::JkrConstants* const JC = !kAdh || jkr_const_.empty() ? nullptr : jkr_const_.data();
-    const bool gap_path = kAdh && any_far_;  // some pair has an adhesive-distance model
+    const bool gap_path = kDist;  // some pair has an adhesive-distance model (any_far_)
     const int n = static_cast<int>(pos.size());
     const contact::PairParams* const table = pairs.data();
     const int nmat = pairs.size();
@@ -1167,7 +1168,7 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
     int bad = -1, bad_pair = -1;
     std::string wall_error;
     // far list (adhesive-distance pairs beyond the skin at the last build)
-    const bool has_far = kAdh && !far_j_.empty();
+    const bool has_far = kDist && !far_j_.empty();
     const Vec3* const ffar = far_force_.data();
     const int* const froff = far_rev_offset_.data();
     const Vec3* const pf = far_pair_force_.data();
@@ -1228,7 +1229,8 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
                 cs.reference_mass = PC[k].reference_mass;
                 cs.gravity_magnitude = gravity_magnitude_;
                 if (JC) cs.jkr = JC + k;
-                const contact::ContactOutput o = contact::evaluate_contact(pp, cs, hist[k]);
+                const contact::ContactOutput o = kDist ? contact::evaluate_contact_distance_fast(pp, cs, hist[k])
+                                                       : contact::evaluate_contact(pp, cs, hist[k]);
                 out[k].f = o.force_i;
                 out[k].ti = o.torque_i;
                 out[k].tj = o.torque_j;

@@ -172,6 +172,39 @@ YE_HD inline ContactOutput evaluate_adhesive_contact(const PairParams& p, const 
     return out;
 }
 
+// evaluate_adhesive_contact for an adhesive-distance model (Constant, Linear) on a touching pair (overlap > 0),
+// written out: the same operations in the same order (so the same bits), without the model dispatch and the
+// fields of AdhesiveNormal it does not need.
+YE_HD inline ContactOutput evaluate_distance_contact(const PairParams& p, const ContactState& s, ContactHistory& h) {
+    ContactOutput out;
+    const HertzResult el = hertz_normal(p.hertz, s.effective_radius, s.overlap);
+    double fa, ua;
+    if (p.adhesion.model == AdhesionModel::Constant) {
+        fa = constant_adhesion_force(p.adhesion, s.overlap, s.reference_mass, s.gravity_magnitude);
+        ua = -fa * (p.adhesion.adhesive_distance + s.overlap);
+    } else {
+        const double kref = linear_adhesion_reference_stiffness(p.hertz.effective_modulus, s.effective_radius,
+                                                                p.adhesion.adhesive_distance);
+        fa = linear_adhesion_force(p.adhesion, s.overlap, kref);
+        ua = linear_adhesion_energy(p.adhesion, s.overlap, kref);
+    }
+    const double force = el.force - fa;
+    h.flags &= ~kAdhesionAttached;
+    const Vec3& n = s.normal;
+    const double vn = dot(s.rel_velocity, n);
+    const double overlap_rate = -vn;
+    const double cn = damping_coefficient(p.normal_damping, el.stiffness, s.effective_mass);
+    double fn = force + cn * overlap_rate;
+    const double floor = force < 0.0 ? force : 0.0;
+    if (fn < floor) fn = floor;
+    out.damping_dissipated = (fn - force) * overlap_rate * s.dt;
+    out.normal_force = fn;
+    tangential_and_rolling(p, s, h, vn, el.stiffness, cn, distance_coulomb_load(el.force), fn, (2.0 / 3.0) * el.stiffness,
+                           out);
+    if (s.want_energy) out.elastic_energy += el.energy + ua;
+    return out;
+}
+
 YE_HD inline ContactOutput evaluate_hertz_contact(const PairParams& p, const ContactState& s, ContactHistory& h) {
     ContactOutput out;
     const HertzResult el = hertz_normal(p.hertz, s.effective_radius, s.overlap);
@@ -194,6 +227,13 @@ YE_HD inline ContactOutput evaluate_hertz_contact(const PairParams& p, const Con
 YE_HD inline ContactOutput evaluate_contact(const PairParams& p, const ContactState& s, ContactHistory& h) {
     if (p.adhesion.model != AdhesionModel::None) return evaluate_adhesive_contact(p, s, h);
     return evaluate_hertz_contact(p, s, h);
+}
+
+// evaluate_contact, with the written-out path for touching adhesive-distance pairs (the same result; the
+// engine uses it where such pairs exist: inlined into a contact loop it costs the other models a little)
+YE_HD inline ContactOutput evaluate_contact_distance_fast(const PairParams& p, const ContactState& s, ContactHistory& h) {
+    if (is_distance_model(p.adhesion.model) && s.overlap > 0.0) return evaluate_distance_contact(p, s, h);
+    return evaluate_contact(p, s, h);
 }
 
 }  // namespace yadeext::contact

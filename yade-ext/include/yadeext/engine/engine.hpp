@@ -185,7 +185,7 @@ private:
     // forces at the current state; with integrate, fused with kick (h_kick) + drift + diagnostics per sphere.
     // The stored elastic energy (energy.elastic) is only evaluated with want_energy.
     void force_pass(bool integrate, double h_kick, bool diag, bool want_energy);
-    template <bool kAdh>
+    template <bool kAdh, bool kDist>
     void force_pass_impl(bool integrate, double h_kick, bool diag, bool want_energy);
     void refresh_hot();
     long far_phase(bool want_energy, double& el);
