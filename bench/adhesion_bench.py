@@ -22,10 +22,12 @@ engine's reach r_i + r_j + skin + max gap at the final positions), the interacti
 or pulling across a gap) and the touching contacts, and the cost ratios psps_plain / psps_case
 (also per repetition, and from CPU time). The issue's target is a ratio <= 1.5.
 
---profile (default on, off with --quick) adds two variants that split the adhesive distance's extra
-cost: plain_wide_skin (plain Hertz with the skin widened by d_a: the same neighbour-list length, only
-touching pairs evaluated) and distance_zero_force (constant model with fraction 0: every pair within
-d_a evaluated, no force, so the packing moves as the plain one).
+--profile (default on, off with --quick) adds two variants: distance_zero_force (constant model with
+fraction 0: every pair within d_a evaluated, no force, so the packing moves as the plain one: the cost of
+the pairs across the gap) and, for comparison, plain_wide_skin (plain Hertz with the skin widened by d_a:
+the same neighbour-list length through the contact loop, which is what the adhesive-distance path paid
+before the engine's far list). bench/adhesion_instructions.py gives the same cases in instructions per
+step (callgrind), which the machine's load does not move.
 
 Load: `uptime` is printed first; before each repetition the busy cores are sampled (/proc/stat over
 1 s) and it waits (up to --max-wait s) while other work keeps --wait-idle cores busy; the cores other
@@ -322,9 +324,11 @@ def main(argv=None):
     profile = None
     if a.profile:
         ns = {k: 1e9 / psps[k] for k in variants}
-        parts = {"list_length": ns["plain_wide_skin"] - ns["plain"],
-                 "evaluating_pairs_across_the_gap": ns["distance_zero_force"] - ns["plain_wide_skin"],
+        # the engine keeps pairs across the gap out of the contact loop (far list, gap path): what they cost is
+        # distance_zero_force - plain; plain_wide_skin is what the same list length would cost the contact loop
+        parts = {"pairs_across_the_gap": ns["distance_zero_force"] - ns["plain"],
                  "adhesive_force_and_changed_dynamics": ns["distance"] - ns["distance_zero_force"]}
+        wide = ns["plain_wide_skin"] - ns["plain"]
         extra_list = best["plain_wide_skin"]["neighbour_pairs"] - best["plain"]["neighbour_pairs"]
         extra_eval = best["distance"]["interacting_ss"] - best["plain"]["interacting_ss"]
         touching_jkr = best["jkr"]["touching_ss"] + best["jkr"]["touching_sw"]
@@ -334,8 +338,9 @@ def main(argv=None):
         profile.update({
             "distance_extra_ns_per_particle_step": ns["distance"] - ns["plain"],
             "distance_extra_split_ns_per_particle_step": parts,
-            "ns_per_extra_list_entry": parts["list_length"] * n / max(extra_list, 1),
-            "ns_per_pair_across_the_gap": parts["evaluating_pairs_across_the_gap"] * n / max(extra_eval, 1),
+            "plain_wide_skin_extra_ns_per_particle_step": wide,
+            "plain_wide_skin_ns_per_extra_list_entry": wide * n / max(extra_list, 1),
+            "ns_per_pair_across_the_gap": parts["pairs_across_the_gap"] * n / max(extra_eval, 1),
             "jkr_extra_ns_per_particle_step": ns["jkr"] - ns["plain"],
             "jkr_extra_ns_per_touching_contact": (ns["jkr"] - ns["plain"]) * n / max(touching_jkr, 1)})
         for k in ("plain_wide_skin", "distance_zero_force"):
@@ -343,13 +348,14 @@ def main(argv=None):
             say(f"[profile] {k}: {b['psps']:.4g} particle-steps/s, cost ratio {b['cost_ratio']:.3f} (CPU time "
                 f"{b['cpu_cost_ratio']:.3f}), neighbour list {b['neighbour_pairs']}, {b['neighbour_builds']} builds")
         say(f"[profile] adhesive distance: +{profile['distance_extra_ns_per_particle_step']:.0f} ns/particle-step over "
-            f"plain = list length {parts['list_length']:+.0f} ({profile['ns_per_extra_list_entry']:.0f} ns per extra list "
-            f"entry and step) + evaluating pairs across the gap {parts['evaluating_pairs_across_the_gap']:+.0f} "
-            f"({profile['ns_per_pair_across_the_gap']:.0f} ns per pair and step) + adhesive force / changed dynamics "
-            f"(more neighbour builds) {parts['adhesive_force_and_changed_dynamics']:+.0f}")
+            f"plain = pairs across the gap (far list, gap path; fraction 0) {parts['pairs_across_the_gap']:+.0f} "
+            f"({profile['ns_per_pair_across_the_gap']:.1f} ns per pair and step) + adhesive force / changed dynamics "
+            f"(more neighbour builds) {parts['adhesive_force_and_changed_dynamics']:+.0f}; for comparison, the contact "
+            f"loop with the same list length (plain_wide_skin) +{wide:.0f} "
+            f"({profile['plain_wide_skin_ns_per_extra_list_entry']:.1f} ns per extra entry)")
         say(f"[profile] JKR: +{profile['jkr_extra_ns_per_particle_step']:.0f} ns/particle-step over plain with the "
             f"same list (break gap {jkr_gap * 1e6:.2f} um), ~{profile['jkr_extra_ns_per_touching_contact']:.0f} ns per "
-            f"touching contact and step: the JKR normal law (scales with cbrt and the Halley solve per contact)")
+            f"touching contact and step: the JKR normal law (warm-started Halley solve of a(delta) per contact)")
 
     la_end = loadavg()
     result = {
