@@ -203,6 +203,25 @@ void Engine::validate() {
         skin = pos.empty() ? 0.0 : 0.25 * rmin;
     }
     max_gap_ = pairs.max_interaction_gap(max_radius());
+    // per material pair: how far beyond contact it is tracked, and whether it may use the far list
+    {
+        const int nm = pairs.size();
+        const double rmax = max_radius();
+        pair_gap_.assign(static_cast<size_t>(nm) * nm, 0.0);
+        pair_far_.assign(static_cast<size_t>(nm) * nm, 0);
+        any_far_ = false;
+        for (int a = 0; a < nm; ++a)
+            for (int b = 0; b < nm; ++b) {
+                if (!pairs.is_set(a, b)) continue;
+                const contact::PairParams& pp = pairs.get(a, b);
+                const double g = contact::max_interaction_gap(pp.adhesion, rmax, pp.hertz.effective_modulus);
+                pair_gap_[a * nm + b] = g;
+                const bool far = (pp.adhesion.model == contact::AdhesionModel::Constant ||
+                                  pp.adhesion.model == contact::AdhesionModel::Linear) && g > 0.0;
+                pair_far_[a * nm + b] = far ? 1 : 0;
+                any_far_ = any_far_ || far;
+            }
+    }
     // energy of lifting every sphere by 1/1000 of its radius: noise floor of the runaway check
     energy_floor_ = 0.0;
     // (|g| = 9.81 in a zero-g scene: the constant adhesion model still pulls with that weight)
@@ -271,8 +290,29 @@ bool Engine::needs_rebuild() const {
 
 void Engine::rebuild() {
     const int n = static_cast<int>(pos.size());
+    if (!pending_build_pos_.empty()) {
+        // replay a checkpoint's last build: spheres and walls as they were then, then back to now, with the
+        // displacement since that build as the drift would have tracked it (exact: a max of norm2)
+        std::vector<Vec3> x_build;
+        x_build.swap(pending_build_pos_);
+        if (static_cast<int>(x_build.size()) == n) {
+            const double t_now = time;
+            pos.swap(x_build);
+            time = pending_build_time_;
+            update_walls(time);
+            rebuild();
+            pos.swap(x_build);
+            time = t_now;
+            update_walls(time);
+            double max_d2 = 0.0;
+            for (int i = 0; i < n; ++i) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
+            max_displacement2_ = max_d2;
+            return;
+        }
+    }
     ++neighbour_builds;
     build_skin_ = skin;
+    build_time_ = time;
     const double rmax = max_radius();
     const double gap = max_gap_;  // adhesion acting across a gap: detection reaches that far too
     const double cell = std::max(2.0 * rmax + skin + gap, 1e-12);
@@ -304,35 +344,89 @@ void Engine::rebuild() {
         return static_cast<int>(std::unique(out, out + 27) - out);
     };
 
-    // pass 1: count, pass 2: fill (both per sphere, deterministic)
-    std::vector<int> count(n + 1, 0);
-    std::vector<int> new_offset(n + 1, 0);
-    std::vector<int> new_j;
+    // pass 1: count, pass 2: fill (both per sphere, deterministic). A pair is listed within its own
+    // material pair's reach (r_i + r_j + skin + its interaction gap). An adhesive-distance pair whose gap
+    // is at least the skin cannot touch before the next rebuild (that comes before any pair distance has
+    // changed by more than the skin): it goes to the far list, in the rows of both spheres, the others
+    // to the near list (row i, j > i). The far bound has a margin far above the rounding of the distances.
+    const int nm = pairs.size();
+    const double* const pgap = pair_gap_.data();
+    const unsigned char* const pfar = pair_far_.data();
+    const bool use_far = any_far_ && far_pair_list_;
+    std::vector<int> count(n + 1, 0), fcount(n + 1, 0);
+    std::vector<int> new_offset(n + 1, 0), new_far_offset(n + 1, 0);
+    std::vector<int> new_j, new_far_j;
     for (int pass = 0; pass < 2; ++pass) {
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
         for (int i = 0; i < n; ++i) {
             uint64_t b[27];
             const int nb = buckets_of(cx[i], cy[i], cz[i], b);
-            int c = 0;
+            int c = 0, cf = 0;
             int* out = pass == 1 ? new_j.data() + new_offset[i] : nullptr;
+            int* fout = pass == 1 ? new_far_j.data() + new_far_offset[i] : nullptr;
+            const int mi = material[i] * nm;
             for (int q = 0; q < nb; ++q)
                 for (int s = cell_start[b[q]]; s < cell_start[b[q] + 1]; ++s) {
                     const int j = sorted[s];
                     if (j <= i) continue;
-                    const double reach = radius[i] + radius[j] + skin + gap;
-                    if (norm2(pos[i] - pos[j]) < reach * reach) {
-                        if (out) out[c] = j;
-                        ++c;
+                    const int mp = mi + material[j];
+                    const double rs = radius[i] + radius[j];
+                    const double reach = rs + skin + pgap[mp];
+                    const double d2 = norm2(pos[i] - pos[j]);
+                    if (!(d2 < reach * reach)) continue;
+                    if (use_far && pfar[mp]) {
+                        const double near = rs + skin * (1.0 + 1e-6) + 1e-9 * rs;
+                        if (d2 >= near * near) {
+                            if (fout) fout[cf] = j;
+                            ++cf;
+                            continue;
+                        }
                     }
+                    if (out) out[c] = j;
+                    ++c;
                 }
-            if (pass == 0) count[i] = c;
-            else std::sort(out, out + c);
+            if (pass == 0) {
+                count[i] = c;
+                fcount[i] = cf;
+            } else {
+                std::sort(out, out + c);
+                std::sort(fout, fout + cf);
+            }
         }
         if (pass == 0) {
-            for (int i = 0; i < n; ++i) new_offset[i + 1] = new_offset[i] + count[i];
+            for (int i = 0; i < n; ++i) {
+                new_offset[i + 1] = new_offset[i] + count[i];
+                new_far_offset[i + 1] = new_far_offset[i] + fcount[i];
+            }
             new_j.assign(new_offset[n], 0);
+            new_far_j.assign(new_far_offset[n], 0);
         }
     }
+    // far list: CSR by i (j > i), its reverse index (entries where a sphere is j, by i), per-row material
+    far_offset_.swap(new_far_offset);
+    far_j_.swap(new_far_j);
+    const size_t mf = far_j_.size();
+    far_row_mat_.assign(n, -1);
+    for (int i = 0; i < n; ++i) {
+        const int* const row = far_j_.data() + far_offset_[i];
+        const int len = far_offset_[i + 1] - far_offset_[i];
+        int m = len > 0 ? material[row[0]] : -1;
+        for (int q = 1; q < len && m >= 0; ++q)
+            if (material[row[q]] != m) m = -1;
+        far_row_mat_[i] = m;
+    }
+    far_rev_offset_.assign(n + 1, 0);
+    for (size_t k = 0; k < mf; ++k) ++far_rev_offset_[far_j_[k] + 1];
+    for (int i = 0; i < n; ++i) far_rev_offset_[i + 1] += far_rev_offset_[i];
+    far_rev_.assign(mf, 0);  // entry k's slot in its j's reverse list: the pair force is stored there
+    {
+        std::vector<int> fill(far_rev_offset_.begin(), far_rev_offset_.end() - 1);
+        for (int i = 0; i < n; ++i)
+            for (int k = far_offset_[i]; k < far_offset_[i + 1]; ++k) far_rev_[k] = fill[far_j_[k]]++;
+    }
+    far_aux_.assign(mf, FarAux{});
+    far_pair_force_.assign(mf, Vec3{});
+    far_force_.assign(mf ? n : 0, Vec3{});
     // carry contact histories over
     std::vector<ContactHistory> new_hist(new_j.size());
     if (!nl_offset_.empty() && static_cast<int>(nl_offset_.size()) == n + 1) {
@@ -465,6 +559,7 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
     found.clear();
     const Vec3 x = pos[i];
     const double r = radius[i];
+    const WallPairConst* const wpc = wall_const_.empty() ? nullptr : wall_const_.data() + static_cast<size_t>(i) * n_wall_mats_;
     for (int c = wc_offset_[i]; c < wc_offset_[i + 1]; ++c) {
         const WallCandidate& wc = wc_[c];
         const Wall& w = walls[wc.wall];
@@ -472,10 +567,9 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         double d;
         const contact::PairParams& pw = pairs.get(material[i], w.material);
         // adhesive pairs interact across a gap up to their interaction distance
-        const double reach = pw.adhesion.model == contact::AdhesionModel::None
+        const double reach = pw.adhesion.model == contact::AdhesionModel::None || !wpc
                                  ? r
-                                 : r + contact::max_interaction_gap(pw.adhesion, r * wall_radius_factor,
-                                                                    pw.hertz.effective_modulus);
+                                 : r + wpc[wall_mat_index_[wc.wall]].gap;  // max_interaction_gap, cached
         if (wc.tri < 0) {
             d = dot(x - w.point, w.normal);
             if (d >= reach) continue;
@@ -565,6 +659,21 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         sl.history = hist[a].h;
         const Wall& w = walls[sl.wall];
         const contact::PairParams& pp = pairs.get(material[i], w.material);
+        if (!(sl.overlap > 0.0) && contact::is_distance_model(pp.adhesion.model)) {
+            // adhesive distance across a gap: the attraction alone, as evaluate_contact gives it, no springs
+            double ua = 0.0;
+            const double fa = contact::distance_gap_attraction(pp.adhesion, pp.hertz.effective_modulus, r * wall_radius_factor,
+                                                               sl.overlap, mi, gravity_magnitude_, want_energy ? &ua : nullptr);
+            const double fn = 0.0 - fa;
+            const Vec3 f = fn * sl.normal;
+            sl.history = ContactHistory{};
+            el += ua;
+            ww += dot(f, wall_velocity_at(w, sl.point)) * dt;
+            sl.normal_force = fn;
+            sl.force_on_sphere = f;
+            sl.torque_on_sphere = Vec3{};
+            continue;
+        }
         contact::ContactState cs;
         cs.normal = sl.normal;
         cs.overlap = sl.overlap;
@@ -585,6 +694,7 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         cs.want_energy = want_energy;
         cs.reference_mass = mi;  // constant adhesive-distance model: the particle's weight against a wall
         cs.gravity_magnitude = gravity_magnitude_;
+        cs.jkr = wpc ? &wpc[wall_mat_index_[sl.wall]].jkr : nullptr;
         const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
         el += o.elastic_energy;
         dd += o.damping_dissipated;
@@ -656,12 +766,58 @@ void Engine::refresh_hot() {
     }
     hot_dirty_ = false;
     pair_const_dirty_ = true;
+    wall_const_dirty_ = true;
+}
+
+void Engine::refresh_wall_const() {
+    const int n = static_cast<int>(pos.size());
+    std::vector<int> mats;
+    wall_mat_index_.assign(walls.size(), 0);
+    for (size_t w = 0; w < walls.size(); ++w) {
+        const auto it = std::find(mats.begin(), mats.end(), walls[w].material);
+        wall_mat_index_[w] = static_cast<int>(it - mats.begin());
+        if (it == mats.end()) mats.push_back(walls[w].material);
+    }
+    n_wall_mats_ = static_cast<int>(mats.size());
+    bool any = false;
+    for (int a = 0; a < pairs.size() && !any; ++a)
+        for (int m : mats)
+            if (pairs.is_set(a, m) && pairs.get(a, m).adhesion.model != contact::AdhesionModel::None) any = true;
+    wall_const_.clear();
+    if (any) {
+        wall_const_.assign(static_cast<size_t>(n) * n_wall_mats_, WallPairConst{});
+#pragma omp parallel for num_threads(threads) schedule(static)
+        for (int i = 0; i < n; ++i)
+            for (int q = 0; q < n_wall_mats_; ++q) {
+                if (!pairs.is_set(material[i], mats[q])) continue;
+                const contact::PairParams& pp = pairs.get(material[i], mats[q]);
+                const double R = radius[i] * wall_radius_factor, E = pp.hertz.effective_modulus;
+                WallPairConst& c = wall_const_[static_cast<size_t>(i) * n_wall_mats_ + q];
+                if (pp.adhesion.model == contact::AdhesionModel::Jkr && pp.adhesion.work_of_adhesion > 0.0) {
+                    c.jkr = contact::jkr_constants(pp.adhesion.work_of_adhesion, R, E, pp.adhesion.break_control);
+                    c.gap = -c.jkr.break_overlap;  // = max_interaction_gap
+                } else {
+                    c.gap = contact::max_interaction_gap(pp.adhesion, R, E);
+                }
+            }
+    }
+    wall_const_factor_ = wall_radius_factor;
+    wall_const_dirty_ = false;
 }
 
 void Engine::refresh_pair_const() {
     const int n = static_cast<int>(pos.size());
     pair_const_.resize(nl_j_.size());
     const SphereHot* const H = hot_.data();
+    bool any_jkr = false;
+    for (int a = 0; a < pairs.size(); ++a)
+        for (int b = 0; b < pairs.size(); ++b)
+            if (pairs.is_set(a, b) && pairs.get(a, b).adhesion.model == contact::AdhesionModel::Jkr &&
+                pairs.get(a, b).adhesion.work_of_adhesion > 0.0)
+                any_jkr = true;
+    if (any_jkr) jkr_const_.assign(nl_j_.size(), contact::JkrConstants{});
+    else jkr_const_.clear();
+    contact::JkrConstants* const JC = any_jkr ? jkr_const_.data() : nullptr;
 #pragma omp parallel for num_threads(threads) schedule(static)
     for (int i = 0; i < n; ++i)
         for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
@@ -674,8 +830,14 @@ void Engine::refresh_pair_const() {
             // interaction cut-off: contact, or the adhesion range of an adhesive pair
             const contact::PairParams& pp = pairs.get(hi.material, hj.material);
             double cut = rs;
-            if (pp.adhesion.model != contact::AdhesionModel::None)
+            if (JC && pp.adhesion.model == contact::AdhesionModel::Jkr && pp.adhesion.work_of_adhesion > 0.0) {
+                // the JKR scales of this pair, once per build instead of per step (max_interaction_gap's value)
+                JC[k] = contact::jkr_constants(pp.adhesion.work_of_adhesion, pair_const_[k].radius,
+                                               pp.hertz.effective_modulus, pp.adhesion.break_control);
+                cut += -JC[k].break_overlap;
+            } else if (pp.adhesion.model != contact::AdhesionModel::None) {
                 cut += contact::max_interaction_gap(pp.adhesion, pair_const_[k].radius, pp.hertz.effective_modulus);
+            }
             pair_const_[k].cut2 = cut * cut;
             pair_const_[k].reference_mass = contact::adhesion_reference_mass(hi.mass, hj.mass);
         }
@@ -700,13 +862,288 @@ inline void Engine::drift_and_diagnose(int i, bool drift, bool diag, bool have_b
     }
 }
 
+// ---------------------------------------------------------------- far pairs
+// Far pairs (adhesive-distance pairs that were at least a skin apart at the last build) get the force that
+// evaluate_contact gives across a gap, F = -F_a n on i (n from j to i), no torque, no history, with the same
+// kernels and operations, so each pair's force is the same bits as on the full path. Both spheres of a pair
+// evaluate it (symmetric rows): d_ji = -d_ij exactly, so the two forces are exact opposites.
+
+namespace {
+
+struct FarPass {
+    const int *off, *fj, *rowmat, *mat;
+    const double *x, *y, *z, *r, *m;  // structure-of-arrays copy of the spheres (far_soa_)
+    const contact::PairParams* table;
+    int nmat;
+    double g;
+    Vec3* ffar;  // per sphere: sum over its row (the forces on i)
+    Vec3* pf;    // per entry: the pair's force on i, stored at the entry's slot in its j's reverse list, so
+                 // that j's gather reads its far forces in one contiguous run (slot: F.slot[k])
+    const int* slot;
+    FarAux* faux;
+};
+
+// One far pair, scalar: the attraction fa (>= 0, 0 beyond range), normal and overlap. The operations the
+// vector lanes below repeat (they must stay the same, lane by lane).
+inline bool far_pair(const FarPass& F, int i, int j, const contact::PairParams& pp, double& fa, Vec3& nrm,
+                     double& overlap, double* ua) {
+    const Vec3 d = Vec3{F.x[i], F.y[i], F.z[i]} - Vec3{F.x[j], F.y[j], F.z[j]};
+    const double dist2 = norm2(d);
+    const double rs = F.r[i] + F.r[j];
+    const double cut = rs + pp.adhesion.adhesive_distance;
+    if (!(dist2 < cut * cut)) return false;
+    const double dist = std::sqrt(dist2);
+    overlap = rs - dist;
+    fa = contact::distance_gap_attraction(pp.adhesion, pp.hertz.effective_modulus, F.r[i] * F.r[j] / rs, overlap,
+                                          contact::adhesion_reference_mass(F.m[i], F.m[j]), F.g, ua);
+    nrm = (1.0 / dist) * d;
+    return true;
+}
+
+// Row i, one pair at a time (rows whose partners have different materials).
+__attribute__((noinline)) Vec3 far_row_scalar(const FarPass& F, int i) {
+    const contact::PairParams* const row = F.table + F.mat[i] * F.nmat;
+    Vec3 ff{};
+    for (int k = F.off[i]; k < F.off[i + 1]; ++k) {
+        const int j = F.fj[k];
+        double fa, overlap;
+        Vec3 nrm;
+        Vec3 f{};
+        if (far_pair(F, i, j, row[F.mat[j]], fa, nrm, overlap, nullptr)) {
+            f = (0.0 - fa) * nrm;
+            ff += f;
+        }
+        F.pf[F.slot[k]] = f;
+    }
+    return ff;
+}
+
+// Energy and export records of row i (energy passes only; the forces are not touched); omax: largest
+// overlap seen (a far pair cannot touch with the build margin; checked here, on the energy passes).
+void far_export_row(const FarPass& F, int i, double& el, double& omax) {
+    const contact::PairParams* const row = F.table + F.mat[i] * F.nmat;
+    for (int k = F.off[i]; k < F.off[i + 1]; ++k) {
+        const int j = F.fj[k];
+        double fa, overlap, ua = 0.0;
+        Vec3 nrm;
+        if (!far_pair(F, i, j, row[F.mat[j]], fa, nrm, overlap, &ua)) {
+            F.faux[k] = FarAux{};
+            continue;
+        }
+        el += ua;
+        omax = overlap > omax ? overlap : omax;
+        F.faux[k] = FarAux{nrm, overlap, 0.0 - fa};
+    }
+}
+
+// Row i when every partner has one material (one PairParams): four entries at a time, lanes 0..3 = entries
+// k..k+3, each lane with exactly far_pair's operations (so each pair's force is the same bits); the lanes are
+// summed apart and combined at the end as (l0 + l1) + (l2 + l3): a fixed order, so the result does not depend
+// on the thread count. The vector type is 4 doubles on any machine: the AVX2 clone (chosen at run time where
+// the CPU has it) and the SSE2 default compute the same lanes with the same IEEE operations (no FMA is
+// enabled), so they give the same bits. Each pair's force is also stored for its j (subtracted in the gather).
+typedef double v4d __attribute__((vector_size(32)));
+
+struct FarLaneConst {
+    v4d X, Y, Z, RI, MI, DA, FRAC, G, E43;
+};
+
+// Entries k .. k + nl - 1 (nl <= 4; lanes >= nl are masked off and not stored) of row i. kExport (energy
+// passes): also the export records and the potential (eu, per lane) and the largest overlap (om); the
+// forces are the same operations either way.
+template <bool kConstant, bool kFull, bool kExport>
+__attribute__((always_inline)) inline void far_lanes(const FarPass& F, const FarLaneConst& C, int k, int nl, v4d& ax,
+                                                     v4d& ay, v4d& az, v4d& eu, v4d& om) {
+    const v4d ZERO = {0.0, 0.0, 0.0, 0.0}, ONE = {1.0, 1.0, 1.0, 1.0};
+    int j[4];
+    if (kFull) {
+        for (int l = 0; l < 4; ++l) j[l] = F.fj[k + l];
+    } else {
+        for (int l = 0; l < 4; ++l) j[l] = F.fj[l < nl ? k + l : k];
+    }
+    const v4d dx = C.X - v4d{F.x[j[0]], F.x[j[1]], F.x[j[2]], F.x[j[3]]};
+    const v4d dy = C.Y - v4d{F.y[j[0]], F.y[j[1]], F.y[j[2]], F.y[j[3]]};
+    const v4d dz = C.Z - v4d{F.z[j[0]], F.z[j[1]], F.z[j[2]], F.z[j[3]]};
+    const v4d d2 = dx * dx + dy * dy + dz * dz;  // norm2's order
+    const v4d rj = {F.r[j[0]], F.r[j[1]], F.r[j[2]], F.r[j[3]]};
+    const v4d rs = C.RI + rj;
+    const v4d cut = rs + C.DA;
+    const v4d dist = {std::sqrt(d2[0]), std::sqrt(d2[1]), std::sqrt(d2[2]), std::sqrt(d2[3])};
+    const v4d ov = rs - dist;
+    auto in = (d2 < cut * cut) & (-ov < C.DA);  // the cut-off, then constant/linear_adhesion_force's own test
+    if (!kFull)
+        for (int l = nl; l < 4; ++l) in[l] = 0;
+    v4d fa, kc = ZERO;
+    if (kConstant) {
+        const v4d mj = {F.m[j[0]], F.m[j[1]], F.m[j[2]], F.m[j[3]]};
+        fa = (C.FRAC * (C.MI < mj ? C.MI : mj)) * C.G;  // (f m_ref) |g|, m_ref = adhesion_reference_mass
+    } else {
+        const v4d rr = (C.RI * rj) / rs * C.DA;  // R* d_a
+        kc = C.FRAC * (C.E43 * v4d{std::sqrt(rr[0]), std::sqrt(rr[1]), std::sqrt(rr[2]), std::sqrt(rr[3])});
+        fa = ov >= ZERO ? kc * C.DA : kc * (C.DA + ov);
+    }
+    const v4d inv = ONE / dist;
+    const v4d fn = ZERO - fa;
+    const v4d nx = inv * dx, ny = inv * dy, nz = inv * dz;
+    const v4d fx = in ? fn * nx : ZERO, fy = in ? fn * ny : ZERO, fz = in ? fn * nz : ZERO;
+    ax += fx;
+    ay += fy;
+    az += fz;
+    for (int l = 0; l < (kFull ? 4 : nl); ++l) F.pf[F.slot[k + l]] = Vec3{fx[l], fy[l], fz[l]};
+    if (kExport) {
+        // potential: constant -F_a (d_a + delta); linear (in the gap) -k_c (d_a + delta)^2 / 2
+        const v4d s = C.DA + ov;
+        const v4d HALF = {0.5, 0.5, 0.5, 0.5};
+        const v4d u = kConstant ? (ZERO - fa) * s
+                                : (ov >= ZERO ? (ZERO - HALF * kc * C.DA * C.DA) - kc * C.DA * ov : (ZERO - HALF * kc) * s * s);
+        eu += in ? u : ZERO;
+        om = in ? (ov > om ? ov : om) : om;
+        for (int l = 0; l < (kFull ? 4 : nl); ++l)
+            F.faux[k + l] = in[l] ? FarAux{Vec3{nx[l], ny[l], nz[l]}, ov[l], fn[l]} : FarAux{};
+    }
+}
+
+template <bool kConstant, bool kExport>
+__attribute__((always_inline)) inline Vec3 far_row_lanes(const FarPass& F, int i, const contact::PairParams& pp,
+                                                         double& el, double& omax) {
+    const double xi = F.x[i], yi = F.y[i], zi = F.z[i], ri = F.r[i], mi = F.m[i];
+    const double da = pp.adhesion.adhesive_distance, g = F.g;
+    const double frac = kConstant ? pp.adhesion.force_fraction : pp.adhesion.stiffness_fraction;
+    const double e43 = (4.0 / 3.0) * pp.hertz.effective_modulus;  // linear_adhesion_reference_stiffness
+    const FarLaneConst C{v4d{xi, xi, xi, xi},         v4d{yi, yi, yi, yi}, v4d{zi, zi, zi, zi},
+                         v4d{ri, ri, ri, ri},         v4d{mi, mi, mi, mi}, v4d{da, da, da, da},
+                         v4d{frac, frac, frac, frac}, v4d{g, g, g, g},     v4d{e43, e43, e43, e43}};
+    v4d ax = {0.0, 0.0, 0.0, 0.0}, ay = ax, az = ax, eu = ax, om = {omax, omax, omax, omax};
+    const int k1 = F.off[i + 1];
+    int k = F.off[i];
+    for (; k + 4 <= k1; k += 4) far_lanes<kConstant, true, kExport>(F, C, k, 4, ax, ay, az, eu, om);
+    if (k < k1) far_lanes<kConstant, false, kExport>(F, C, k, k1 - k, ax, ay, az, eu, om);
+    if (kExport) {
+        el += (eu[0] + eu[1]) + (eu[2] + eu[3]);
+        const double o01 = om[0] > om[1] ? om[0] : om[1], o23 = om[2] > om[3] ? om[2] : om[3];
+        omax = o01 > o23 ? o01 : o23;
+    }
+    return Vec3{(ax[0] + ax[1]) + (ax[2] + ax[3]), (ay[0] + ay[1]) + (ay[2] + ay[3]), (az[0] + az[1]) + (az[2] + az[3])};
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__AVX2__) && !defined(YADEEXT_FAR_NO_CLONES)
+#define YE_FAR_CLONES __attribute__((target_clones("avx2", "default"), noinline))
+#else
+#define YE_FAR_CLONES __attribute__((noinline))
+#endif
+// Far forces of the rows [i0, i1) into F.ffar and the per-entry arrays; with `exp` (energy passes) also the
+// potential (el), the export records and the largest overlap (omax).
+YE_FAR_CLONES void far_forces(const FarPass& F, int i0, int i1, bool exp, double& el, double& omax) {
+    for (int i = i0; i < i1; ++i) {
+        const int rm = F.rowmat[i];
+        if (rm < 0) {
+            F.ffar[i] = far_row_scalar(F, i);
+            if (exp) far_export_row(F, i, el, omax);
+            continue;
+        }
+        const contact::PairParams& pp = F.table[F.mat[i] * F.nmat + rm];
+        const bool c = pp.adhesion.model == contact::AdhesionModel::Constant;
+        F.ffar[i] = exp ? (c ? far_row_lanes<true, true>(F, i, pp, el, omax) : far_row_lanes<false, true>(F, i, pp, el, omax))
+                        : (c ? far_row_lanes<true, false>(F, i, pp, el, omax) : far_row_lanes<false, false>(F, i, pp, el, omax));
+    }
+}
+
+}  // namespace
+
+void Engine::far_block(int i0, int i1, bool want_energy, double& el, double& max_overlap) {
+    const size_t n = pos.size();
+    FarPass F;
+    F.off = far_offset_.data();
+    F.fj = far_j_.data();
+    F.rowmat = far_row_mat_.data();
+    F.mat = material.data();
+    F.x = far_soa_.data();
+    F.y = F.x + n;
+    F.z = F.y + n;
+    F.r = F.z + n;
+    F.m = F.r + n;
+    F.table = pairs.data();
+    F.nmat = pairs.size();
+    F.g = gravity_magnitude_;
+    F.ffar = far_force_.data();
+    F.pf = far_pair_force_.data();
+    F.slot = far_rev_.data();
+    F.faux = far_aux_.data();
+    far_forces(F, i0, i1, want_energy, el, max_overlap);
+}
+
+// The far pairs' part of the pair phase, called by every thread of force_pass's parallel region (its loops
+// are orphaned worksharing loops of that region; out of line, to keep the contact loop's registers): the
+// structure-of-arrays copy (then a barrier), then the far rows in blocks of spheres (one call each: the
+// vector loop and its set-up are per block; no barrier). Returns this thread's count of far pairs found
+// touching (impossible with the build margin; then the list is rebuilt).
+__attribute__((noinline)) long Engine::far_phase(bool want_energy, double& el) {
+    const int n = static_cast<int>(pos.size());
+    double* const soa = far_soa_.data();
+    const Vec3* const P = pos.data();
+    const SphereHot* const H = hot_.data();
+#pragma omp for schedule(static)
+    for (int i = 0; i < n; ++i) {
+        soa[i] = P[i].x;
+        soa[n + i] = P[i].y;
+        soa[2 * n + i] = P[i].z;
+        soa[3 * n + i] = H[i].radius;
+        soa[4 * n + i] = H[i].mass;
+    }
+    constexpr int kFarBlock = 64;
+    const int nblocks = (n + kFarBlock - 1) / kFarBlock;
+    long touch = 0;
+#pragma omp for schedule(static) nowait
+    for (int b = 0; b < nblocks; ++b) {
+        double omax = -kInf;
+        far_block(b * kFarBlock, std::min(n, (b + 1) * kFarBlock), want_energy, el, omax);
+        if (omax > 0.0) ++touch;
+    }
+    return touch;
+}
+
+// A near-list pair of an adhesive-distance model that is not touching: the attraction alone, as
+// evaluate_contact gives it across a gap (same kernels and operations), no springs (the history is cleared).
+// Out of line, to keep the contact loop's registers for the contact law. Returns the potential (want_energy).
+__attribute__((noinline)) double Engine::near_gap_pair(const contact::PairParams& pg, int k, const Vec3& d, double dist,
+                                                       double rs, bool want_energy) {
+    double ua = 0.0;
+    const PairConst& pc = pair_const_[k];
+    const double fa = contact::distance_gap_attraction(pg.adhesion, pg.hertz.effective_modulus, pc.radius, rs - dist,
+                                                       pc.reference_mass, gravity_magnitude_, want_energy ? &ua : nullptr);
+    const Vec3 nrm = (1.0 / dist) * d;
+    const double fn = 0.0 - fa;
+    if (pair_live_[k]) nl_hist_[k] = ContactHistory{};
+    pair_out_[k] = PairOut{fn * nrm, Vec3{}, Vec3{}};
+    pair_aux_[k] = PairAux{nrm, rs - dist, fn};
+    pair_live_[k] = 1;
+    return ua;
+}
+
 // One parallel region: (1) sphere-sphere contacts per neighbour-list row and wall contacts per sphere,
 // (2) after a barrier, the fixed-order gather per sphere, fused with kick + drift when integrating.
 void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_energy) {
-    if (needs_rebuild()) rebuild();
+    if (needs_rebuild()) {
+        const bool replay = !pending_build_pos_.empty();
+        rebuild();
+        if (replay && needs_rebuild()) rebuild();  // the replayed build was due for renewal by now
+    }
     if (hot_dirty_ || hot_.size() != pos.size()) refresh_hot();
     if (pair_const_dirty_ || pair_const_.size() != nl_j_.size()) refresh_pair_const();
+    if (wall_const_dirty_ || wall_const_factor_ != wall_radius_factor || wall_mat_index_.size() != walls.size())
+        refresh_wall_const();
+    // the pair loop with the adhesion fast paths (far list, gap path, cached JKR constants) only where a pair
+    // needs them: without, the plain contact loop has not a test more than before they existed
+    if (any_far_) force_pass_impl<true, true>(integrate, h_kick, diag, want_energy);
+    else if (!jkr_const_.empty()) force_pass_impl<true, false>(integrate, h_kick, diag, want_energy);
+    else force_pass_impl<false, false>(integrate, h_kick, diag, want_energy);
+}
+
+template <bool kAdh, bool kDist>
+void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want_energy) {
     const PairConst* const PC = pair_const_.data();
+    const contact::JkrConstants* const JC = !kAdh || jkr_const_.empty() ? nullptr : jkr_const_.data();
+    const bool gap_path = kDist;  // some pair has an adhesive-distance model (any_far_)
     const int n = static_cast<int>(pos.size());
     const contact::PairParams* const table = pairs.data();
     const int nmat = pairs.size();
@@ -731,9 +1168,18 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     gravity_magnitude_ = norm(gravity) > 0.0 ? norm(gravity) : 9.81;  // constant adhesion in a zero-g scene
     int bad = -1, bad_pair = -1;
     std::string wall_error;
-#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ad, ww, ke, pe, cw, wel, wdd, wfd, wrd) reduction(max : max_d2, bad)
+    // far list (adhesive-distance pairs beyond the skin at the last build)
+    const bool has_far = kDist && !far_j_.empty();
+    const Vec3* const ffar = far_force_.data();
+    const int* const froff = far_rev_offset_.data();
+    const Vec3* const pf = far_pair_force_.data();
+    long far_touch = 0;
+    if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
+#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ad, ww, ke, pe, cw, wel, wdd, wfd, wrd, far_touch) reduction(max : max_d2, bad)
     {
         int my_bad = -1;
+        long my_far_touch = 0;
+        if (has_far) my_far_touch = far_phase(want_energy, el);  // (orphaned worksharing loops, out of line)
 #pragma omp for schedule(static) nowait
         for (int i = 0; i < n; ++i) {
             const Vec3 xi = P[i], vi = V[i], wi = W[i];
@@ -757,6 +1203,11 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                     continue;
                 }
                 const double dist = std::sqrt(dist2);
+                if (gap_path && !(rs - dist > 0.0) && contact::is_distance_model(row[hj.material].adhesion.model)) {
+                    // adhesive distance across a gap: the attraction alone (as evaluate_contact), no springs
+                    el += near_gap_pair(row[hj.material], k, d, dist, rs, want_energy);
+                    continue;
+                }
                 contact::ContactState cs;
                 cs.normal = (1.0 / dist) * d;
                 cs.overlap = rs - dist;
@@ -779,7 +1230,9 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 cs.want_energy = want_energy;
                 cs.reference_mass = PC[k].reference_mass;
                 cs.gravity_magnitude = gravity_magnitude_;
-                const contact::ContactOutput o = contact::evaluate_contact(pp, cs, hist[k]);
+                if (JC) cs.jkr = JC + k;
+                const contact::ContactOutput o = kDist ? contact::evaluate_contact_distance_fast(pp, cs, hist[k])
+                                                       : contact::evaluate_contact(pp, cs, hist[k]);
                 out[k].f = o.force_i;
                 out[k].ti = o.torque_i;
                 out[k].tj = o.torque_j;
@@ -803,6 +1256,7 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                 }
             }
         }
+        far_touch += my_far_touch;
         if (my_bad >= 0) {
 #pragma omp critical
             if (bad_pair < 0 || my_bad < bad_pair) bad_pair = my_bad;
@@ -823,6 +1277,11 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                     const int k = rpair[q];
                     f -= out[k].f;
                     t += out[k].tj;
+                }
+                if (has_far) {  // far pairs: the row's sum (forces on i), then those where i is j
+                    f += ffar[i];
+                    const int r1 = froff[i + 1];
+                    for (int q = froff[i]; q < r1; ++q) f -= pf[q];  // in i order (the reverse list's)
                 }
                 const int s1 = wsoff[i + 1];
                 for (int s = wsoff[i]; s < s1 && slots[s].active; ++s) {  // active slots come first, in contact order
@@ -846,6 +1305,10 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
                            ") at " + fmt_step(steps_done, time) + ": time step too large or impact too fast for this stiffness");
     }
     if (!wall_error.empty()) throw PhysicsError(wall_error);
+    if (far_touch > 0) {  // a far pair touched (rounding at the skin bound): it goes to the near list
+        far_touch_ += far_touch;
+        need_rebuild_ = true;
+    }
     // wall resultants (serial, fixed order: slots are stored by sphere)
     for (Wall& w : walls) { w.force = {}; w.torque = {}; }
     for (const WallContactSlot& sl : ws_) {
@@ -988,11 +1451,25 @@ std::vector<Engine::PairView> Engine::sphere_contacts() const {
     std::vector<PairView> out;
     const int n = static_cast<int>(pos.size());
     if (static_cast<int>(nl_offset_.size()) != n + 1) return out;
-    for (int i = 0; i < n; ++i)
-        for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k)
+    const bool far = static_cast<int>(far_offset_.size()) == n + 1 && far_aux_.size() == far_j_.size();
+    for (int i = 0; i < n; ++i) {
+        // near entries and the far entries (as of the last energy pass), merged by j
+        int q = far ? far_offset_[i] : 0;
+        const int q1 = far ? far_offset_[i + 1] : 0;
+        auto far_until = [&](int jmax) {
+            for (; q < q1 && far_j_[q] < jmax; ++q) {
+                const FarAux& a = far_aux_[q];
+                if (a.fn != 0.0) out.push_back({i, far_j_[q], a.normal, a.overlap, a.fn, a.fn * a.normal, ContactHistory{}});
+            }
+        };
+        for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
+            far_until(nl_j_[k]);
             // touching, or an adhesive pair acting across a gap (JKR neck in tension, adhesive distance)
             if (pair_aux_[k].overlap > 0.0 || norm2(pair_out_[k].f) > 0.0 || (nl_hist_[k].flags & contact::kAdhesionAttached))
                 out.push_back({i, nl_j_[k], pair_aux_[k].normal, pair_aux_[k].overlap, pair_aux_[k].fn, pair_out_[k].f, nl_hist_[k]});
+        }
+        far_until(n);
+    }
     return out;
 }
 

@@ -35,6 +35,7 @@ struct ContactHistory {
     Vec3 tangential_force{};  // elastic tangential force on i, N
     Vec3 rolling_torque{};    // model C spring torque on i, N m
     unsigned flags = 0;
+    float jkr_root = 0.0f;    // JKR: v = sqrt(a/a_c) - 1 of the last step, the start of the next solve (0: none)
 };
 
 struct ContactState {
@@ -51,6 +52,7 @@ struct ContactState {
     double dt = 0.0;
     double reference_mass = 0.0;     // kg, constant adhesive-distance model (adhesion_reference_mass)
     double gravity_magnitude = 9.81; // m/s^2, constant adhesive-distance model
+    const JkrConstants* jkr = nullptr;  // JKR: the pair's cached constants (jkr_constants), or null: computed here
     bool want_energy = true;  // false: elastic_energy is left at 0 (the dissipated energies are always computed)
 };
 
@@ -131,8 +133,11 @@ YE_HD inline void tangential_and_rolling(const PairParams& p, const ContactState
 YE_HD inline ContactOutput evaluate_adhesive_contact(const PairParams& p, const ContactState& s, ContactHistory& h) {
     ContactOutput out;
     bool attached = (h.flags & kAdhesionAttached) != 0u;
-    const AdhesiveNormal an = adhesive_normal(p.adhesion, p.hertz, s.effective_radius, s.overlap, s.reference_mass,
-                                              s.gravity_magnitude, attached);
+    const AdhesiveNormal an = s.jkr && p.adhesion.model == AdhesionModel::Jkr && p.adhesion.work_of_adhesion > 0.0
+                                  ? jkr_normal_cached(p.adhesion, *s.jkr, p.hertz.effective_modulus, s.overlap, attached,
+                                                      h.jkr_root, s.want_energy)
+                                  : adhesive_normal(p.adhesion, p.hertz, s.effective_radius, s.overlap, s.reference_mass,
+                                                    s.gravity_magnitude, attached);
     h.flags = attached ? (h.flags | kAdhesionAttached) : (h.flags & ~kAdhesionAttached);
     out.adhesion_dissipated = an.released;
     if (!an.interacting) {
@@ -170,6 +175,39 @@ YE_HD inline ContactOutput evaluate_adhesive_contact(const PairParams& p, const 
     return out;
 }
 
+// evaluate_adhesive_contact for an adhesive-distance model (Constant, Linear) on a touching pair (overlap > 0),
+// written out: the same operations in the same order (so the same bits), without the model dispatch and the
+// fields of AdhesiveNormal it does not need.
+YE_HD inline ContactOutput evaluate_distance_contact(const PairParams& p, const ContactState& s, ContactHistory& h) {
+    ContactOutput out;
+    const HertzResult el = hertz_normal(p.hertz, s.effective_radius, s.overlap);
+    double fa, ua;
+    if (p.adhesion.model == AdhesionModel::Constant) {
+        fa = constant_adhesion_force(p.adhesion, s.overlap, s.reference_mass, s.gravity_magnitude);
+        ua = -fa * (p.adhesion.adhesive_distance + s.overlap);
+    } else {
+        const double kref = linear_adhesion_reference_stiffness(p.hertz.effective_modulus, s.effective_radius,
+                                                                p.adhesion.adhesive_distance);
+        fa = linear_adhesion_force(p.adhesion, s.overlap, kref);
+        ua = linear_adhesion_energy(p.adhesion, s.overlap, kref);
+    }
+    const double force = el.force - fa;
+    h.flags &= ~kAdhesionAttached;
+    const Vec3& n = s.normal;
+    const double vn = dot(s.rel_velocity, n);
+    const double overlap_rate = -vn;
+    const double cn = damping_coefficient(p.normal_damping, el.stiffness, s.effective_mass);
+    double fn = force + cn * overlap_rate;
+    const double floor = force < 0.0 ? force : 0.0;
+    if (fn < floor) fn = floor;
+    out.damping_dissipated = (fn - force) * overlap_rate * s.dt;
+    out.normal_force = fn;
+    tangential_and_rolling(p, s, h, vn, el.stiffness, cn, distance_coulomb_load(el.force), fn, (2.0 / 3.0) * el.stiffness,
+                           out);
+    if (s.want_energy) out.elastic_energy += el.energy + ua;
+    return out;
+}
+
 YE_HD inline ContactOutput evaluate_hertz_contact(const PairParams& p, const ContactState& s, ContactHistory& h) {
     ContactOutput out;
     const HertzResult el = hertz_normal(p.hertz, s.effective_radius, s.overlap);
@@ -192,6 +230,13 @@ YE_HD inline ContactOutput evaluate_hertz_contact(const PairParams& p, const Con
 YE_HD inline ContactOutput evaluate_contact(const PairParams& p, const ContactState& s, ContactHistory& h) {
     if (p.adhesion.model != AdhesionModel::None) return evaluate_adhesive_contact(p, s, h);
     return evaluate_hertz_contact(p, s, h);
+}
+
+// evaluate_contact, with the written-out path for touching adhesive-distance pairs (the same result; the
+// engine uses it where such pairs exist: inlined into a contact loop it costs the other models a little)
+YE_HD inline ContactOutput evaluate_contact_distance_fast(const PairParams& p, const ContactState& s, ContactHistory& h) {
+    if (is_distance_model(p.adhesion.model) && s.overlap > 0.0) return evaluate_distance_contact(p, s, h);
+    return evaluate_contact(p, s, h);
 }
 
 }  // namespace yadeext::contact

@@ -94,6 +94,9 @@ struct EnergyTotals {
     }
 };
 
+// export record of a far pair (Engine's far list): normal (j to i), overlap (< 0), normal force (< 0)
+struct FarAux { Vec3 normal{}; double overlap = 0.0, fn = 0.0; };
+
 class Engine {
 public:
     // --- set-up ---
@@ -144,6 +147,16 @@ public:
     // restoring a checkpoint: histories matched after the next rebuild
     void restore_pair_history(int i, int j, const ContactHistory& h) { pending_pairs_.push_back({i, j, h}); }
     void restore_wall_history(int sphere, const WallContactSlot& s) { pending_walls_.push_back({sphere, s}); }
+    // the last neighbour build (time and sphere positions), for checkpoints: a restored run first replays
+    // that build (same lists, same near/far split, same later rebuild steps), so it continues bitwise
+    double build_time() const { return build_time_; }
+    const std::vector<Vec3>& build_positions() const { return pos_at_build_; }
+    bool build_current() const { return !need_rebuild_ && pos_at_build_.size() == pos.size(); }  // no set-up change since
+    void restore_build_state(double t, const std::vector<Vec3>& x) {
+        pending_build_time_ = t;
+        pending_build_pos_ = x;
+        need_rebuild_ = true;
+    }
     void mark_dirty() { need_rebuild_ = true; forces_valid_ = false; hot_dirty_ = true; }
     // after pair parameters change: re-validate (interaction ranges) and refresh per-pair constants
     void pairs_changed() { mark_dirty(); validated_ = false; }
@@ -158,6 +171,10 @@ public:
         energy_initialised_ = true;
     }
     bool forces_valid() const { return forces_valid_; }
+    // adhesive-distance pairs that cannot touch before the next rebuild go to a separate far list
+    // (adhesive force only, no history); off: every pair takes the full contact path (for tests)
+    void set_far_pair_list(bool on) { far_pair_list_ = on; mark_dirty(); }
+    bool far_pair_list() const { return far_pair_list_; }
 
 private:
     void validate();
@@ -168,7 +185,14 @@ private:
     // forces at the current state; with integrate, fused with kick (h_kick) + drift + diagnostics per sphere.
     // The stored elastic energy (energy.elastic) is only evaluated with want_energy.
     void force_pass(bool integrate, double h_kick, bool diag, bool want_energy);
+    template <bool kAdh, bool kDist>
+    void force_pass_impl(bool integrate, double h_kick, bool diag, bool want_energy);
     void refresh_hot();
+    long far_phase(bool want_energy, double& el);
+    double near_gap_pair(const contact::PairParams& pg, int k, const Vec3& d, double dist, double rs, bool want_energy);
+    // far pairs of spheres [i0, i1): far_force_[i] = sum of their adhesive forces on i; with want_energy also
+    // their potential (entries j > i) into el and the export records; max_overlap: largest overlap seen
+    void far_block(int i0, int i1, bool want_energy, double& el, double& max_overlap);
     void refresh_pair_const();
     void sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ad,
                               double& ww);
@@ -198,8 +222,34 @@ private:
     // per neighbour-list entry constants: effective radius and mass (refreshed after rebuilds and hot_ refreshes)
     struct PairConst { double radius, mass, cut2, reference_mass; };
     std::vector<PairConst> pair_const_;
+    std::vector<contact::JkrConstants> jkr_const_;  // per entry, when any pair is JKR (else empty)
+    // per sphere and wall material (adhesive sphere-wall pairs only): interaction gap and JKR constants
+    // for R* = r * wall_radius_factor (refreshed with the sphere constants or when the factor changes)
+    struct WallPairConst { double gap = 0.0; contact::JkrConstants jkr; };
+    std::vector<WallPairConst> wall_const_;  // [sphere * n_wall_mats + wall_mat_index_[wall]]; empty: none adhesive
+    std::vector<int> wall_mat_index_;
+    int n_wall_mats_ = 0;
+    bool wall_const_dirty_ = true;
+    double wall_const_factor_ = 0.0;
+    void refresh_wall_const();
     bool pair_const_dirty_ = true;
     std::vector<Vec3> pos_at_build_;
+    // far list: adhesive-distance (constant/linear) pairs whose gap at the last build was at least the
+    // skin, so they cannot touch before the next rebuild: the adhesive force alone, no history. CSR by i
+    // (j > i) like the near list; a row's forces on i are summed in the pair loop (far_force_), each pair's
+    // force is kept for its j, which subtracts it in the gather (reverse index, in i order).
+    std::vector<int> far_offset_, far_j_;
+    std::vector<int> far_rev_offset_;  // per sphere: its slots as j (in i order)
+    std::vector<int> far_rev_;         // per entry: its slot (where far_pair_force_ holds it)
+    std::vector<int> far_row_mat_;     // per sphere: the material of all its far partners, -1 if mixed
+    std::vector<FarAux> far_aux_;      // per entry, export only: written on energy passes
+    std::vector<Vec3> far_pair_force_;  // per slot: the entry's force on i
+    std::vector<Vec3> far_force_;  // per sphere: sum of its row's far forces (pair loop -> gather)
+    std::vector<double> far_soa_;  // 5 n: x, y, z (copied at each force pass), radius, mass of every sphere
+    std::vector<double> pair_gap_;       // per material pair: interaction gap bound (max_interaction_gap at r_max)
+    std::vector<unsigned char> pair_far_;  // per material pair: adhesive-distance model (far list allowed)
+    bool any_far_ = false, far_pair_list_ = true;
+    long far_touch_ = 0;  // far pairs found touching (rounding at the skin bound): forces a rebuild
     // wall candidates and contact slots, CSR by sphere
     struct WallCandidate { int sphere, wall, tri; };
     std::vector<int> wc_offset_;
@@ -212,6 +262,9 @@ private:
     std::vector<PendingPair> pending_pairs_;
     std::vector<PendingWall> pending_walls_;
     double build_skin_ = 0.0;
+    double build_time_ = 0.0;  // engine time of the last neighbour build
+    double pending_build_time_ = 0.0;
+    std::vector<Vec3> pending_build_pos_;  // restore_build_state: replayed by the next rebuild
     double last_step_external_work_ = 0.0;  // |wall + constraint work| of the last step (J)
     double initial_potential_ = 0.0;  // potential energy when the books were opened (J)
     double max_gap_ = 0.0;             // largest adhesive interaction gap of any pair (m), set by validate()
