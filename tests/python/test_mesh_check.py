@@ -264,7 +264,7 @@ def test_scene_add_stl_runs_the_check_and_can_skip_it(tmp_path):
     V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float) * 0.1
     T = np.array([[0, 1, 2], [0, 3, 2]])        # the second triangle wound the other way
     path = str(tmp_path / "flipped.stl")
-    _write_ascii_stl_simple(path, V, T)
+    write_ascii_stl(path, V[T])
     s = Scene()
     s.add_material("steel", 7850.0, 100e9, 0.3)
     with pytest.raises(MeshError, match="flipped.stl"):
@@ -273,22 +273,10 @@ def test_scene_add_stl_runs_the_check_and_can_skip_it(tmp_path):
     s.add_stl(path, "steel", check=False)
     assert s.num_walls == 1
     good = str(tmp_path / "good.stl")
-    _write_ascii_stl_simple(good, V, np.array([[0, 1, 2], [0, 2, 3]]))
+    write_ascii_stl(good, V[np.array([[0, 1, 2], [0, 2, 3]])])
     s.add_stl(good, "steel", expected_boundary_loops=1)
     with pytest.raises(MeshError, match="good.stl"):
         s.add_stl(good, "steel", expect_closed=True)
     with pytest.raises(ValueError, match="check=False"):
         s.add_stl(good, "steel", check=False, expect_closed=True)
 
-
-def _write_ascii_stl_simple(path, V, T):
-    with open(path, "w") as f:
-        f.write("solid t\n")
-        for t in T:
-            a, b, c = V[t]
-            n = np.cross(b - a, c - a)
-            f.write(" facet normal %g %g %g\n  outer loop\n" % tuple(n))
-            for p in (a, b, c):
-                f.write("   vertex %.9g %.9g %.9g\n" % tuple(p))
-            f.write("  endloop\n endfacet\n")
-        f.write("endsolid t\n")

@@ -327,12 +327,7 @@ def run_staged_yade(spec, threads=1, progress=True, timeout=None, workdir=None):
     out_path = os.path.join(tmp, "staged_out.json")
     with open(spec_path, "w") as f:
         json.dump(spec, f)
-    env = dict(os.environ)
-    for k in ("PYTHONHOME", "PYTHONSTARTUP", "PYTHONUSERBASE", "VIRTUAL_ENV"):
-        env.pop(k, None)
-    env["PYTHONPATH"] = yade_runner.YADE_PYPATH
-    env["OMP_NUM_THREADS"] = str(int(threads))
-    env["PYTHONNOUSERSITE"] = "1"
+    env = yade_runner.yade_environment(threads)
     script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "yade_staged.py")
     cmd = [yade_runner.YADE_PYTHON, script, spec_path, out_path, "--threads", str(int(threads))]
     if not progress:

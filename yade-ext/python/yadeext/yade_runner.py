@@ -217,6 +217,18 @@ def yade_dmt_gamma(desc):
 # --------------------------------------------------------------------------------------
 # caller side (no yade import)
 
+def yade_environment(threads):
+    """Environment for a YADE subprocess: Debian's YADE module path only (our scripts load their
+    sibling modules by path), no venv/user-site leakage, OMP_NUM_THREADS = threads."""
+    env = dict(os.environ)
+    for k in ("PYTHONHOME", "PYTHONSTARTUP", "PYTHONUSERBASE", "VIRTUAL_ENV"):
+        env.pop(k, None)
+    env["PYTHONPATH"] = YADE_PYPATH
+    env["OMP_NUM_THREADS"] = str(int(threads))
+    env["PYTHONNOUSERSITE"] = "1"
+    return env
+
+
 def run_yade(desc, threads=1, timeout=None, workdir=None, keep=False):
     """Run `desc` in YADE in a subprocess; return the output dict (see module doc).
 
@@ -238,12 +250,7 @@ def run_yade(desc, threads=1, timeout=None, workdir=None, keep=False):
     out_path = os.path.join(workdir, "out.json")
     with open(scene_path, "w") as f:
         json.dump(desc, f)
-    env = dict(os.environ)
-    for k in ("PYTHONHOME", "PYTHONSTARTUP", "PYTHONUSERBASE", "VIRTUAL_ENV"):
-        env.pop(k, None)
-    env["PYTHONPATH"] = YADE_PYPATH  # the script loads scene_description.py by path
-    env["OMP_NUM_THREADS"] = str(threads)
-    env["PYTHONNOUSERSITE"] = "1"
+    env = yade_environment(threads)
     cmd = [YADE_PYTHON, os.path.abspath(__file__), scene_path, out_path,
            "--threads", str(threads)]
     try:
