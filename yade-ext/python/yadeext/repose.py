@@ -21,7 +21,6 @@ and a progress line with ETA while it runs.  Physics YADE lacks raises
 UnsupportedPhysicsError on engine="yade" before anything runs.
 """
 import copy
-import hashlib
 import json
 import math
 import os
@@ -32,6 +31,7 @@ import tomllib
 
 import numpy as np
 
+from . import analytic
 from . import angle as angle_mod
 from . import materials as mat_mod
 from . import psd as psd_mod
@@ -191,8 +191,8 @@ def check_test(raw, path="<test>"):
 
 def rayleigh_time_s(radius_m, density_kg_m3, young_modulus_Pa, poisson_ratio):
     """Rayleigh time of the smallest sphere, pi r sqrt(rho/G) / (0.1631 nu + 0.8766)."""
-    G_mod = young_modulus_Pa / (2.0 * (1.0 + poisson_ratio))
-    return math.pi * radius_m * math.sqrt(density_kg_m3 / G_mod) / (0.1631 * poisson_ratio + 0.8766)
+    return float(analytic.rayleigh_time(radius_m, density_kg_m3,
+                                        analytic.shear_modulus(young_modulus_Pa, poisson_ratio), poisson_ratio))
 
 
 def _interaction(path, pair_card, set_name, reading, overrides, a, b, where):
@@ -426,33 +426,9 @@ def _git_version():
 
 
 def _atomic_json(path, obj):
-    tmp = os.path.join(os.path.dirname(path) or ".", "." + os.path.basename(path) + ".tmp")
-    with open(tmp, "w") as f:
-        json.dump(_no_nan(obj), f, indent=2, sort_keys=False, default=_json_default, allow_nan=False)
-    os.replace(tmp, path)
-
-
-def _no_nan(o):
-    """NaN/inf -> None recursively, so result.json stays strict JSON."""
-    if isinstance(o, dict):
-        return {k: _no_nan(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_no_nan(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _no_nan(o.tolist())
-    if isinstance(o, (float, np.floating)) and not math.isfinite(float(o)):
-        return None
-    return o
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.bool_):
-        return bool(o)
-    raise TypeError(type(o).__name__)
+    """Strict JSON (NaN -> null, NumPy -> Python) written atomically (vtk's unique temp + rename)."""
+    from .vtk import _write_text_atomic
+    _write_text_atomic(path, json.dumps(angle_mod._plain(obj), indent=2, allow_nan=False))
 
 
 def _write_vtk(out_dir, spec, res, rig):
@@ -583,7 +559,7 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
             png = os.path.join(out_dir, "heap_profile.png")
             title = "%s (%s): %.1f° ± %.1f°" % (test["test"]["name"], engine, measured["angle_deg"],
                                                 measured["spread_deg"])
-            if len(results) == 1 or rig.kind != "drained":
+            if len(results) == 1:
                 angle_mod.plot_profile(results[0], png, title=title)
             else:
                 _plot_trough(results, png, title)

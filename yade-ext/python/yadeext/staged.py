@@ -44,7 +44,6 @@ such guard.
 Snapshots are taken every ``snapshot_every_s`` of simulated time and at the end of each stage.
 """
 
-import copy
 import json
 import math
 import numbers
@@ -79,6 +78,12 @@ def _pos_num(x, field, allow_zero=False):
     if x < 0 or (x == 0 and not allow_zero):
         _err(field, "must be %s, got %r" % (">= 0" if allow_zero else "> 0", x))
     return x
+
+
+def _finite_num(x, field):
+    if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(float(x)):
+        _err(field, "must be a finite number, got %r" % (x,))
+    return float(x)
 
 
 def validate_staged(spec):
@@ -147,16 +152,6 @@ def validate_staged(spec):
             if s["min_duration_s"] > s["max_duration_s"]:
                 _err(f + ".min_duration_s", "must not exceed max_duration_s (%g s), got %r"
                      % (s["max_duration_s"], md))
-        cp = st.get("clear_particles")
-        if cp is not None:
-            g = f + ".clear_particles"
-            if not has_d or not isinstance(cp, dict) or set(cp) != {"wall_bottom_z_m", "clearance_m"}:
-                _err(g, "needs duration_s (the upper bound) and exactly the keys wall_bottom_z_m, clearance_m")
-            trs = st.get("translations") or []
-            if len(trs) != 1 or not float(np.asarray(trs[0]["velocity"], float).reshape(3)[2]) > 0:
-                _err(g, "needs exactly one translation moving up (velocity z > 0)")
-            s["clear_particles"] = {"wall_bottom_z_m": float(cp["wall_bottom_z_m"]),
-                                    "clearance_m": _pos_num(cp["clearance_m"], g + ".clearance_m", allow_zero=True)}
         for j, tr in enumerate(st.get("translations") or []):
             g = "%s.translations[%d]" % (f, j)
             if not has_d:
@@ -175,6 +170,16 @@ def validate_staged(spec):
                                   "one stage" % (w, out["wall_labels"][w], moved[int(w)]))
             moved[int(w)] = name
             s["translations"].append({"wall": int(w), "velocity": v})
+        cp = st.get("clear_particles")
+        if cp is not None:  # checked after the translations, which it relies on
+            g = f + ".clear_particles"
+            if not has_d or not isinstance(cp, dict) or set(cp) != {"wall_bottom_z_m", "clearance_m"}:
+                _err(g, "needs duration_s (the upper bound) and exactly the keys wall_bottom_z_m, clearance_m")
+            trs = s["translations"]
+            if len(trs) != 1 or not trs[0]["velocity"][2] > 0:
+                _err(g, "needs exactly one translation moving up (velocity z > 0)")
+            s["clear_particles"] = {"wall_bottom_z_m": _finite_num(cp["wall_bottom_z_m"], g + ".wall_bottom_z_m"),
+                                    "clearance_m": _pos_num(cp["clearance_m"], g + ".clearance_m", allow_zero=True)}
         norm.append(s)
     out["stages"] = norm
     return out
@@ -241,7 +246,6 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
                     next_snap[0] += snap_every
 
     masses = np.asarray(scene.masses)
-    inertia = 0.4 * masses * np.asarray(scene.radii) ** 2   # solid spheres
     z_min = spec["kinetic_energy_z_min"]
 
     def kinetic():

@@ -6,8 +6,8 @@ The scene is built by yade_runner.build_scene (same materials, MatchMakers, face
 the parity runs).  A stage's wall translation is a TranslationEngine on the wall's facets,
 placed before NewtonIntegrator (which moves the non-dynamic facets with their velocity); at
 the end of the stage the engine is removed and the facets' velocities are set to zero.  The
-kinetic energy is sum(0.5 m v^2 + 0.5 I w^2) over the spheres (leapfrog mid-step velocities,
-as the native engine's check).  The package __init__ (compiled module) is never imported.
+kinetic energy is the translational sum(0.5 m v^2) over the spheres above kinetic_energy_z_min
+(leapfrog mid-step velocities, as the native engine's check; staged.py says why not rotation).  The package __init__ (compiled module) is never imported.
 """
 import importlib.util
 import json
