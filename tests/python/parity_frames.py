@@ -35,3 +35,18 @@ def rms_error(y, o, sphere, comp, window):
 def rel(a, b):
     a, b = np.asarray(a, float), np.asarray(b, float)
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def cached_run_yade(cache, desc, key, timeout):
+    """yade_runner.run_yade once per key of `cache` (one dict per test module); skip (not fail) if
+    YADE is installed but does not import."""
+    import pytest
+    from yadeext import yade_runner
+    if key not in cache:
+        try:
+            cache[key] = yade_runner.run_yade(desc, threads=1, timeout=timeout)
+        except RuntimeError as e:
+            if "ModuleNotFoundError" in str(e) or "ImportError" in str(e):
+                pytest.skip("YADE is installed but does not import: %s" % str(e)[-300:])
+            raise
+    return cache[key]

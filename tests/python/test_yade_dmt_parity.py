@@ -48,7 +48,7 @@ import threading
 
 import numpy as np
 
-from parity_frames import body_force, contact_frames, history, rel, rms_error  # noqa: F401  (shared helpers)
+from parity_frames import body_force, cached_run_yade, contact_frames, history, rel, rms_error  # noqa: F401  (shared helpers)
 import pytest
 
 from yadeext import parity_scenes as ps
@@ -66,15 +66,8 @@ _cache = {}
 
 
 def run_yade(desc, key, timeout=900):
-    """run_yade once per key for the whole module; skip (not fail) if yade cannot import."""
-    if key not in _cache:
-        try:
-            _cache[key] = yade_runner.run_yade(desc, threads=1, timeout=timeout)
-        except RuntimeError as e:
-            if "ModuleNotFoundError" in str(e) or "ImportError" in str(e):
-                pytest.skip("YADE is installed but does not import: %s" % str(e)[-300:])
-            raise
-    return _cache[key]
+    """run_yade once per key for the whole module (parity_frames.cached_run_yade)."""
+    return cached_run_yade(_cache, desc, key, timeout)
 
 
 def run_both(desc, key, timeout=900):

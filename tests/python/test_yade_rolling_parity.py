@@ -48,7 +48,7 @@ import numpy as np
 import pytest
 
 import yadeext as ye
-from parity_frames import contact_frames
+from parity_frames import cached_run_yade, contact_frames
 from yadeext import parity_scenes as ps
 from yadeext import scene_description as sd
 from yadeext import yade_runner
@@ -121,15 +121,8 @@ _cache = {}
 
 
 def run_yade(desc, key, timeout=600):
-    """run_yade once per key for the whole module; skip (not fail) if yade cannot import."""
-    if key not in _cache:
-        try:
-            _cache[key] = yade_runner.run_yade(desc, threads=1, timeout=timeout)
-        except RuntimeError as e:
-            if "ModuleNotFoundError" in str(e) or "ImportError" in str(e):
-                pytest.skip("YADE is installed but does not import: %s" % str(e)[-300:])
-            raise
-    return _cache[key]
+    """run_yade once per key for the whole module (parity_frames.cached_run_yade)."""
+    return cached_run_yade(_cache, desc, key, timeout)
 
 
 def moment_history(res, sphere):

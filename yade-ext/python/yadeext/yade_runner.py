@@ -457,12 +457,16 @@ def main(argv=None):
     except ValueError as e:
         sys.stderr.write("ValueError: %s\n" % e)
         return 2
-    res = run_in_yade(desc, a.threads)
-    tmp = a.out + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(res, f)
-    os.replace(tmp, a.out)
+    write_json_atomic(a.out, run_in_yade(desc, a.threads))
     return 0
+
+
+def write_json_atomic(path, obj):
+    """The YADE-side scripts' output: JSON written to path.tmp, then renamed over path."""
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(obj, f)
+    os.replace(tmp, path)
 
 
 if __name__ == "__main__":

@@ -190,10 +190,7 @@ def main(argv=None):
     except _Blowup as e:
         sys.stderr.write("PhysicsError: %s\n" % e)
         return 4
-    tmp = a.out + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(res, f)
-    os.replace(tmp, a.out)
+    yr.write_json_atomic(a.out, res)
     return 0
 
 
