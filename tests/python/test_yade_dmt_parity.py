@@ -307,7 +307,8 @@ def test_adhesion_block_validation():
            ({"model": "dmt", "surface_energy": float("nan")}, "surface_energy"),
            ({"model": "dmt", "surface_energy": 1.0, "w": 2.0}, "unknown key"),
            ({"model": "none", "surface_energy": 1.0}, "unknown key"),
-           ({"model": "constant", "surface_energy": 1.0}, "model"),
+           ({"model": "constant", "surface_energy": 1.0}, "unknown key"),  # constant: d_a + fraction
+           ({"model": "rocky", "surface_energy": 1.0}, "model.*must be one of"),
            ({"surface_energy": 1.0}, "model"),
            ("dmt", "must be a dict")]
     for blk, msg in bad:

@@ -19,7 +19,15 @@ What is built
   ``set_interaction(adhesion_model="dmt", surface_energy=gamma,
   surface_energy_convention="per_surface")`` (w = 2 gamma, F_ad = 4 pi R* gamma, as YADE's
   gamma); {"model": "jkr", ...} likewise (adhesion_model="jkr", break under displacement
-  control; parity=None only, YADE has no JKR).  rolling_model "yade" becomes
+  control; parity=None only, YADE has no JKR).  The Rocky-style adhesive-distance blocks
+  {"model": "constant", "adhesive_distance": d_a, "force_fraction": f} and {"model":
+  "linear", "adhesive_distance": d_a, "stiffness_fraction": f} become
+  ``set_interaction(adhesion_model="constant", adhesive_distance=d_a,
+  adhesive_force_fraction=f)`` (F = f x the smaller sphere's weight, the sphere's own
+  against a wall, while the gap is below d_a) and ``set_interaction(adhesion_model=
+  "linear", adhesive_distance=d_a, adhesive_stiffness_fraction=f)``; parity=None only
+  (YADE has no adhesive-distance law), with the adhesive pairs' damping as for DMT/JKR
+  below.  rolling_model "yade" becomes
   ``set_interaction(rolling_model="yade", rolling_friction=eta, rolling_stiffness=k_r)``
   (YADE's moment law; also with parity="yade", where every pair that can meet must carry
   the same (k_r, eta), as YADE's single krot/eta).  The engine refuses damping "edem" with adhesion: with parity=None and
@@ -49,7 +57,8 @@ What is built
 
 Unsupported (raise UnsupportedPhysicsError, a ValueError): any flat adhesion key other than
 adhesion_model "none" (not mapped; use the "adhesion" block).  With parity="yade" also what
-YADE's runner refuses (friction_dynamic != friction_static, rolling_model "A"/"C", DMT on
+YADE's runner refuses (friction_dynamic != friction_static, rolling_model "A"/"C", the JKR,
+constant and linear adhesion blocks, DMT on
 only some pairs or with per-pair surface energies, rolling "yade" on only some pairs or with
 per-pair (k_r, eta)), since the parity scene must be the one
 YADE runs; without parity these run natively (model C with the description's rolling_damping, default 0).
@@ -132,8 +141,10 @@ def _check_native_supported(desc, parity):
             if k in it and not (k == "adhesion_model" and it[k] == "none"):
                 raise UnsupportedPhysicsError(
                     "interactions[%d] %s: flat adhesion key %r=%r is not mapped by the "
-                    "native runner; give DMT as the block \"adhesion\": {\"model\": "
-                    "\"dmt\", \"surface_energy\": gamma}" % (i, it["materials"], k, it[k]))
+                    "native runner; give the adhesion as the block \"adhesion\": "
+                    "{\"model\": \"dmt\"|\"jkr\", \"surface_energy\": gamma} or {\"model\": "
+                    "\"constant\"|\"linear\", \"adhesive_distance\": d_a, \"force_fraction\""
+                    "|\"stiffness_fraction\": f}" % (i, it["materials"], k, it[k]))
     if parity == "yade":
         try:
             check_supported(desc)
@@ -184,6 +195,11 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
         if adh["model"] in ("dmt", "jkr"):
             kw = dict(adhesion_model=adh["model"], surface_energy=adh["surface_energy"],
                       surface_energy_convention="per_surface")
+            dm = adhesive_damping
+        elif adh["model"] in ("constant", "linear"):
+            key, engine_key = sd.ADHESION_FRACTION_KEYS[adh["model"]]
+            kw = {"adhesion_model": adh["model"], "adhesive_distance": adh["adhesive_distance"],
+                  engine_key: adh[key]}
             dm = adhesive_damping
         if it["rolling_model"] == "yade":
             kw["rolling_stiffness"] = it["rolling_stiffness"]

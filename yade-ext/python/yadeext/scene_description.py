@@ -37,17 +37,36 @@ Conventions (SI units throughout):
   * Adhesion: the optional interaction keys listed in ADHESION_KEYS are part of the
     neutral format (for engines that have adhesion); "adhesion_model" is one of
     ADHESION_MODELS.  Neither runner maps these flat keys (both raise
-    UnsupportedPhysicsError for anything but adhesion_model "none").
-  * Adhesion block (mapped by both runners): an interaction may carry
+    UnsupportedPhysicsError for anything but adhesion_model "none"); every model is given
+    through the adhesion block below.
+  * Adhesion block: an interaction may carry one of
         "adhesion": {"model": "dmt", "surface_energy": gamma}
-    model is one of ADHESION_BLOCK_MODELS ("none", "dmt", "jkr"); "dmt" and "jkr" need
+        "adhesion": {"model": "jkr", "surface_energy": gamma}
+        "adhesion": {"model": "constant", "adhesive_distance": d_a, "force_fraction": f}
+        "adhesion": {"model": "linear", "adhesive_distance": d_a, "stiffness_fraction": f}
+    model is one of ADHESION_BLOCK_MODELS ("none", "dmt", "jkr", "constant", "linear"); each
+    model takes exactly the keys shown (all required).  "dmt" and "jkr" need
     surface_energy gamma > 0 [J/m^2], the energy of ONE free surface (work of adhesion
     w = 2 gamma; YADE's Ip2_FrictMat_FrictMat_MindlinPhys.gamma, EDEM's and LAMMPS's
     convention), so the DMT pull-off force is F_ad = 4 pi R* gamma = 2 pi R* w (JKR:
-    1.5 pi w R* = 3 pi gamma R*).  YADE runs "dmt" only (it has no JKR).  {"model":
+    1.5 pi w R* = 3 pi gamma R*).  "constant" and "linear" are the Rocky-style
+    adhesive-distance models (docs/models.md): the attraction acts while the surface gap
+    g = -delta is below adhesive_distance d_a in (0, 1] m, touching or not.  "constant":
+    F = force_fraction x m_ref |g_vec| (m_ref the smaller mass of the two spheres, the
+    sphere's own mass against a wall; |g_vec| the scene's gravity, 9.81 m/s^2 if zero),
+    force_fraction in [0, 1e3].  "linear": F = k_c (d_a - g) across the gap and k_c d_a
+    in contact, k_c = stiffness_fraction x (4/3) E* sqrt(R* d_a) (the Hertz secant
+    stiffness at an overlap of d_a), stiffness_fraction in [0, 1e3].  These are the engine's
+    set_interaction(adhesion_model=..., adhesive_distance=..., adhesive_force_fraction /
+    adhesive_stiffness_fraction=...).  The native runner maps every model (JKR and the
+    adhesive-distance models only with parity=None); YADE runs "dmt" only (it has no JKR
+    and no adhesive-distance law: yade_runner raises UnsupportedPhysicsError).  {"model":
     "none"} is the same as no block.  The block and the flat keys (other than
     adhesion_model "none") are mutually exclusive.  Normalised output always has the
-    block: {"model": "none"} or {"model": ..., "surface_energy": float}.
+    block, with its keys as floats: {"model": "none"}, {"model": "dmt"|"jkr",
+    "surface_energy": float}, {"model": "constant", "adhesive_distance": float,
+    "force_fraction": float} or {"model": "linear", "adhesive_distance": float,
+    "stiffness_fraction": float}.
   * Every pair of materials that can meet (sphere-sphere, sphere-wall) needs exactly
     one "interactions" entry (order of the two names is irrelevant).
   * A plane wall is a finite square of half-width half_size centred on "point",
@@ -67,7 +86,7 @@ import numbers
 
 __all__ = ["validate", "load", "loads", "dump", "dumps", "material_pairs_needed",
            "interaction_for", "ADHESION_KEYS", "ADHESION_MODELS", "ADHESION_BLOCK_MODELS",
-           "ROLLING_MODELS", "adhesion_of"]
+           "ADHESION_FRACTION_KEYS", "ROLLING_MODELS", "adhesion_of"]
 
 ROLLING_MODELS = ("none", "A", "C", "yade")
 ADHESION_MODELS = ("none", "constant", "linear", "jkr", "dmt")
@@ -75,9 +94,14 @@ ADHESION_MODELS = ("none", "constant", "linear", "jkr", "dmt")
 ADHESION_KEYS = ("adhesion_model", "surface_energy", "adhesive_distance",
                  "adhesive_fraction", "cohesion_energy_density")
 # models of the per-interaction "adhesion" block, and the keys each one takes
-ADHESION_BLOCK_MODELS = ("none", "dmt", "jkr")
+ADHESION_BLOCK_MODELS = ("none", "dmt", "jkr", "constant", "linear")
 _ADHESION_BLOCK_KEYS = {"none": {"model"}, "dmt": {"model", "surface_energy"},
-                        "jkr": {"model", "surface_energy"}}
+                        "jkr": {"model", "surface_energy"},
+                        "constant": {"model", "adhesive_distance", "force_fraction"},
+                        "linear": {"model", "adhesive_distance", "stiffness_fraction"}}
+# the adhesive-distance models' fraction key (the engine's set_interaction keyword)
+ADHESION_FRACTION_KEYS = {"constant": ("force_fraction", "adhesive_force_fraction"),
+                          "linear": ("stiffness_fraction", "adhesive_stiffness_fraction")}
 
 _TOP_KEYS = {"gravity", "dt", "materials", "interactions", "spheres", "walls", "run",
              "name", "meta"}
@@ -400,14 +424,23 @@ def _adhesion_block(a, field):
              % (a,))
     model = a.get("model")
     if model not in ADHESION_BLOCK_MODELS:
-        _err(field + ".model", "must be one of %s, got %r (the flat adhesion_* keys name "
-             "the other models)" % (list(ADHESION_BLOCK_MODELS), model))
+        _err(field + ".model", "must be one of %s, got %r" % (list(ADHESION_BLOCK_MODELS), model))
     _check_keys(a, _ADHESION_BLOCK_KEYS[model], field)
     if model == "none":
         return {"model": "none"}
-    gamma = _num(_require(a, "surface_energy", field), field + ".surface_energy", lo=0.0,
-                 lo_open=True, rng="(0, +inf) J/m^2, per surface (w = 2 gamma)")
-    return {"model": model, "surface_energy": gamma}
+    if model in ("dmt", "jkr"):
+        gamma = _num(_require(a, "surface_energy", field), field + ".surface_energy", lo=0.0,
+                     lo_open=True, rng="(0, +inf) J/m^2, per surface (w = 2 gamma)")
+        return {"model": model, "surface_energy": gamma}
+    dist = _num(_require(a, "adhesive_distance", field), field + ".adhesive_distance", lo=0.0,
+                lo_open=True, hi=1.0, rng="(0, 1] m (the surface gap below which the "
+                "attraction acts)")
+    key = ADHESION_FRACTION_KEYS[model][0]
+    frac = _num(_require(a, key, field), field + "." + key, lo=0.0, hi=1e3,
+                rng="[0, 1e3] (%s)" % ("x the particle's weight" if model == "constant" else
+                                        "x the Hertz secant stiffness at an overlap of "
+                                        "adhesive_distance"))
+    return {"model": model, "adhesive_distance": dist, key: frac}
 
 
 def adhesion_of(it):

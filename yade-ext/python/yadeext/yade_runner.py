@@ -53,7 +53,8 @@ What is built (YADE 2023.02a):
 
 Physics YADE lacks raises UnsupportedPhysicsError (never a substitute):
 friction_dynamic != friction_static, rolling_model "A" or "C", any flat adhesion key
-(except adhesion_model "none"; YADE has no JKR and no adhesive-distance model), DMT
+(except adhesion_model "none"; YADE has no JKR and no adhesive-distance model), the
+adhesion blocks "jkr", "constant" and "linear" (no JKR, no adhesive-distance law), DMT
 on only some of the pairs that can meet or with different surface energies per pair, and
 rolling "yade" on only some of those pairs or with different (k_r, eta) per pair.
 
@@ -155,6 +156,14 @@ def check_supported(desc):
                     "Mindlin has only DMT via includeAdhesion/gamma and no JKR; give DMT as "
                     "the block \"adhesion\": {\"model\": \"dmt\", \"surface_energy\": "
                     "gamma})" % (f, k, it[k]))
+        blk = it.get("adhesion") or {"model": "none"}
+        if blk.get("model") in ("constant", "linear"):
+            raise UnsupportedPhysicsError(
+                "%s: adhesion model %r (adhesive distance %r m) is not available in YADE: YADE has "
+                "no adhesive-distance law (Rocky-style constant/linear attraction across a gap; "
+                "its Mindlin law has only DMT via includeAdhesion/gamma); run it with the native "
+                "runner (native_runner.run_native(desc, parity=None))"
+                % (f, blk["model"], blk.get("adhesive_distance")))
     yade_dmt_gamma(desc)
     yade_rolling(desc)
 
@@ -210,7 +219,7 @@ def yade_dmt_gamma(desc):
     if blk["model"] != "dmt":
         raise UnsupportedPhysicsError(
             "adhesion model %r is not available in YADE's Mindlin law (only DMT via "
-            "includeAdhesion/gamma; YADE has no JKR)" % blk["model"])
+            "includeAdhesion/gamma; YADE has no JKR and no adhesive-distance law)" % blk["model"])
     return float(blk["surface_energy"])
 
 
