@@ -14,6 +14,7 @@ APT_PACKAGES=(
   python3-meshio python3-vtk9
   libcgal-dev
   yade python3-yade
+  python3-distributed python3-dask python3-sklearn python3-pandas
 )
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
