@@ -1,4 +1,8 @@
-"""Command line: ``yadeext run <test.toml> [--engine native|yade] [--out DIR] [--threads N]``.
+"""Command line.
+
+``yadeext run <test.toml> [--engine native|yade] [--out DIR] [--threads N]``
+``yadeext calibrate <study.toml> [--out DIR] [--scheduler ADDR] [--workers N] [--quick] [--data CSV]``
+``yadeext loop <study.toml> --data <measurements.csv> [--out DIR] [--scheduler ADDR] [--workers N] [--quick]``
 
 Runs one repose test (yadeext.repose) and writes result.json, the VTK series and the heap-profile
 PNG into DIR (default out/<test name>_<engine>).  Exit codes: 0 done, 2 bad input (file, field
@@ -49,6 +53,57 @@ def _cmd_run(a):
     return 0
 
 
+def _common(a):
+    if a.workers is not None and a.workers < 1:
+        raise ValueError("--workers must be >= 1, got %d" % a.workers)
+    if a.scheduler is not None and not (a.scheduler == "serial" or "://" in a.scheduler):
+        raise ValueError("--scheduler must be a Dask scheduler address such as tcp://host:8786 "
+                         "(or 'serial' to run in this process), got %r" % a.scheduler)
+
+
+def _cmd_calibrate(a):
+    from . import calibration
+    try:
+        _common(a)
+        study = calibration.load_study(a.study, quick=a.quick)
+        out = a.out or os.path.join("out", study["name"] + ("_quick" if a.quick else ""))
+        res = calibration.calibrate(study, out, scheduler=a.scheduler, n_workers=a.workers,
+                                    data_path=a.data)
+    except ValueError as e:
+        sys.stderr.write("yadeext calibrate: %s\n" % e)
+        return 2
+    except RuntimeError as e:
+        sys.stderr.write("yadeext calibrate: %s\n" % e)
+        return 6
+    print(calibration.parameter_table(res))
+    print("study folder: %s (report.md, calibration.json, runs.csv, plots)" % out)
+    return 0
+
+
+def _cmd_loop(a):
+    from . import calibration, loop
+    try:
+        _common(a)
+        study = calibration.load_study(a.study, quick=a.quick)
+        out = a.out or os.path.join("out", study["name"] + "_loop")
+        res = loop.run_loop(study, a.data, out, scheduler=a.scheduler, n_workers=a.workers)
+    except ValueError as e:
+        sys.stderr.write("yadeext loop: %s\n" % e)
+        return 2
+    except RuntimeError as e:
+        sys.stderr.write("yadeext loop: %s\n" % e)
+        return 6
+    flagged = ", ".join(f["condition"] for f in res["flagged_conditions"]) or "none"
+    eff = res["added_effect"]["name"] if res["added_effect"] else "none"
+    print("flagged conditions: %s; added effect: %s" % (flagged, eff))
+    print("RMSE %s -> %s, max error %s -> %s, held-out RMSE %s -> %s" % tuple(
+        "%.3g" % v if v is not None else "n/a" for v in (res["rmse_before"], res["rmse_after"],
+                                                          res["max_error_before"], res["max_error_after"],
+                                                          res["heldout_rmse_before"], res["heldout_rmse_after"])))
+    print("loop folder: %s (loop.json, report.md, plots)" % out)
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="yadeext", description="yade-ext command line")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -60,7 +115,23 @@ def main(argv=None):
     r.add_argument("--threads", type=int, default=None, help="threads (>= 1; default: the test file's)")
     r.add_argument("--quiet", action="store_true", help="no progress line")
     r.add_argument("--no-vtk", action="store_true", help="skip the VTK series")
+    for name, helptext in (("calibrate", "fit contact parameters to measured data (a study file)"),
+                           ("loop", "calibrate, find the residual's pattern, add the missing effect, recalibrate")):
+        c = sub.add_parser(name, help=helptext)
+        c.add_argument("study", help="study file (TOML), e.g. studies/calibration/hematite_friable/study.toml")
+        c.add_argument("--data", required=(name == "loop"), default=None,
+                       help="measurements CSV (docs/measurements.md)" + ("" if name == "loop" else
+                                                                          "; default: the study's"))
+        c.add_argument("--out", default=None, help="study folder (default out/<study name>)")
+        c.add_argument("--scheduler", default=None,
+                       help="Dask scheduler address (default: a LocalCluster on this machine)")
+        c.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: CPU count)")
+        c.add_argument("--quick", action="store_true", help="the study's [quick] settings (a short run)")
     a = ap.parse_args(argv)
+    if a.command == "calibrate":
+        return _cmd_calibrate(a)
+    if a.command == "loop":
+        return _cmd_loop(a)
     if a.command == "run":
         if a.threads is not None and a.threads < 1:
             ap.error("--threads must be >= 1, got %d" % a.threads)

@@ -57,7 +57,8 @@ _SECTIONS = {
     "test": {"name", "kind", "description"},
     "materials": {"particle", "wall", "parameter_set", "dynamic_column_as"},
     "interaction": {"particle_particle", "particle_wall"},
-    "particles": {"fines", "fines_diameter_m", "min_diameter_m", "seed", "fill_solid_fraction"},
+    "particles": {"fines", "fines_diameter_m", "min_diameter_m", "seed", "fill_solid_fraction",
+                  "size_scale"},
     "rig": None,  # checked by rigs.rig_parameters
     "run": {"engine", "threads", "time_step_safety", "native_damping_model", "settle_energy_ratio",
             "max_fill_s", "max_settle_s", "snapshot_every_s", "native_parity", "max_overlap_fraction",
@@ -65,7 +66,7 @@ _SECTIONS = {
     "measure": {"sectors", "strips", "band", "bin_width_dmean"},
 }
 _INTERACTION_KEYS = {"restitution", "friction_static", "friction_dynamic", "rolling_model",
-                     "rolling_friction", "rolling_damping", "rolling_stiffness"}
+                     "rolling_friction", "rolling_damping", "rolling_stiffness", "adhesion"}
 _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  "native_damping_model": "edem", "settle_energy_ratio": 1e-4, "max_fill_s": 4.0,
                  "max_settle_s": 6.0, "snapshot_every_s": 0.5, "native_parity": None,
@@ -78,7 +79,7 @@ _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  # (yadeext/timestep.py); the margin covers several contacts on one sphere
                  "damping_stability_margin": 0.7, "damping_reference_overlap": 0.05}
 _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter_m": None,
-                      "seed": 1, "fill_solid_fraction": 0.58}
+                      "seed": 1, "fill_solid_fraction": 0.58, "size_scale": 1.0}
 _MEASURE_DEFAULTS = {"sectors": 8, "strips": 4, "band": [0.25, 0.75], "bin_width_dmean": 1.0}
 
 
@@ -151,6 +152,9 @@ def check_test(raw, path="<test>"):
     p["seed"] = _num(path, "particles.seed", p["seed"], 0, 2 ** 32 - 1, integer=True)
     p["fill_solid_fraction"] = _num(path, "particles.fill_solid_fraction", p["fill_solid_fraction"],
                                     0.3, 0.74)
+    # every size of the card's distribution times this factor (a size condition of a calibration:
+    # the rig, given in d_max, scales with it)
+    p["size_scale"] = _num(path, "particles.size_scale", p["size_scale"], 0.01, 100.0)
     for k in ("fines_diameter_m", "min_diameter_m"):
         if p[k] is not None:
             p[k] = _num(path, "particles." + k, p[k], 1e-6, 10.0)
@@ -217,7 +221,11 @@ def _interaction(path, pair_card, set_name, reading, overrides, a, b, where):
             "%s: interaction.%s: the reading %r gives rolling_friction %r but no rolling_model; set "
             "interaction.%s.rolling_model ('A', 'C' or 'yade')" % (path, where, reading,
                                                                   it["rolling_friction"], where))
-    if prm.get("adhesive_distance_m"):
+    if it.get("adhesion", {"model": "none"}).get("model", "none") != "none":
+        source["adhesion_note"] = (
+            "adhesion ON as set in the test file: %r (the seed gives no adhesion model, force fraction or "
+            "surface energy, docs/seed_data.md conflict 7)" % (it["adhesion"],))
+    elif prm.get("adhesive_distance_m"):
         source["adhesion_note"] = (
             "the seed gives an adhesive distance (%g m) but no adhesion model, force fraction or "
             "surface energy (docs/seed_data.md conflict 7): adhesion is OFF in this test"
@@ -270,8 +278,9 @@ def build_test(test, engine=None):
         except ValueError as e:
             msg = str(e).replace("field 'interactions[0]", "field 'interaction.%s" % where)
             raise TestFileError("%s: %s" % (path, msg)) from None
-    dist = psd_mod.SizeDistribution(part.psd["sizes_m"], part.psd["passing_fraction"], name=part.name)
     pa = test["particles"]
+    dist = psd_mod.SizeDistribution([pa["size_scale"] * d for d in part.psd["sizes_m"]],
+                                    part.psd["passing_fraction"], name=part.name)
     d_max = dist.d_max_m
     try:
         rig = rigs.build_rig(test["test"]["kind"], d_max, wall.name, test["rig"],
@@ -315,13 +324,18 @@ def build_test(test, engine=None):
     # with a low restitution: dt is the smaller of the two
     damping_model = "yade" if (engine == "yade" or run["native_parity"] == "yade") else run["native_damping_model"]
     r_min = float(radii.min())
+
+    def pair_damping(it):
+        # the native engine gives an adhesive pair the "exact" dashpot (it refuses "edem" there)
+        adhesive = it.get("adhesion", {"model": "none"}).get("model", "none") != "none"
+        return "exact" if adhesive and damping_model == "edem" else damping_model
     dt_damp = {
         "particle_particle": timestep.damping_time_step_limit(
             r_min, part.density_kg_m3, part.young_modulus_Pa, part.poisson_ratio, pp["restitution"],
-            damping_model, overlap_fraction=run["damping_reference_overlap"]),
+            pair_damping(pp), overlap_fraction=run["damping_reference_overlap"]),
         "particle_wall": timestep.damping_time_step_limit(
             r_min, part.density_kg_m3, part.young_modulus_Pa, part.poisson_ratio, pw["restitution"],
-            damping_model, E2=wall.young_modulus_Pa, nu2=wall.poisson_ratio, wall=True,
+            pair_damping(pw), E2=wall.young_modulus_Pa, nu2=wall.poisson_ratio, wall=True,
             overlap_fraction=run["damping_reference_overlap"])}
     dt_rayleigh = run["time_step_safety"] * t_r
     dt_damping = run["damping_stability_margin"] * min(dt_damp.values())
@@ -487,8 +501,11 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
     t0 = time.perf_counter()
     try:
         if engine == "native":
+            # "edem" is the runner's default (None): then adhesive pairs get "exact", which the
+            # engine requires with adhesion; an explicit other model applies to every pair
+            dm = run["native_damping_model"]
             res = staged.run_staged_native(spec, parity=run["native_parity"],
-                                           damping_model=None if run["native_parity"] else run["native_damping_model"],
+                                           damping_model=None if (run["native_parity"] or dm == "edem") else dm,
                                            threads=run["threads"], progress=progress)
         else:
             res = staged.run_staged_yade(spec, threads=run["threads"], progress=progress)
