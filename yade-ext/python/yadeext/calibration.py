@@ -274,7 +274,7 @@ class Model:
 _STUDY_SECTIONS = {"study", "tests", "parameters", "conditions", "calibration", "fixed", "quick", "loop"}
 _CALIBRATION_DEFAULTS = {"design": "sobol", "initial_runs": 8, "max_runs": 32, "batch_size": 2,
                          "criterion_relative": 0.05, "seed": 1, "noise_floor": 0.5,
-                         "candidates": 2048, "posterior_samples": 8192}
+                         "candidates": 2048, "posterior_samples": 8192, "ei_tolerance": 0.01}
 
 
 def load_study(path, quick=False):
@@ -421,6 +421,7 @@ def check_study(raw, path="<study>", quick=False):
     cal["noise_floor"] = _num(path, "calibration.noise_floor", cal["noise_floor"], 1e-6, 1e6)
     cal["candidates"] = _num(path, "calibration.candidates", cal["candidates"], 64, 1 << 20, True)
     cal["posterior_samples"] = _num(path, "calibration.posterior_samples", cal["posterior_samples"], 256, 1 << 22, True)
+    cal["ei_tolerance"] = _num(path, "calibration.ei_tolerance", cal["ei_tolerance"], 0.0, 1e6)
     study = {"_path": os.path.abspath(path), "name": st["name"], "description": st.get("description", ""),
              "data": data_path, "select": select, "tests": checked_tests, "calibration": cal,
              "conditions": conditions, "model": Model(params, (), fixed), "raw": raw}
@@ -894,7 +895,14 @@ class Calibrator:
                 break
             self.fit()
             batch = min(self.cal["batch_size"], room)
-            units = self.journal.next("proposal", lambda: self.propose(it, batch)[0])
+            prop = self.journal.next("proposal+ei", lambda: list(self.propose(it, batch)))
+            units, ei = prop
+            if ei < self.cal["ei_tolerance"] and it > 1:
+                # the surrogates expect no set to improve the joint NLL by more than the tolerance:
+                # more runs would refine noise, not the fit (the first proposal round always runs)
+                stop = "converged"
+                self.log("expected improvement %.3g < ei_tolerance %g: converged" % (ei, self.cal["ei_tolerance"]))
+                break
             self.evaluate(units, "optimise")
             it += 1
         self.fit()
@@ -1033,10 +1041,10 @@ class Calibrator:
     def sobol_indices(self):
         """First-order and total Sobol indices of each group's prediction on its surrogate (SALib)."""
         from SALib.analyze import sobol as sobol_analyze
-        from SALib.sample import saltelli
+        from SALib.sample import sobol as sobol_sample
         names = self.model.names
         problem = {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0]] * len(names)}
-        U = saltelli.sample(problem, 256, calc_second_order=False, seed=self.cal["seed"])
+        U = sobol_sample.sample(problem, 256, calc_second_order=False)  # a deterministic Sobol sequence
         thetas = [self.model.theta(u) for u in U]
         mu, _ = self.predict_rows(thetas)
         out = {}

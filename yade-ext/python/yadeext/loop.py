@@ -6,8 +6,8 @@
        with a permutation test (exact for n! <= 50 000) and leave-one-out cross-validation of the
        explaining model against the mean (so a pattern that only overfits is not flagged);
     4. map each flagged condition to candidate effects from EFFECT_CATALOG (docs/loop.md):
-       moisture -> cohesion growing with moisture, particle size / scale -> rolling resistance
-       growing with size, wall material -> wall friction per wall, lift speed -> damping, test type
+       moisture -> capillary cohesion growing with moisture, particle size / scale -> rolling
+       resistance changing with size, wall material -> wall friction per wall, lift speed -> damping, test type
        -> cohesion the declared model lacks (acts on every test, differently);
     5. add the best candidate as a parametrised effect (e.g. surface energy linear in moisture),
        re-calibrate, and keep it only if it lowers the simulated error;
@@ -44,17 +44,27 @@ G = 9.81
 # depends on the condition (calibration.Effect); ``sets``/``fixed``: test-file paths; ``range``:
 # a rule for the parameter's range (docs/loop.md says why each).
 EFFECT_CATALOG = [
+    {"name": "cohesion_capillary_moisture",
+     "physics": "capillary cohesion growing with moisture: liquid bridges pull with a force that hardly "
+                "depends on the gap until they break, modelled as Rocky's constant adhesive-distance "
+                "force (fraction x particle weight while the gap is below the adhesive distance)",
+     "match": [r"moist", r"humid", r"water", r"wet", r"saturation"], "kinds": ["numeric"],
+     "form": "linear", "sets": ["interaction.particle_particle.adhesion.force_fraction"],
+     "fixed": {"interaction.particle_particle.adhesion.model": "constant",
+               "interaction.particle_particle.adhesion.adhesive_distance": "adhesive_distance_from_card"},
+     "range": [0.0, 3.0], "unit": "- (of the particle weight)"},
     {"name": "cohesion_jkr_moisture",
-     "physics": "cohesion (capillary bridges, modelled as JKR adhesion) growing with moisture",
+     "physics": "cohesion growing with moisture as JKR adhesion (short range: at lump sizes it changes "
+                "the angle far less than the capillary model, docs/loop.md)",
      "match": [r"moist", r"humid", r"water", r"wet", r"saturation"], "kinds": ["numeric"],
      "form": "linear", "sets": ["interaction.particle_particle.adhesion.surface_energy"],
      "fixed": {"interaction.particle_particle.adhesion.model": "jkr"},
-     "range_rule": "bond", "bond_max": 3.0, "unit": "J/m^2 (per surface, w = 2 gamma)"},
+     "range_rule": "bond", "bond_max": 10.0, "unit": "J/m^2 (per surface, w = 2 gamma)"},
     {"name": "rolling_resistance_size",
-     "physics": "rolling resistance (a stand-in for particle shape) growing with particle size",
+     "physics": "rolling resistance (a stand-in for particle shape) changing with particle size",
      "match": [r"size", r"d50", r"diameter", r"d_?max", r"scale", r"lump", r"top_?size"],
      "kinds": ["numeric"], "form": "linear",
-     "sets": ["interaction.particle_particle.rolling_friction"], "range": [0.0, 1.0],
+     "sets": ["interaction.particle_particle.rolling_friction"], "range": [0.0, 1.2],
      "needs": {"interaction.particle_particle.rolling_model": ["A", "C", "yade"]}, "unit": "-"},
     {"name": "wall_friction_by_wall",
      "physics": "particle-wall friction differing by wall material or liner",
@@ -62,24 +72,24 @@ EFFECT_CATALOG = [
      "sets": ["interaction.particle_wall.friction_static", "interaction.particle_wall.friction_dynamic"],
      "range": [0.05, 1.2], "unit": "-"},
     {"name": "damping_speed",
-     "physics": "rate dependence (damping) growing with the test speed",
+     "physics": "rate dependence (damping) changing with the test speed",
      "match": [r"speed", r"rate", r"velocity", r"lift"], "kinds": ["numeric"], "form": "linear",
      "sets": ["interaction.particle_particle.restitution"], "range": [0.05, 0.95], "unit": "-"},
-    {"name": "cohesion_jkr",
-     "physics": "cohesion the declared model lacks (JKR adhesion), acting on every test; tests that "
-                "load the heap differently (static lift vs drained) feel it differently",
-     "match": [r"^test$", r"kind", r"method", r"rig"], "kinds": ["categorical"], "form": "constant",
-     "sets": ["interaction.particle_particle.adhesion.surface_energy"],
-     "fixed": {"interaction.particle_particle.adhesion.model": "jkr"},
-     "range_rule": "bond", "bond_max": 3.0, "unit": "J/m^2 (per surface, w = 2 gamma)"},
     {"name": "cohesion_adhesive_distance",
-     "physics": "cohesion as Rocky's constant adhesive-distance model (force = fraction x weight "
-                "while the gap is below the distance), acting on every test",
+     "physics": "cohesion the declared model lacks, as Rocky's constant adhesive-distance model with "
+                "the pair card's adhesive distance, acting on every test; tests that load the heap "
+                "differently (static lift vs drained) feel it differently",
      "match": [r"^test$", r"kind", r"method", r"rig"], "kinds": ["categorical"], "form": "constant",
      "sets": ["interaction.particle_particle.adhesion.force_fraction"],
      "fixed": {"interaction.particle_particle.adhesion.model": "constant",
                "interaction.particle_particle.adhesion.adhesive_distance": "adhesive_distance_from_card"},
      "range": [0.0, 3.0], "unit": "- (of the particle weight)"},
+    {"name": "cohesion_jkr",
+     "physics": "cohesion the declared model lacks (JKR adhesion), acting on every test",
+     "match": [r"^test$", r"kind", r"method", r"rig"], "kinds": ["categorical"], "form": "constant",
+     "sets": ["interaction.particle_particle.adhesion.surface_energy"],
+     "fixed": {"interaction.particle_particle.adhesion.model": "jkr"},
+     "range_rule": "bond", "bond_max": 10.0, "unit": "J/m^2 (per surface, w = 2 gamma)"},
 ]
 
 _LOOP_DEFAULTS = {"alpha": 0.05, "min_cv_gain": 0.25, "permutations": 20000, "max_candidates": 1,
@@ -248,7 +258,8 @@ def _bond_range(study, test_name, bond_max):
     d50 = dist.d50_m * t["particles"].get("size_scale", 1.0)
     weight = part.density_kg_m3 * math.pi / 6.0 * d50 ** 3 * G
     gamma = bond_max * weight / (1.5 * math.pi * (d50 / 4.0) * 2.0)
-    return [0.0, float(gamma)]
+    # JKR needs gamma > 0; 1e-3 of the top is no cohesion for practical purposes
+    return [1e-3 * float(gamma), float(gamma)]
 
 
 def _card_adhesive_distance(study, test_name):
@@ -337,7 +348,8 @@ def _calibrate(study, data, model, out_dir, executor, data_path, label):
     return res
 
 
-def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress=True, max_effects=1):
+def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress=True, max_effects=1,
+             cache_dir=None):
     """The loop (module docstring); returns the loop.json dict."""
     from .executor import Executor
     settings = _loop_settings(study)
@@ -345,7 +357,7 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
     os.makedirs(out_dir, exist_ok=True)
     log = (lambda s: (__import__("sys").stderr.write("[loop] %s\n" % s))) if progress else (lambda s: None)
     # one run cache for every calibration of the loop: the same simulation is never repeated
-    ex = Executor(os.path.join(out_dir, "runs"), scheduler=scheduler, n_workers=n_workers, progress=progress,
+    ex = Executor(cache_dir or os.path.join(out_dir, "runs"), scheduler=scheduler, n_workers=n_workers, progress=progress,
                   label="loop")
     history = []
     try:

@@ -1,0 +1,199 @@
+"""yadeext.calibration: the study file, the likelihood, effects, and the method on analytic simulators.
+
+The method tests replace the DEM by an analytic "simulation" behind the executor interface (the
+calibration takes any simulation as a callback), so the true optimum and the trade-off are known
+exactly; the DEM runs are exercised by test_loop_synthetic.py.
+"""
+import json
+import math
+import os
+import textwrap
+
+import numpy as np
+import pytest
+
+from yadeext import calibration as cal
+from yadeext import measurements as meas
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+MAIN_STUDY = os.path.join(ROOT, "studies", "calibration", "hematite_friable", "study.toml")
+
+
+class AnalyticExecutor:
+    """Executor stand-in: the 'angle' is a known function of the paths a run receives."""
+
+    def __init__(self, fn):
+        self.fn = fn
+        self.calls = 0
+        self.seen = {}
+
+    def run(self, tests, tags=None):
+        out = []
+        for t in tests:
+            key = json.dumps({k: t[k] for k in ("interaction", "particles", "rig")}, sort_keys=True, default=str)
+            cached = key in self.seen
+            if not cached:
+                self.calls += 1
+                self.seen[key] = self.fn(t)
+            out.append({"status": "ok", "angle_of_repose_deg": self.seen[key], "run_key": str(hash(key)),
+                        "cached": cached, "wall_time_s": 0.0})
+        return out
+
+    def close(self):
+        pass
+
+
+def _write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return str(p)
+
+
+def _study(tmp_path, data_rows, params, extra=""):
+    csv = _write(tmp_path, "data.csv", "id,material,test,quantity,value,uncertainty,min,max,source,moisture_pct\n"
+                 + "\n".join(data_rows) + "\n")
+    test = os.path.join(ROOT, "studies", "repose", "cylinder_lift_hematite_friable_mud.toml")
+    body = """
+    [study]
+    name = "analytic"
+    data = "%s"
+
+    [tests.cylinder_lift]
+    file = "%s"
+
+    %s
+
+    [calibration]
+    initial_runs = 6
+    max_runs = 30
+    batch_size = 2
+    noise_floor = 0.2
+    candidates = 512
+    posterior_samples = 2048
+    %s
+    """ % (csv, test, params, extra)
+    return cal.load_study(_write(tmp_path, "study.toml", body))
+
+
+PARAMS_MU = """
+    [parameters.friction]
+    range = [0.2, 1.2]
+    sets = ["interaction.particle_particle.friction_static", "interaction.particle_particle.friction_dynamic"]
+"""
+PARAMS_MU_MR = PARAMS_MU + """
+    [parameters.rolling_friction]
+    range = [0.0, 1.0]
+    sets = ["interaction.particle_particle.rolling_friction"]
+"""
+
+
+def _angle(t):
+    pp = t["interaction"]["particle_particle"]
+    return 20.0 + 20.0 * pp["friction_static"] + 10.0 * pp.get("rolling_friction", 0.3)
+
+
+def test_recovers_a_value_and_stops_on_the_criterion(tmp_path):
+    # truth mu = 0.7 -> 37 deg (rolling 0.3 from the test file); one value row
+    st = _study(tmp_path, ["r1,hematite_friable,cylinder_lift,angle_of_repose_deg,37.0,0.3,,,lab,10"], PARAMS_MU)
+    ex = AnalyticExecutor(_angle)
+    res = cal.calibrate(st, str(tmp_path / "out"), executor=ex, progress=False)
+    assert res["stop_reason"] == "criterion"
+    assert res["meets_criterion"]
+    assert abs(res["best"]["theta"]["friction"] - 0.7) < 0.05 * 0.7 * 37 / 14  # within the 5 % band on the angle
+    post = res["posterior"]["parameters"]["friction"]
+    assert post["q05"] < 0.7 < post["q95"]
+    for f in ("calibration.json", "runs.csv", "evaluations.csv", "report.md", "parity.png", "proposals.jsonl",
+              "surrogate.pkl", "inputs/study.toml", "inputs/data.csv"):
+        assert os.path.exists(tmp_path / "out" / f), f
+
+
+def test_interval_rows_are_intervals(tmp_path):
+    # any angle in [32.4, 39.6] is perfect: the error is zero inside
+    st = _study(tmp_path, ["r1,hematite_friable,cylinder_lift,angle_of_repose_deg,,,32.4,39.6,seed,10"], PARAMS_MU)
+    res = cal.calibrate(st, str(tmp_path / "out"), executor=AnalyticExecutor(_angle), progress=False)
+    r = res["rows"][0]
+    assert 32.4 <= r["simulated"] <= 39.6 and r["error"] == 0.0
+    # the posterior spans the mu range that maps into the interval, (32.4-23)/20 .. (39.6-23)/20 =
+    # 0.47 .. 0.83 (rolling 0.3 from the test file adds 3 deg), not a point
+    p = res["posterior"]["parameters"]["friction"]
+    assert 0.40 < p["q05"] < 0.55 and 0.75 < p["q95"] < 0.90
+
+
+def test_one_test_cannot_separate_friction_and_rolling(tmp_path):
+    # one angle, two parameters that both raise it: a trade-off the report must name
+    st = _study(tmp_path, ["r1,hematite_friable,cylinder_lift,angle_of_repose_deg,38.0,0.3,,,lab,10"], PARAMS_MU_MR)
+    res = cal.calibrate(st, str(tmp_path / "out"), executor=AnalyticExecutor(_angle), progress=False)
+    ident = res["identifiability"]
+    assert not ident["separable"]
+    assert ident["unidentified_directions"], ident
+    d = ident["unidentified_directions"][0]["direction"]
+    # along the null direction the angle stays put: 20 dmu + 10 dmr = 0 (in unit-box coordinates:
+    # mu spans 1.0, mr 1.0), so the direction has opposite signs
+    assert d["friction"] * d["rolling_friction"] < 0
+    assert any(set(p["parameters"]) == {"friction", "rolling_friction"} and p["correlation"] < 0
+               for p in ident["correlated_pairs"])
+
+
+def test_resume_replays_the_journal_without_new_runs(tmp_path):
+    # 80 deg is out of the simulator's reach (at most 54): the criterion is never met, the budget ends it
+    st = _study(tmp_path, ["r1,hematite_friable,cylinder_lift,angle_of_repose_deg,80.0,0.3,,,lab,10"], PARAMS_MU_MR)
+    ex = AnalyticExecutor(_angle)
+    out = str(tmp_path / "out")
+    first = cal.calibrate(st, out, executor=ex, progress=False)
+    n = len(ex.seen)
+    again = cal.calibrate(st, out, executor=ex, progress=False)
+    assert len(ex.seen) == n  # every run of the second pass was already done (the cache)
+    assert again["best"]["theta"] == first["best"]["theta"]
+    assert first["stop_reason"] == "budget" and first["runs"] <= 30
+
+
+def test_linear_effect_ends_and_slope():
+    e = cal.Effect("f", "moisture_pct", "linear", 0.0, 3.0, ["interaction.particle_particle.adhesion.force_fraction"])
+    rows = [meas.Measurement(id="a%d" % i, row=i + 2, material="m", test="t", quantity="angle_of_repose_deg",
+                             value=30.0, uncertainty=1.0, lo=None, hi=None, source="s",
+                             conditions={"moisture_pct": float(c)}) for i, c in enumerate((0, 4, 12))]
+    e.bind(rows)
+    th = {"f_at_min": 0.0, "f_at_max": 1.8}
+    assert e.value(th, {"moisture_pct": 4.0}) == pytest.approx(0.6)
+    d = e.describe(th)
+    assert d["slope_per_unit_condition"] == pytest.approx(0.15) and d["intercept_at_zero"] == pytest.approx(0.0)
+
+
+def test_interval_likelihood_is_flat_inside():
+    m = meas.Measurement(id="i", row=2, material="m", test="t", quantity="angle_of_repose_deg", value=None,
+                         uncertainty=None, lo=30.0, hi=40.0, source="s", conditions={})
+    inside = cal.row_nll(m, np.array([33.5, 35.0, 36.5]), 0.5)  # >= 7 sigma from the bounds
+    assert np.ptp(inside) < 1e-6
+    assert cal.row_nll(m, 42.0, 0.5) > cal.row_nll(m, 40.5, 0.5) > inside[0]
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda s: s.replace('range = [0.2, 1.2]', 'range = [1.2, 0.2]'), "parameters.friction.range"),
+    (lambda s: s.replace('"interaction.particle_particle.friction_dynamic"', '"interaction.pp.mu"'),
+     "parameters.friction.sets[1]"),
+    (lambda s: s.replace("initial_runs = 6", "initial_runs = 1"), "calibration.initial_runs"),
+    (lambda s: s.replace("[calibration]", "[calibration]\nbogus = 1"), "calibration.bogus"),
+    (lambda s: s + "\n[nonsense]\n", "nonsense"),
+])
+def test_study_file_errors_name_the_field(tmp_path, mutate, field):
+    st = _study(tmp_path, ["r1,hematite_friable,cylinder_lift,angle_of_repose_deg,38.0,0.3,,,lab,10"], PARAMS_MU)
+    text = open(st["_path"]).read()
+    bad = _write(tmp_path, "bad.toml", mutate(text))
+    with pytest.raises(cal.StudyFileError) as e:
+        cal.load_study(bad)
+    assert field in str(e.value) and "bad.toml" in str(e.value)
+
+
+def test_rows_without_a_simulation_are_refused(tmp_path):
+    st = _study(tmp_path, ["r1,hematite_friable,field_pile,angle_of_repose_deg,38.0,0.3,,,lab,10"], PARAMS_MU)
+    with pytest.raises(cal.StudyFileError, match="field_pile.*no simulation"):
+        cal.load_data(st)
+
+
+def test_main_study_selects_the_two_seed_rows():
+    st = cal.load_study(MAIN_STUDY)
+    d = cal.load_data(st)
+    assert sorted(m.test for m in d) == ["cylinder_lift", "drained"]
+    assert all(m.is_interval for m in d)
+    q = cal.load_study(MAIN_STUDY, quick=True)
+    assert q["calibration"]["max_runs"] < st["calibration"]["max_runs"]
