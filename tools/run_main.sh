@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# Set up (if needed), build, and run the main job on the built-in default study: the cylinder-lift
-# (static angle of repose) test of friable hematite on the native engine. Outputs in out/ (or $1):
-# result.json, VTK series (spheres.pvd, walls.pvd), heap_profile.png.
+# Set up (if needed), build, and run the main job on the built-in default study: calibrate friable
+# hematite (particle friction and rolling resistance) to the seed's static (cylinder lift) and
+# drained angles on yade-ext, with progress, ending with the table of parameters and errors.
+#   bash tools/run_main.sh [--quick] [--out DIR] [--workers N] [--scheduler ADDR]
+# Outputs (default out/calibration_hematite_friable[_quick]): report.md, calibration.json, runs.csv,
+# evaluations.csv, plots, inputs/, the run cache runs/ (a re-run resumes from it).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 bash tools/setup.sh
-exec .venv/bin/yadeext run studies/repose/cylinder_lift_hematite_friable.toml \
-  --out "${1:-out/cylinder_lift_hematite_friable}"
+exec .venv/bin/yadeext calibrate studies/calibration/hematite_friable/study.toml "$@"

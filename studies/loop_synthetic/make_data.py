@@ -18,9 +18,9 @@ TRUE_FRICTION = 0.6                  # the declared parameter's true value
 REPLICATES = 2                       # packing seeds per level (as repeated lab tests)
 UNCERTAINTY_DEG = 1.0                # what the "lab" reports as its 1-sigma reading uncertainty
 
-# moisture: capillary cohesion, force fraction 0 (dry) to 1.8 x weight (12 %), 1 mm adhesive distance
+# moisture: capillary cohesion, force fraction 0 (dry) to 1.44 x weight (12 %), 1 mm adhesive distance
 MOISTURE_LEVELS_PCT = [0.0, 4.0, 8.0, 12.0]
-MOISTURE_FRACTION_PER_PCT = 0.15
+MOISTURE_FRACTION_PER_PCT = 0.12
 # size: rolling resistance 0.02 at the card's size to 1.0 at twice the size (model C)
 SIZE_LEVELS = [1.0, 1.3333, 1.6667, 2.0]
 ROLLING_AT_SIZE_1, ROLLING_AT_SIZE_2 = 0.02, 1.0

@@ -89,6 +89,8 @@ PARAMS_MU_MR = PARAMS_MU + """
 
 def _angle(t):
     pp = t["interaction"]["particle_particle"]
+    # one parameter sets both paths: they must arrive equal
+    assert pp["friction_static"] == pp["friction_dynamic"]
     return 20.0 + 20.0 * pp["friction_static"] + 10.0 * pp.get("rolling_friction", 0.3)
 
 

@@ -236,26 +236,23 @@ class Model:
         return np.array([float(p.to_unit(theta[p.name])) for p in self.parameters])
 
     def inputs(self, theta, conditions):
-        """The effective values every settable path receives for a row with these conditions."""
-        out = {}
-        for p in self.constants:
-            for s in p.sets:
-                out[s] = theta[p.name]
+        """The effective value of every input (a constant parameter, or an effect at a row's
+        conditions) for a row with these conditions; input_paths() says where each one goes."""
+        out = {p.name: theta[p.name] for p in self.constants}
         for e in self.effects:
-            v = e.value(theta, conditions)
-            for s in e.sets:
-                out[s] = v
+            out[e.name] = e.value(theta, conditions)
+        return out
+
+    def input_paths(self):
+        """Input name -> the test-file paths it sets (one parameter may set several)."""
+        out = {p.name: list(p.sets) for p in self.constants}
+        out.update({e.name: list(e.sets) for e in self.effects})
         return out
 
     def input_ranges(self):
         """Range of each effective input (the box the design samples and the GP is scaled to)."""
-        rng = {}
-        for p in self.constants:
-            for s in p.sets:
-                rng[s] = (p.lo, p.hi, p.scale)
-        for e in self.effects:
-            for s in e.sets:
-                rng[s] = (e.lo, e.hi, e.scale)
+        rng = {p.name: (p.lo, p.hi, p.scale) for p in self.constants}
+        rng.update({e.name: (e.lo, e.hi, e.scale) for e in self.effects})
         return rng
 
     def fixed_paths(self):
@@ -486,8 +483,10 @@ def build_run(study, model, test_name, theta_inputs, modelled_conditions):
     for col, v in modelled_conditions.items():
         for pth in study["conditions"][col]["sets"]:
             set_path(t, pth, v)
-    for pth, v in theta_inputs.items():
-        set_path(t, pth, float(v))
+    paths = model.input_paths()
+    for name, v in theta_inputs.items():
+        for pth in paths[name]:
+            set_path(t, pth, float(v))
     return t
 
 

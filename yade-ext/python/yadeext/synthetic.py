@@ -11,7 +11,8 @@ Every row is a real yade-ext run of the study's test: the declared parameters at
 hidden paths at a + b x condition, and a packing seed per replicate (sample-to-sample scatter,
 as repeated lab tests).  The CSV holds only what a lab would report (value, uncertainty,
 conditions, source); the hidden effect goes to a sidecar ``<csv>.truth.json`` that the loop never
-reads.  ``extra`` adds irrelevant condition columns (random numbers or labels) for control sets.
+reads.  A run whose heap leaves no measurable slope is dropped, as a lab drops such a test, and
+listed in the sidecar.  ``extra`` adds irrelevant condition columns (random numbers or labels) for control sets.
 """
 import json
 import os
@@ -65,8 +66,12 @@ def make_dataset(study, out_csv, truth, condition=None, levels=(None,), hidden=N
     finally:
         if own:
             ex.close()
-    rows = []
+    rows, dropped = [], []
     for (level, k, conds), res in zip(meta, results):
+        if res.get("status") == "no_slope":
+            # as a lab drops a test whose heap gives no readable slope: recorded, not a row
+            dropped.append({"level": level, "replicate": k, "run_key": res.get("run_key"), "why": res.get("error")})
+            continue
         if res.get("status") != "ok":
             raise RuntimeError("synthetic run at %s=%r, replicate %d failed: %s (run %s)"
                                % (condition, level, k, res.get("error") or res.get("status"), res.get("run_key")))
@@ -94,5 +99,6 @@ def make_dataset(study, out_csv, truth, condition=None, levels=(None,), hidden=N
     cal_mod._atomic_json(out_csv + ".truth.json", {
         "truth": truth, "condition": condition, "levels": list(levels), "hidden": {k: list(v) for k, v in hidden.items()},
         "hidden_fixed": hidden_fixed, "replicates": replicates, "extra_columns": extra or {},
+        "dropped_no_slope": dropped,
         "note": "written by yadeext.synthetic; the loop never reads this file"})
     return ms
