@@ -349,7 +349,7 @@ def _calibrate(study, data, model, out_dir, executor, data_path, label):
 
 
 def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress=True, max_effects=1,
-             cache_dir=None):
+             cache_dir=None, executor=None):
     """The loop (module docstring); returns the loop.json dict."""
     from .executor import Executor
     settings = _loop_settings(study)
@@ -357,8 +357,9 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
     os.makedirs(out_dir, exist_ok=True)
     log = (lambda s: (__import__("sys").stderr.write("[loop] %s\n" % s))) if progress else (lambda s: None)
     # one run cache for every calibration of the loop: the same simulation is never repeated
-    ex = Executor(cache_dir or os.path.join(out_dir, "runs"), scheduler=scheduler, n_workers=n_workers, progress=progress,
-                  label="loop")
+    own = executor is None
+    ex = executor or Executor(cache_dir or os.path.join(out_dir, "runs"), scheduler=scheduler,
+                              n_workers=n_workers, progress=progress, label="loop")
     history = []
     try:
         model = study["model"]
@@ -387,6 +388,7 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
                 tried.append({"condition": flag["condition"], "result": "no catalog effect applies"})
                 continue
             for eff, replaces, entry in cands[:settings["max_candidates"]]:
+                eff.bind(list(data))  # the condition's range (linear) or levels, before the model is built
                 m2 = current_model.extended(eff, remove=replaces)
                 sub = os.path.join(out_dir, "after_%s" % eff.name)
                 log("step 3: add %s (%s) for condition %r%s; re-calibrate %s" % (
@@ -440,7 +442,8 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
         result["best_before"] = before["best"]["theta"]
         result["plots"] = _plots(out_dir, data, rows_before, rows_after, study, result)
     finally:
-        ex.close()
+        if own:
+            ex.close()
     cal_mod._atomic_json(os.path.join(out_dir, "loop.json"), result)
     cal_mod._atomic_write(os.path.join(out_dir, "report.md"), report_md(result))
     return result
