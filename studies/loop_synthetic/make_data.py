@@ -18,28 +18,29 @@ TRUE_FRICTION = 0.6                  # the declared parameter's true value
 REPLICATES = 2                       # packing seeds per level (as repeated lab tests)
 UNCERTAINTY_DEG = 1.0                # what the "lab" reports as its 1-sigma reading uncertainty
 
-# moisture: capillary cohesion, force fraction 0 (dry) to 1.44 x weight (12 %), 1 mm adhesive distance
-MOISTURE_LEVELS_PCT = [0.0, 4.0, 8.0, 12.0]
-MOISTURE_FRACTION_PER_PCT = 0.12
-# size: rolling resistance 0.02 at the card's size to 1.0 at twice the size (model C)
-SIZE_LEVELS = [1.0, 1.3333, 1.6667, 2.0]
-ROLLING_AT_SIZE_1, ROLLING_AT_SIZE_2 = 0.02, 1.0
-# control: no hidden effect, 8 repeats, two irrelevant columns
-CONTROL_REPEATS = 8
+# moisture: capillary cohesion, force fraction 0 (dry) to 2.4 x weight (12 %), 1 mm adhesive distance
+MOISTURE_LEVELS_PCT = {"default": [0.0, 6.0, 12.0], "full": [0.0, 3.0, 6.0, 9.0, 12.0]}
+MOISTURE_FRACTION_PER_PCT = 0.2
+# size: rolling resistance 0.1 at the card's size to 1.2 at twice the size (model C)
+SIZE_LEVELS = {"default": [1.0, 1.5, 2.0], "full": [1.0, 1.25, 1.5, 1.75, 2.0]}
+ROLLING_AT_SIZE_1, ROLLING_AT_SIZE_2 = 0.1, 1.2
+# control: no hidden effect, repeats, two irrelevant columns
+CONTROL_REPEATS = {"default": 6, "full": 10}
 
 
-def datasets(out):
+def datasets(out, size="default"):
+    """The three datasets; size "default" (the default tests) or "full" (YADEEXT_LONG=1)."""
     slope = ROLLING_AT_SIZE_2 - ROLLING_AT_SIZE_1
     return {
         "moisture": dict(out_csv=os.path.join(out, "moisture.csv"), condition="moisture_pct",
-                         levels=MOISTURE_LEVELS_PCT,
+                         levels=MOISTURE_LEVELS_PCT[size],
                          hidden={"interaction.particle_particle.adhesion.force_fraction": (0.0, MOISTURE_FRACTION_PER_PCT)},
                          hidden_fixed={"interaction.particle_particle.adhesion.model": "constant",
                                        "interaction.particle_particle.adhesion.adhesive_distance": 0.001}),
-        "size": dict(out_csv=os.path.join(out, "size.csv"), condition="size_scale", levels=SIZE_LEVELS,
+        "size": dict(out_csv=os.path.join(out, "size.csv"), condition="size_scale", levels=SIZE_LEVELS[size],
                      hidden={"interaction.particle_particle.rolling_friction": (ROLLING_AT_SIZE_1 - slope, slope)}),
         "control": dict(out_csv=os.path.join(out, "control.csv"), condition=None, levels=[None],
-                        replicates=CONTROL_REPEATS, extra={"sample_batch": "random_number", "operator": "random_label"}),
+                        replicates=CONTROL_REPEATS[size], extra={"sample_batch": "random_number", "operator": "random_label"}),
     }
 
 
@@ -47,12 +48,14 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(HERE, "data"))
     ap.add_argument("--only", choices=["moisture", "size", "control"], default=None)
+    ap.add_argument("--size", choices=["default", "full"], default="default",
+                    help="default: 3 levels x 2 (the default tests); full: 5 levels x 2 (opt-in tests)")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     study = calibration.load_study(STUDY)
     from yadeext.executor import Executor
     with Executor(os.path.join(a.out, "runs"), label="synthetic") as ex:
-        for name, kw in datasets(a.out).items():
+        for name, kw in datasets(a.out, a.size).items():
             if a.only and name != a.only:
                 continue
             kw = dict(kw)

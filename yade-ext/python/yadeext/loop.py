@@ -207,7 +207,8 @@ def dependence_tests(rows, residuals, tolerances, settings, seed=0):
         else:
             means = [yy[lab == lv].mean() for lv in sorted(set(lab))]
             amplitude = float(max(means) - min(means))
-        powered = _min_achievable_p(n, kind, vals, keep) <= alpha
+        min_p = max(min_p, _min_achievable_p(n, kind, vals, keep))  # ties and relabellings included
+        powered = min_p <= alpha
         if powered:
             flagged = pval <= alpha and cv_gain >= settings["min_cv_gain"]
             basis = "permutation test (p <= %.3g, Bonferroni over %d conditions) and LOO gain >= %g" % (
@@ -224,6 +225,14 @@ def dependence_tests(rows, residuals, tolerances, settings, seed=0):
                     "cv_gain": float(cv_gain), "cv_mse_model": mse_m, "cv_mse_mean": mse_0,
                     "amplitude_tolerances": amplitude, "powered": powered, "flagged": bool(flagged),
                     "basis": basis})
+    # conditions that split the rows identically cannot be told apart by these data: say so
+    parts = {}
+    for name, (vals, keep) in cols.items():
+        lab = tuple(str(vals[i]) if i in keep else None for i in range(len(rows)))
+        canon = {}
+        parts[name] = tuple(canon.setdefault(v, len(canon)) for v in lab)
+    for r in out:
+        r["confounded_with"] = sorted(n for n in parts if n != r["condition"] and parts[n] == parts[r["condition"]])
     return sorted(out, key=lambda r: (not r["flagged"], r["p_value"], -r["cv_gain"]))
 
 
@@ -405,7 +414,8 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
         result = {"study": study["name"], "data": os.path.abspath(data_path), "rows": len(data),
                   "declared_model": model.to_dict(), "dependence_tests": tests,
                   "flagged_conditions": [{"condition": t["condition"], "kind": t["kind"], "p_value": t["p_value"],
-                                          "cv_gain": t["cv_gain"], "basis": t["basis"]} for t in flagged],
+                                          "cv_gain": t["cv_gain"], "basis": t["basis"],
+                                          "confounded_with": t["confounded_with"]} for t in flagged],
                   "candidates_tried": tried, "rmse_before": rmse_b, "max_error_before": max_b,
                   "heldout_errors_before": heldout_before,
                   "heldout_rmse_before": float(math.sqrt(np.mean(np.square(heldout_before)))),
@@ -477,12 +487,13 @@ def report_md(r):
     L.append("| max error | %s | %s |" % (_f(r["max_error_before"]), _f(r["max_error_after"])))
     L.append("| held-out RMSE | %s | %s |" % (_f(r["heldout_rmse_before"]), _f(r["heldout_rmse_after"])))
     L += ["", "## Residual dependence on the conditions (declared model)", "",
-          "| condition | kind | rows | statistic | p | LOO gain | split [tol] | flagged | basis |",
-          "|---|---|---|---|---|---|---|---|---|"]
+          "| condition | kind | rows | statistic | p | LOO gain | split [tol] | flagged | basis | same split as |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
     for t in r["dependence_tests"]:
-        L.append("| %s | %s | %d | %s = %.3f | %.3g | %.2f | %.2f | %s | %s |" % (
+        L.append("| %s | %s | %d | %s = %.3f | %.3g | %.2f | %.2f | %s | %s | %s |" % (
             t["condition"], t["kind"], t["rows"], t["statistic_name"], t["statistic"], t["p_value"],
-            t["cv_gain"], t["amplitude_tolerances"], "**yes**" if t["flagged"] else "no", t["basis"]))
+            t["cv_gain"], t["amplitude_tolerances"], "**yes**" if t["flagged"] else "no", t["basis"],
+            ", ".join(t.get("confounded_with", [])) or "–"))
     L += [""]
     if r.get("added_effect"):
         e = r["added_effect"]
