@@ -15,12 +15,14 @@ from yadeext import calibration, synthetic
 HERE = os.path.dirname(os.path.abspath(__file__))
 STUDY = os.path.join(HERE, "study.toml")
 TRUE_FRICTION = 0.6                  # the declared parameter's true value
-REPLICATES = 2                       # packing seeds per level (as repeated lab tests)
+REPLICATES = 2                       # rows per level
+PACKINGS_PER_ROW = 2                 # a row is the mean of this many packings (a lab's repeated tests)
 UNCERTAINTY_DEG = 1.0                # what the "lab" reports as its 1-sigma reading uncertainty
 
-# moisture: capillary cohesion, force fraction 0 (dry) to 2.4 x weight (12 %), 1 mm adhesive distance
+# moisture: capillary cohesion, force fraction 0 (dry) to 1.44 x weight (12 %), 1 mm adhesive distance
+# (2.4 x weight at 12 % gave 62.6 and 35.6 deg from two packings: heaps that cohesive are irregular)
 MOISTURE_LEVELS_PCT = {"default": [0.0, 6.0, 12.0], "full": [0.0, 3.0, 6.0, 9.0, 12.0]}
-MOISTURE_FRACTION_PER_PCT = 0.2
+MOISTURE_FRACTION_PER_PCT = 0.12
 # size: rolling resistance 0.1 at the card's size to 1.2 at twice the size (model C)
 SIZE_LEVELS = {"default": [1.0, 1.5, 2.0], "full": [1.0, 1.25, 1.5, 1.75, 2.0]}
 ROLLING_AT_SIZE_1, ROLLING_AT_SIZE_2 = 0.1, 1.2
@@ -60,6 +62,7 @@ def main():
                 continue
             kw = dict(kw)
             kw.setdefault("replicates", REPLICATES)
+            kw.setdefault("packings_per_row", PACKINGS_PER_ROW)
             synthetic.make_dataset(study, truth={"friction": TRUE_FRICTION}, uncertainty=UNCERTAINTY_DEG,
                                    executor=ex, **kw)
             print("wrote", kw["out_csv"])

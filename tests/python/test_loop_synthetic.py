@@ -4,7 +4,7 @@ studies/loop_synthetic/data/*.csv are yade-ext runs of the study's reduced cylin
 432 spheres) with a hidden effect (studies/loop_synthetic/make_data.py; the effect is in
 <csv>.truth.json, which the loop never reads):
 
-* moisture.csv -- capillary cohesion growing with moisture (force fraction 0.2 x weight per %);
+* moisture.csv -- capillary cohesion growing with moisture (force fraction 0.12 x weight per %);
 * size.csv     -- rolling resistance growing with particle size (0.1 at the card's size, 1.2 at 2x);
 * control.csv  -- no hidden effect, two irrelevant columns (a random number and a random label).
 
@@ -127,7 +127,7 @@ def test_committed_data_still_match_the_code(study, cache, tmp_path):
     kw["levels"] = kw["levels"][:1]
     with Executor(cache, scheduler="serial", progress=False) as ex:
         ms = synthetic.make_dataset(study, truth={"friction": md.TRUE_FRICTION}, uncertainty=md.UNCERTAINTY_DEG,
-                                    executor=ex, replicates=1, **kw)
+                                    executor=ex, replicates=1, packings_per_row=md.PACKINGS_PER_ROW, **kw)
     committed = _rows(os.path.join(DATA, "moisture.csv"))[0]
     assert ms[0].id == committed["id"]
     assert ms[0].value == pytest.approx(float(committed["value"]), rel=1e-9, abs=1e-9), (

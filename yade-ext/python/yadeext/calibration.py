@@ -896,11 +896,14 @@ class Calibrator:
             batch = min(self.cal["batch_size"], room)
             prop = self.journal.next("proposal+ei", lambda: list(self.propose(it, batch)))
             units, ei = prop
-            if ei < self.cal["ei_tolerance"] and it > 1:
+            # relative to the objective's size: with a poor fit (NLL in the hundreds) the Monte-Carlo
+            # expectation never falls to an absolute 0.01
+            if ei < self.cal["ei_tolerance"] * max(1.0, abs(best["nll"])) and it > 1:
                 # the surrogates expect no set to improve the joint NLL by more than the tolerance:
                 # more runs would refine noise, not the fit (the first proposal round always runs)
                 stop = "converged"
-                self.log("expected improvement %.3g < ei_tolerance %g: converged" % (ei, self.cal["ei_tolerance"]))
+                self.log("expected improvement %.3g < ei_tolerance %g x max(1, |NLL|): converged"
+                         % (ei, self.cal["ei_tolerance"]))
                 break
             self.evaluate(units, "optimise")
             it += 1

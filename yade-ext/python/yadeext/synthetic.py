@@ -27,10 +27,12 @@ __all__ = ["make_dataset"]
 
 def make_dataset(study, out_csv, truth, condition=None, levels=(None,), hidden=None, hidden_fixed=None,
                  replicates=2, uncertainty=1.0, test=None, extra=None, seed_base=101, executor=None,
-                 modelled=None, rng_seed=0, material=None):
+                 modelled=None, rng_seed=0, material=None, packings_per_row=1):
     """Run the study's test at every level x replicate; write the CSV (+ .truth.json); return the
     MeasurementSet.  hidden: {path: (a, b)} -> value a + b * level; modelled: {column: path-free
-    values per level} for conditions the study models (written as columns, applied by the study)."""
+    values per level} for conditions the study models (written as columns, applied by the study).
+    packings_per_row: a row's value is the mean over this many packings (seeds), as a lab reports
+    the mean of repeated tests; a row with any no-slope packing is dropped."""
     from .executor import Executor
     test = test or sorted(study["tests"])[0]
     model = study["model"]
@@ -55,9 +57,10 @@ def make_dataset(study, out_csv, truth, condition=None, levels=(None,), hidden=N
                 cal_mod.set_path(t, pth, v)
             for pth, (a, b) in hidden.items():
                 cal_mod.set_path(t, pth, float(a + b * float(level)))
-            t["particles"]["seed"] = seed_base + k
-            jobs.append(t)
-            meta.append((level, k, conds))
+            for j in range(packings_per_row):
+                tj = dict(t, particles=dict(t["particles"], seed=seed_base + k * packings_per_row + j))
+                jobs.append(tj)
+                meta.append((level, k, j, conds))
     own = executor is None
     ex = executor or Executor(os.path.join(os.path.dirname(os.path.abspath(out_csv)), "runs_synthetic"),
                               label="synthetic")
@@ -67,14 +70,20 @@ def make_dataset(study, out_csv, truth, condition=None, levels=(None,), hidden=N
         if own:
             ex.close()
     rows, dropped = [], []
-    for (level, k, conds), res in zip(meta, results):
-        if res.get("status") == "no_slope":
+    by_row = {}
+    for (level, k, j, conds), res in zip(meta, results):
+        by_row.setdefault((str(level), k), (level, k, conds, []))[3].append((j, res))
+    for level, k, conds, runs in by_row.values():
+        bad = [r for _, r in runs if r.get("status") == "no_slope"]
+        if bad:
             # as a lab drops a test whose heap gives no readable slope: recorded, not a row
-            dropped.append({"level": level, "replicate": k, "run_key": res.get("run_key"), "why": res.get("error")})
+            dropped.append({"level": level, "replicate": k, "run_keys": [r.get("run_key") for r in bad],
+                            "why": bad[0].get("error")})
             continue
-        if res.get("status") != "ok":
-            raise RuntimeError("synthetic run at %s=%r, replicate %d failed: %s (run %s)"
-                               % (condition, level, k, res.get("error") or res.get("status"), res.get("run_key")))
+        for _, res in runs:
+            if res.get("status") != "ok":
+                raise RuntimeError("synthetic run at %s=%r, replicate %d failed: %s (run %s)"
+                                   % (condition, level, k, res.get("error") or res.get("status"), res.get("run_key")))
         for name, spec in (extra or {}).items():
             if spec == "random_number":
                 conds[name] = float(np.round(rng.uniform(0.0, 10.0), 3))
@@ -83,11 +92,14 @@ def make_dataset(study, out_csv, truth, condition=None, levels=(None,), hidden=N
             else:
                 raise ValueError("extra column %r: spec must be 'random_number' or 'random_label', got %r"
                                  % (name, spec))
+        value = float(np.mean([r["angle_of_repose_deg"] for _, r in runs]))
+        seeds = [seed_base + k * packings_per_row + j for j, _ in runs]
         rows.append(meas_mod.Measurement(
             id="syn_%s_%d" % (str(level).replace(".", "p"), k), row=len(rows) + 2,
             material=material or study["tests"][test]["test"]["materials"]["particle"], test=test,
-            quantity="angle_of_repose_deg", value=float(res["angle_of_repose_deg"]), uncertainty=float(uncertainty),
-            lo=None, hi=None, source="synthetic: yade-ext run %s (packing seed %d)" % (res["run_key"][:12], seed_base + k),
+            quantity="angle_of_repose_deg", value=value, uncertainty=float(uncertainty), lo=None, hi=None,
+            source="synthetic: mean of yade-ext runs %s (packing seeds %s)"
+                   % (" ".join(r["run_key"][:12] for _, r in runs), " ".join(map(str, seeds))),
             conditions=dict(conds)))
     names = []
     for r in rows:
@@ -98,7 +110,8 @@ def make_dataset(study, out_csv, truth, condition=None, levels=(None,), hidden=N
     meas_mod.write_measurements(out_csv, ms, condition_names=names)
     cal_mod._atomic_json(out_csv + ".truth.json", {
         "truth": truth, "condition": condition, "levels": list(levels), "hidden": {k: list(v) for k, v in hidden.items()},
-        "hidden_fixed": hidden_fixed, "replicates": replicates, "extra_columns": extra or {},
+        "hidden_fixed": hidden_fixed, "replicates": replicates, "packings_per_row": packings_per_row,
+        "extra_columns": extra or {},
         "dropped_no_slope": dropped,
         "note": "written by yadeext.synthetic; the loop never reads this file"})
     return ms
