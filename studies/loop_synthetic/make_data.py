@@ -21,13 +21,13 @@ UNCERTAINTY_DEG = 1.0                # what the "lab" reports as its 1-sigma rea
 
 # moisture: capillary cohesion, force fraction 0 (dry) to 1.44 x weight (12 %), 1 mm adhesive distance
 # (2.4 x weight at 12 % gave 62.6 and 35.6 deg from two packings: heaps that cohesive are irregular)
-MOISTURE_LEVELS_PCT = {"default": [0.0, 6.0, 12.0], "full": [0.0, 3.0, 6.0, 9.0, 12.0]}
+MOISTURE_LEVELS_PCT = {"default": [0.0, 4.0, 8.0, 12.0], "full": [0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0]}
 MOISTURE_FRACTION_PER_PCT = 0.12
 # size: rolling resistance 0.1 at the card's size to 1.2 at twice the size (model C)
-SIZE_LEVELS = {"default": [1.0, 1.5, 2.0], "full": [1.0, 1.25, 1.5, 1.75, 2.0]}
+SIZE_LEVELS = {"default": [1.0, 1.3333, 1.6667, 2.0], "full": [1.0, 1.1667, 1.3333, 1.5, 1.6667, 1.8333, 2.0]}
 ROLLING_AT_SIZE_1, ROLLING_AT_SIZE_2 = 0.1, 1.2
 # control: no hidden effect, repeats, two irrelevant columns
-CONTROL_REPEATS = {"default": 6, "full": 10}
+CONTROL_REPEATS = {"default": 8, "full": 14}
 
 
 def datasets(out, size="default"):
@@ -51,7 +51,7 @@ def main():
     ap.add_argument("--out", default=os.path.join(HERE, "data"))
     ap.add_argument("--only", choices=["moisture", "size", "control"], default=None)
     ap.add_argument("--size", choices=["default", "full"], default="default",
-                    help="default: 3 levels x 2 (the default tests); full: 5 levels x 2 (opt-in tests)")
+                    help="default: 4 levels x 2 rows (the default tests); full: 7 levels x 2 rows (opt-in tests)")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     study = calibration.load_study(STUDY)

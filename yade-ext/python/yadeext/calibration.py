@@ -59,17 +59,11 @@ class StudyFileError(ValueError):
 
 
 def _fail(path, field, msg):
-    raise StudyFileError("%s: field %r: %s" % (path, field, msg))
+    repose._fail(path, field, msg, StudyFileError)
 
 
 def _num(path, field, v, lo, hi, integer=False):
-    ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
-    if integer:
-        ok = ok and float(v).is_integer()
-    if not ok or not lo <= v <= hi:
-        _fail(path, field, "must be %s in [%g, %g], got %r" % ("an integer" if integer else "a number",
-                                                              lo, hi, v))
-    return int(v) if integer else float(v)
+    return repose._num(path, field, v, lo, hi, integer, StudyFileError)
 
 
 # ----------------------------------------------------------------------------- paths in a test dict

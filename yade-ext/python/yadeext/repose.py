@@ -83,17 +83,18 @@ _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter
 _MEASURE_DEFAULTS = {"sectors": 8, "strips": 4, "band": [0.25, 0.75], "bin_width_dmean": 1.0}
 
 
-def _fail(path, field, msg):
-    raise TestFileError("%s: field %r: %s" % (path, field, msg))
+def _fail(path, field, msg, error=None):
+    raise (error or TestFileError)("%s: field %r: %s" % (path, field, msg))
 
 
-def _num(path, field, v, lo, hi, integer=False):
+def _num(path, field, v, lo, hi, integer=False, error=None):
+    """A number (or integer) in [lo, hi], else ``error`` (default TestFileError) naming file and field."""
     ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
     if integer:
         ok = ok and float(v).is_integer()
     if not ok or not lo <= v <= hi:
         _fail(path, field, "must be %s in [%g, %g], got %r" % ("an integer" if integer else "a number",
-                                                              lo, hi, v))
+                                                              lo, hi, v), error)
     return int(v) if integer else float(v)
 
 
