@@ -1,7 +1,8 @@
 """Closing the loop (``yadeext loop <study.toml> --data <measurements.csv> --out DIR``).
 
     1. calibrate the study's declared model against the data (yadeext.calibration);
-    2. residual of every measurement with the best simulated set;
+    2. residual of every measurement: against the best simulated set (RMSE, max error) and, for the
+       dependence tests, against the surrogates' latent mean there (the packing scatter removed);
     3. test the residuals' dependence on every condition column -- the test type included --
        with a permutation test (exact for n! <= 50 000) and leave-one-out cross-validation of the
        explaining model against the mean (so a pattern that only overfits is not flagged);
@@ -93,7 +94,10 @@ EFFECT_CATALOG = [
 ]
 
 _LOOP_DEFAULTS = {"alpha": 0.05, "min_cv_gain": 0.25, "permutations": 20000, "max_candidates": 1,
-                  "magnitude_tolerances": 2.0, "try_effects": [], "effects": {}}
+                  "magnitude_tolerances": 2.0, "try_effects": [], "effects": {},
+                  # the re-calibration has more parameters and a case per condition level: it gets
+                  # this many times the study's initial_runs and max_runs
+                  "after_budget_factor": 2.0}
 
 
 def _loop_settings(study):
@@ -344,6 +348,15 @@ def heldout_errors(calib, n_candidates=1024):
 
 # ----------------------------------------------------------------------------- the loop
 
+def _smooth_residuals(calib, res, data):
+    """Residuals for the dependence tests: measured against the calibrated model's prediction with
+    the packing scatter taken out -- the surrogates' latent mean at the best simulated set.  One run
+    per case carries its packing's offset (+-3 deg on a reduced heap), which would hide a trend as
+    well as the data's own scatter does; the RMSE and max errors stay those of the runs."""
+    mu, _ = calib.predict_rows([res["best"]["theta"]])
+    return [float(m.error(v)) for m, v in zip(data, mu[0])]
+
+
 def _summary(rows):
     errs = [r["error"] for r in rows]
     if any(e is None for e in errs):
@@ -351,7 +364,11 @@ def _summary(rows):
     return float(math.sqrt(np.mean(np.square(errs)))), float(np.max(np.abs(errs)))
 
 
-def _calibrate(study, data, model, out_dir, executor, data_path, label):
+def _calibrate(study, data, model, out_dir, executor, data_path, label, budget_factor=1.0):
+    if budget_factor != 1.0:
+        study = dict(study, calibration=dict(study["calibration"]))
+        for k in ("initial_runs", "max_runs"):
+            study["calibration"][k] = int(round(study["calibration"][k] * budget_factor))
     res = cal_mod.calibrate(study, out_dir, data=data, model=model, executor=executor, label=label,
                             data_path=data_path)
     return res
@@ -378,10 +395,10 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
         calib_before = before.calibrator
         rows_before = before["rows"]
         tol = [max(study["calibration"]["criterion_relative"] * abs(m.centre), 1e-12) for m in data]
-        resid = [r["error"] if r["error"] is not None else float("nan") for r in rows_before]
-        if any(not math.isfinite(x) for x in resid):
+        if any(r["error"] is None for r in rows_before):
             raise LoopError("the declared model's best set has failed runs on rows %s; see %s"
                             % ([r["id"] for r in rows_before if r["error"] is None], os.path.join(out_dir, "before")))
+        resid = _smooth_residuals(calib_before, before, data)
         tests = dependence_tests(list(data), resid, tol, settings, seed=study["calibration"]["seed"])
         flagged = [t for t in tests if t["flagged"]]
         log("step 2: residual dependence: " + "; ".join(
@@ -403,7 +420,8 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
                 log("step 3: add %s (%s) for condition %r%s; re-calibrate %s" % (
                     eff.name, entry["physics"], flag["condition"],
                     " replacing %s" % replaces if replaces else "", ", ".join(m2.names)))
-                res = _calibrate(study, data, m2, sub, ex, data_path, "after:" + eff.name)
+                res = _calibrate(study, data, m2, sub, ex, data_path, "after:" + eff.name,
+                                 settings["after_budget_factor"])
                 calib = res.calibrator
                 r_after, mx_after = _summary(res["rows"])
                 tried.append({"condition": flag["condition"], "effect": eff.name, "physics": entry["physics"],
@@ -418,6 +436,9 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
                                           "confounded_with": t["confounded_with"]} for t in flagged],
                   "candidates_tried": tried, "rmse_before": rmse_b, "max_error_before": max_b,
                   "heldout_errors_before": heldout_before,
+                  "residuals_tested_before": resid,
+                  "residuals_tested": "measured against the surrogates' latent mean at the best simulated set "
+                                      "(packing scatter removed); rmse/max errors are of the simulated runs",
                   "heldout_rmse_before": float(math.sqrt(np.mean(np.square(heldout_before)))),
                   "calibration_before": os.path.relpath(os.path.join(out_dir, "before"), out_dir),
                   "error_unit": "the quantity's unit (degrees for angle_of_repose_deg); 0 inside an interval"}
@@ -437,7 +458,7 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
                 "calibration_after": os.path.relpath(os.path.join(out_dir, "after_%s" % eff.name), out_dir),
                 "best_after": res["best"]["theta"]})
             rows_after = res["rows"]
-            resid_a = [r["error"] for r in rows_after]
+            resid_a = _smooth_residuals(calib, res, data)
             result["dependence_tests_after"] = dependence_tests(list(data), resid_a, tol, settings,
                                                                 seed=study["calibration"]["seed"])
         else:
