@@ -53,7 +53,9 @@ EFFECT_CATALOG = [
      "form": "linear", "sets": ["interaction.particle_particle.adhesion.force_fraction"],
      "fixed": {"interaction.particle_particle.adhesion.model": "constant",
                "interaction.particle_particle.adhesion.adhesive_distance": "adhesive_distance_from_card"},
-     "range": [0.0, 3.0], "unit": "- (of the particle weight)"},
+     # above ~1.5 x weight the reduced heaps turn irregular and the measured angle falls again
+     # (2.4 x weight: 62.6 and 35.6 deg from two packings), so the angle no longer tells cohesion
+     "range": [0.0, 1.5], "unit": "- (of the particle weight)", "slope_sign": 1},
     {"name": "cohesion_jkr_moisture",
      "physics": "cohesion growing with moisture as JKR adhesion (short range: at lump sizes it changes "
                 "the angle far less than the capillary model, docs/loop.md)",
@@ -427,6 +429,14 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
                 tried.append({"condition": flag["condition"], "effect": eff.name, "physics": entry["physics"],
                               "replaces": replaces, "rmse": r_after, "max_abs_error": mx_after,
                               "folder": os.path.relpath(sub, out_dir), "fitted": res["best"]["effects"]})
+                fitted = [e for e in res["best"]["effects"] if e["effect"] == eff.name][0]
+                sign = entry.get("slope_sign")
+                if sign and eff.form == "linear" and fitted["slope_per_unit_condition"] * sign < 0:
+                    # the physics named says which way the effect goes (more water, more cohesion): a
+                    # fit the other way is a different explanation, not this effect
+                    tried[-1]["rejected"] = ("fitted slope %.3g has the wrong sign for %s"
+                                             % (fitted["slope_per_unit_condition"], entry["physics"]))
+                    continue
                 if r_after is not None and (after is None or r_after < after[0]["best"]["rmse"]):
                     after = (res, calib, eff, entry, replaces, flag)
         result = {"study": study["name"], "data": os.path.abspath(data_path), "rows": len(data),
