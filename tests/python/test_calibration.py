@@ -146,7 +146,7 @@ def test_resume_replays_the_journal_without_new_runs(tmp_path):
     again = cal.calibrate(st, out, executor=ex, progress=False)
     assert len(ex.seen) == n  # every run of the second pass was already done (the cache)
     assert again["best"]["theta"] == first["best"]["theta"]
-    assert first["stop_reason"] == "budget" and first["runs"] <= 30
+    assert first["stop_reason"] in ("budget", "converged") and first["runs"] <= 30
 
 
 def test_linear_effect_ends_and_slope():

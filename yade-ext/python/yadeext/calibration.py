@@ -795,7 +795,7 @@ class Calibrator:
         thetas = [self.model.theta(u) for u in U]
         J, mu, sd = self.objective_samples(thetas, 64, rng)
         best_J = min([e["nll"] for e in self.evaluations if math.isfinite(e["nll"])] or [np.min(J.mean(1))])
-        ei = np.maximum(best_J - J, 0.0).mean(axis=1)
+        ei = np.maximum(best_J - J, 0.0).mean(axis=1) * self.feasibility(U)
         chosen = []
         score = ei.copy()
         if not np.any(score > 0):
@@ -807,6 +807,21 @@ class Calibrator:
             dist = np.linalg.norm(U - U[k], axis=1)
             score = np.where(dist < 0.1, -np.inf, score)
         return chosen, float(np.max(ei))
+
+    def feasibility(self, U):
+        """Chance that a parameter set leaves every case measurable: the share of usable runs among
+        the 3 nearest simulated sets in the unit box (with a prior of one usable and one not).  A
+        heap that arches or stands (no slope) gives no angle; without this the surrogates, trained
+        on usable runs only, keep proposing there."""
+        done = [(self.model.unit(e["theta"]), math.isfinite(e["nll"])) for e in self.evaluations]
+        if not done or all(ok for _, ok in done):
+            return np.ones(len(U))
+        P = np.array([u for u, _ in done])
+        ok = np.array([1.0 if o else 0.0 for _, o in done])
+        d = np.linalg.norm(U[:, None, :] - P[None, :, :], axis=2)
+        k = min(3, len(done))
+        near = np.argsort(d, axis=1)[:, :k]
+        return (ok[near].sum(axis=1) + 1.0) / (k + 2.0)
 
     def evaluate(self, units, tag):
         """Simulate every case of each parameter set; record the actual joint NLL and errors."""
@@ -892,7 +907,7 @@ class Calibrator:
             units, ei = prop
             # relative to the objective's size: with a poor fit (NLL in the hundreds) the Monte-Carlo
             # expectation never falls to an absolute 0.01
-            if ei < self.cal["ei_tolerance"] * max(1.0, abs(best["nll"])) and it > 1:
+            if math.isfinite(best["nll"]) and ei < self.cal["ei_tolerance"] * max(1.0, abs(best["nll"])) and it > 1:
                 # the surrogates expect no set to improve the joint NLL by more than the tolerance:
                 # more runs would refine noise, not the fit (the first proposal round always runs)
                 stop = "converged"
