@@ -125,7 +125,7 @@ def test_catalog_maps_names_to_effects(tmp_path):
     names = {}
     for cond, kind in (("moisture_pct", "numeric"), ("size_scale", "numeric"), ("wall_material", "categorical"),
                        ("lift_speed_m_s", "numeric"), ("test", "categorical"), ("colour", "numeric")):
-        cands, _ = loop.candidate_effects(study, study["model"], {"condition": cond, "kind": kind},
+        cands = loop.candidate_effects(study, study["model"], {"condition": cond, "kind": kind},
                                           dict(loop._LOOP_DEFAULTS))
         names[cond] = [e.name for e, _, _ in cands]
     assert names["moisture_pct"][0] == "cohesion_capillary_moisture"

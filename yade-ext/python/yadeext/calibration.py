@@ -39,7 +39,6 @@ import os
 import shutil
 import sys
 import time
-import tomllib
 
 import numpy as np
 
@@ -272,14 +271,7 @@ def load_study(path, quick=False):
     """Read and check a study file; with quick=True its [quick] table overrides [calibration] and
     the tests' overrides (the study says what a quick run is)."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as f:
-            raw = tomllib.load(f)
-    except FileNotFoundError:
-        raise StudyFileError("%s: no such study file" % path) from None
-    except tomllib.TOMLDecodeError as e:
-        raise StudyFileError("%s: not valid TOML: %s" % (path, e)) from None
-    return check_study(raw, path, quick=quick)
+    return check_study(repose._read_toml(path, "study file", StudyFileError), path, quick=quick)
 
 
 def _merge(a, b):
@@ -779,7 +771,7 @@ class Calibrator:
         J = np.zeros(len(thetas))
         for i, m in enumerate(self.data):
             g = group_of(self.study, m)
-            J += row_nll(m, mu[:, i], math.sqrt(self.sigma_sim(g) ** 2 + 0.0))
+            J += row_nll(m, mu[:, i], self.sigma_sim(g))
         return J
 
     def propose(self, it, batch):
@@ -880,8 +872,9 @@ class Calibrator:
         self.initial_design()
         self.fit()
         # the surrogate's optimum first: often good already, and always worth simulating
-        J0 = self.mean_objective([self.model.theta(u) for u in self._candidate_units(0)])
-        first = self.journal.next("proposal", lambda: [self._candidate_units(0)[int(np.argmin(J0))].tolist()])
+        U0 = self._candidate_units(0)
+        J0 = self.mean_objective([self.model.theta(u) for u in U0])
+        first = self.journal.next("proposal", lambda: [U0[int(np.argmin(J0))].tolist()])
         self.evaluate(first, "optimise")
         it, stop = 1, None
         per_set = sum(len({group_of(self.study, self.data[i]) for i, k in enumerate(self.row_case) if k == key})

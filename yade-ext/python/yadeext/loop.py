@@ -296,7 +296,6 @@ def candidate_effects(study, model, flag, settings):
     overrides = settings.get("effects", {})
     forced = list(settings.get("try_effects", []))
     out = []
-    declared_paths = {s for p in model.constants for s in p.sets} | {s for e in model.effects for s in e.sets}
     first_test = sorted(study["tests"])[0]
     for entry in EFFECT_CATALOG:
         matched = any(re.search(p, name, re.I) for p in entry["match"])
@@ -324,7 +323,7 @@ def candidate_effects(study, model, flag, settings):
         score = (0 if entry["name"] in forced else 1, 0 if matched else 1)
         out.append((score, eff, replaces, e))
     out.sort(key=lambda t: t[0])
-    return [(eff, rep, e) for _, eff, rep, e in out], declared_paths
+    return [(eff, rep, e) for _, eff, rep, e in out]
 
 
 # ----------------------------------------------------------------------------- held-out errors
@@ -411,7 +410,7 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
         added, after, tried = None, None, []
         current_model = model
         for flag in flagged[:max_effects]:
-            cands, _ = candidate_effects(study, current_model, flag, settings)
+            cands = candidate_effects(study, current_model, flag, settings)
             if not cands:
                 tried.append({"condition": flag["condition"], "result": "no catalog effect applies"})
                 continue

@@ -98,17 +98,23 @@ def _num(path, field, v, lo, hi, integer=False, error=None):
     return int(v) if integer else float(v)
 
 
+def _read_toml(path, what="test file", error=None):
+    """A TOML file as a dict; a missing or malformed file raises ``error`` (default TestFileError)
+    naming the file."""
+    error = error or TestFileError
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise error("%s: no such %s" % (path, what)) from None
+    except tomllib.TOMLDecodeError as e:
+        raise error("%s: not valid TOML: %s" % (path, e)) from None
+
+
 def load_test(path):
     """Read and check a test file; return a dict with every default filled in."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as f:
-            raw = tomllib.load(f)
-    except FileNotFoundError:
-        raise TestFileError("%s: no such test file" % path) from None
-    except tomllib.TOMLDecodeError as e:
-        raise TestFileError("%s: not valid TOML: %s" % (path, e)) from None
-    return check_test(raw, path)
+    return check_test(_read_toml(path), path)
 
 
 def check_test(raw, path="<test>"):
