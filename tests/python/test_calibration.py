@@ -199,3 +199,61 @@ def test_main_study_selects_the_two_seed_rows():
     assert all(m.is_interval for m in d)
     q = cal.load_study(MAIN_STUDY, quick=True)
     assert q["calibration"]["max_runs"] < st["calibration"]["max_runs"]
+
+
+def test_verify_packings_scores_the_mean_of_several_packings(tmp_path):
+    # a packing offset that depends only on particles.seed: the search (seed 1) sees +3 deg; the
+    # verification adds seeds 2 and 3 (-3 and 0 deg), so the reported value is the mean, 0 offset
+    offsets = {1: 3.0, 2: -3.0, 3: 0.0}
+    seen_seeds = set()
+
+    def angle(t):
+        s = int(t["particles"]["seed"])
+        seen_seeds.add(s)
+        return _angle(t) + offsets[s]
+
+    st = _study(tmp_path, ["r1,hematite_friable,cylinder_lift,angle_of_repose_deg,37.0,0.3,,,lab,10"], PARAMS_MU,
+                extra="verify_packings = 3")
+    res = cal.calibrate(st, str(tmp_path / "out"), executor=AnalyticExecutor(angle), progress=False)
+    assert seen_seeds == {1, 2, 3}
+    r = res["rows"][0]
+    assert len(r["packing_values"]) == 3
+    assert r["simulated"] == pytest.approx(np.mean(r["packing_values"]))
+    assert r["simulated"] == pytest.approx(r["simulated_first_packing"] - 3.0)  # (3 - 3 + 0)/3 - 3
+    assert r["error"] == pytest.approx(r["simulated"] - 37.0)
+    assert res["best"]["errors_are"] == "mean of 3 packings per case"
+    assert res["best"]["single_packing"]["rmse"] == pytest.approx(abs(r["simulated_first_packing"] - 37.0))
+    runs = open(tmp_path / "out" / "runs.csv").read()
+    assert "verify" in runs and "packing_seed" in runs
+    with pytest.raises(cal.StudyFileError, match="verify_packings"):
+        _study(tmp_path, ["r1,hematite_friable,cylinder_lift,angle_of_repose_deg,37.0,0.3,,,lab,10"], PARAMS_MU,
+               extra="verify_packings = 0")
+
+
+def test_prior_runs_that_are_samples_of_the_extended_model_are_reused(tmp_path):
+    # the declared model (friction) ran with rolling resistance at the test file's 0.3; the model
+    # extended by rolling resistance linear in moisture builds exactly those runs at rolling 0.3, so
+    # they train its surrogate without being re-run and replace up to half of its design
+    rows = ["r%d,hematite_friable,cylinder_lift,angle_of_repose_deg,%.1f,0.3,,,lab,%d" % (i, 30 + 2 * m, m)
+            for i, m in enumerate((0, 4, 8))]
+    st = _study(tmp_path, rows, PARAMS_MU)
+    ex = AnalyticExecutor(_angle)
+    before = cal.calibrate(st, str(tmp_path / "before"), executor=ex, progress=False)
+    prior = before.calibrator.run_log
+    assert len(prior) == before["runs"]
+    eff = cal.Effect("rolling", "moisture_pct", "linear", 0.0, 1.0, ["interaction.particle_particle.rolling_friction"])
+    eff.bind(before.calibrator.data)
+    m2 = st["model"].extended(eff)
+    after = cal.calibrate(st, str(tmp_path / "after"), model=m2, executor=ex, progress=False, prior_runs=prior)
+    assert after["runs_reused"] == len([r for r in prior if r[2]["status"] == "ok"])
+    design = [r for r in after.calibrator.runs if r["stage"] == "design"]
+    assert len(design) == st["calibration"]["initial_runs"] - st["calibration"]["initial_runs"] // 2
+    # a prior run whose paths the extended model would not build (an adhesion block it lacks) is not reused
+    eff2 = cal.Effect("coh", "moisture_pct", "linear", 0.0, 1.0,
+                      ["interaction.particle_particle.adhesion.force_fraction"],
+                      fixed={"interaction.particle_particle.adhesion.model": "constant",
+                             "interaction.particle_particle.adhesion.adhesive_distance": 0.001})
+    eff2.bind(before.calibrator.data)
+    c = cal.Calibrator(st, before.calibrator.data, st["model"].extended(eff2), str(tmp_path / "x"), ex,
+                       log=lambda s: None, prior_runs=prior)
+    assert sum(c._reuse_prior().values()) == 0

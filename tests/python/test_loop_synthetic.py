@@ -5,16 +5,19 @@ studies/loop_synthetic/data/*.csv are yade-ext runs of the study's reduced cylin
 <csv>.truth.json, which the loop never reads):
 
 * moisture.csv -- capillary cohesion growing with moisture (force fraction 0.12 x weight per %);
-* size.csv     -- rolling resistance growing with particle size (0.1 at the card's size, 1.2 at 2x);
+* size.csv     -- rolling resistance growing with particle size (0.02 at the card's size, 1.0 at 2x;
+                  its own material, friction 1.0);
 * control.csv  -- no hidden effect, two irrelevant columns (a random number and a random label).
 
 The declared model fits only the friction. The loop must name the right condition and effect and
 cut the RMSE by >= 50 % (the issue's bar), and must flag nothing on the control.
 
-Default tests: moisture and control on the committed 4-level x 2-row files (and one row of
-moisture.csv re-run to check the file still matches the code). Opt-in (YADEEXT_LONG=1): size on the
-committed files (flagged and named, but not yet >= 50 %: see its docstring), and all three on
-freshly generated 7-level files.
+The study scores the best set on the mean of 3 packings per case (verify_packings): one packing
+carries +-2-3 deg of its own on this heap.
+
+Default tests: moisture, size and control on the committed files (moisture 4 levels x 2 rows,
+size 3 x 3, control 8 rows), and one row of moisture.csv re-run to check the file still matches
+the code. Opt-in (YADEEXT_LONG=1): all three on freshly generated 7-level files.
 """
 import csv
 import json
@@ -87,12 +90,7 @@ def test_control_with_irrelevant_columns_is_not_flagged(study, cache, tmp_path):
     _check_control(_loop(study, DATA, "control", cache, tmp_path))
 
 
-@pytest.mark.long
 def test_size_rolling_resistance_is_found(study, cache, tmp_path):
-    """Opt-in, and not yet passing the >= 50 % bar: on the committed data the loop flags size_scale
-    (p = 0.020, LOO gain 0.42) and adds rolling_resistance_size, but one run per case carries its
-    packing's +-3 deg, so the RMSE fell only from 4.88 to 4.58 deg after 20 runs (measured
-    2026-12-13). Meeting the bar needs a less noisy reduced scene or several packings per case."""
     _check_size(_loop(study, DATA, "size", cache, tmp_path))
 
 

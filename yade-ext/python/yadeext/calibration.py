@@ -264,7 +264,8 @@ class Model:
 _STUDY_SECTIONS = {"study", "tests", "parameters", "conditions", "calibration", "fixed", "quick", "loop"}
 _CALIBRATION_DEFAULTS = {"design": "sobol", "initial_runs": 8, "max_runs": 32, "batch_size": 2,
                          "criterion_relative": 0.05, "seed": 1, "noise_floor": 0.5,
-                         "candidates": 2048, "posterior_samples": 8192, "ei_tolerance": 0.01}
+                         "candidates": 2048, "posterior_samples": 8192, "ei_tolerance": 0.01,
+                         "verify_packings": 1}
 
 
 def load_study(path, quick=False):
@@ -405,6 +406,7 @@ def check_study(raw, path="<study>", quick=False):
     cal["candidates"] = _num(path, "calibration.candidates", cal["candidates"], 64, 1 << 20, True)
     cal["posterior_samples"] = _num(path, "calibration.posterior_samples", cal["posterior_samples"], 256, 1 << 22, True)
     cal["ei_tolerance"] = _num(path, "calibration.ei_tolerance", cal["ei_tolerance"], 0.0, 1e6)
+    cal["verify_packings"] = _num(path, "calibration.verify_packings", cal["verify_packings"], 1, 64, True)
     study = {"_path": os.path.abspath(path), "name": st["name"], "description": st.get("description", ""),
              "data": data_path, "select": select, "tests": checked_tests, "calibration": cal,
              "conditions": conditions, "model": Model(params, (), fixed), "raw": raw}
@@ -638,8 +640,9 @@ class _Journal:
 class Calibrator:
     """One calibration of a model against data, in a study folder (see module docstring)."""
 
-    def __init__(self, study, data, model, out_dir, executor, log=None, label="calibrate"):
+    def __init__(self, study, data, model, out_dir, executor, log=None, label="calibrate", prior_runs=()):
         self.study, self.data, self.model = study, data, model
+        self.prior_runs = list(prior_runs)  # (test name, test dict, result) of another calibration
         self.out_dir = out_dir
         self.ex = executor
         self.cal = study["calibration"]
@@ -668,24 +671,34 @@ class Calibrator:
                 self.cond_ranges[col] = (min(vals), max(vals))
         self.training = {g: [] for g in self.groups}   # (x, y, run_key)
         self.runs = []        # rows of runs.csv
+        self.run_log = []     # (test name, test dict, result) of every run, for a later calibration
+        self.reused = []      # prior runs that are exact samples of this model (not re-run, not counted)
         self.evaluations = [] # simulated parameter sets
         os.makedirs(out_dir, exist_ok=True)
         self.journal = _Journal(os.path.join(out_dir, "proposals.jsonl"))
 
     # -- running
     def _run_inputs(self, items, tag):
-        """items: list of (group, inputs, modelled, conditions); runs them; adds to the training set."""
-        tests = [build_run(self.study, self.model, g[0], inp, mod) for g, inp, mod, _ in items]
+        """items: list of (group, inputs, modelled, conditions[, packing seed]); runs them; adds them
+        to the training set."""
+        tests = []
+        for it in items:
+            t = build_run(self.study, self.model, it[0][0], it[1], it[2])
+            if len(it) > 4:
+                set_path(t, "particles.seed", int(it[4]))
+            tests.append(t)
         results = self.ex.run(tests, tags=[tag] * len(tests))
         out = []
-        for (g, inp, mod, cond), res in zip(items, results):
+        for it, t, res in zip(items, tests, results):
+            g, inp, mod, cond = it[:4]
+            self.run_log.append((g[0], t, res))
             q = g[1]
             y = res.get(q)
             sur = self._surrogate_shell(g)
             row = {"stage": tag, "group": _group_name(g), "run_key": res.get("run_key"),
                    "cached": res.get("cached"), "status": res.get("status"), q: y,
                    "wall_time_s": res.get("wall_time_s"), "particle_count": res.get("particle_count"),
-                   "error": res.get("error")}
+                   "error": res.get("error"), "packing_seed": get_path(t, "particles.seed")}
             row.update({"input:" + k: v for k, v in inp.items()})
             row.update({"condition:" + k: v for k, v in mod.items()})
             self.runs.append(row)
@@ -698,12 +711,53 @@ class Calibrator:
         num = [c for c in sorted(self.study["conditions"]) if c in self.cond_ranges]
         return Surrogate(self.input_names, self.input_ranges, num, self.cond_ranges, self.cal["seed"])
 
+    def _reuse_prior(self):
+        """Prior runs (another calibration's, e.g. the loop's declared model) that are exact samples of
+        this model -- the test dict this model would build for the run's input values is the run's
+        own -- join the training set without being re-run.  Per group, how many."""
+        paths = self.model.input_paths()
+        count = {g: 0 for g in self.groups}
+        for test_name, t, res in self.prior_runs:
+            for g in self.groups:
+                q = g[1]
+                y = res.get(q)
+                if g[0] != test_name or res.get("status") != "ok" or y is None or not math.isfinite(y):
+                    continue
+                inp = {}
+                for name in self.input_names:
+                    vals = {get_path(t, pth) for pth in paths[name]}
+                    v = vals.pop() if len(vals) == 1 else None
+                    lo, hi, _ = self.input_ranges[name]
+                    if not isinstance(v, (int, float)) or not lo <= v <= hi:
+                        break
+                    inp[name] = float(v)
+                else:
+                    mod = {c: get_path(t, self.study["conditions"][c]["sets"][0]) for c in self.study["conditions"]}
+                    mod = {c: v for c, v in mod.items() if c in self.cond_ranges or isinstance(v, str)}
+                    if build_run(self.study, self.model, test_name, inp, mod) != t:
+                        continue
+                    if any(c in self.cond_ranges and not isinstance(v, float) for c, v in mod.items()):
+                        continue
+                    # the group's string conditions must match too
+                    if tuple((c, v) for c, v in sorted(mod.items()) if isinstance(v, str)) != g[2]:
+                        continue
+                    sur = self._surrogate_shell(g)
+                    self.training[g].append((sur.x(inp, mod), float(y), res.get("run_key")))
+                    self.reused.append({"group": _group_name(g), "run_key": res.get("run_key"), q: y,
+                                        **{"input:" + k: v for k, v in inp.items()}})
+                    count[g] += 1
+        if self.reused:
+            self.log("reused %d runs of the previous calibration (exact samples of this model)" % len(self.reused))
+        return count
+
     def initial_design(self):
-        """Space-filling runs in each group's effective-input box; conditions cycle over the data's."""
-        n = self.cal["initial_runs"]
+        """Space-filling runs in each group's effective-input box; conditions cycle over the data's.
+        Reused prior runs replace up to half of a group's design."""
+        reused = self._reuse_prior()
         d = len(self.input_names)
         items = []
         for gi, (g, rows) in enumerate(sorted(self.groups.items())):
+            n = self.cal["initial_runs"] - min(reused[g], self.cal["initial_runs"] // 2)
             pts = self.journal.next("design:" + _group_name(g),
                                     lambda: _design(self.cal["design"], n, d, self.cal["seed"] + gi).tolist())
             conds = []
@@ -838,6 +892,7 @@ class Calibrator:
                 v = res.get(m.quantity) if res.get("status") == "ok" else None
                 values.append(v)
             ev = self._score(th, values, tag)
+            ev["runs_after"] = len(self.runs)  # runs used once this batch was done (convergence plot)
             out.append(ev)
             self.evaluations.append(ev)
         return out
@@ -914,6 +969,57 @@ class Calibrator:
         self.wall_time_s = time.perf_counter() - t0
         return self.best()
 
+    def verify(self, best):
+        """Re-run the best set at ``verify_packings`` - 1 more packings (particles.seed + 1, + 2, ...)
+        per case and score the mean over all its packings.  One packing's offset (+-3 deg on a reduced
+        heap) is neither the model's error nor the parameters': the reported errors should not carry
+        it.  The search itself stays one packing per case (the surrogates average over neighbouring
+        runs).  Returns None when verify_packings is 1."""
+        n = self.cal["verify_packings"]
+        if n <= 1:
+            return None
+        t0 = time.perf_counter()
+        th = best["theta"]
+        items, index = [], []
+        for key, case in self.cases.items():
+            g_rows = {group_of(self.study, self.data[i]) for i, k in enumerate(self.row_case) if k == key}
+            for g in sorted(g_rows):
+                inp = self.model.inputs(th, case["conditions"])
+                seed0 = int(get_path(build_run(self.study, self.model, g[0], inp, case["modelled"]),
+                                     "particles.seed", 1))
+                for j in range(1, n):
+                    items.append((g, inp, case["modelled"], case["conditions"], seed0 + j))
+                    index.append((key, g[1], seed0 + j))
+        self.log("verification: best set at %d packings per case (%d more runs)" % (n, len(items)))
+        results = self._run_inputs(items, "verify")
+        extra = {}
+        for (key, q, seed), res in zip(index, results):
+            v = res.get(q) if res.get("status") == "ok" else None
+            extra.setdefault((key, q), []).append(v if v is not None and math.isfinite(v) else None)
+        means, per_row = [], []
+        for i, m in enumerate(self.data):
+            vals = [best["simulated"][i]] + extra[(self.row_case[i], m.quantity)]
+            ok = [v for v in vals if v is not None]
+            # a packing that left no slope is reported, not averaged away: the case fails when more
+            # than half of its packings do
+            mean = float(np.mean(ok)) if 2 * len(ok) >= len(vals) else None
+            means.append(mean)
+            per_row.append({"id": m.id, "packings": vals, "packings_ok": len(ok),
+                            "std": float(np.std(ok, ddof=1)) if len(ok) > 1 else None,
+                            "std_error": float(np.std(ok, ddof=1) / math.sqrt(len(ok))) if len(ok) > 1 else None})
+        ev = self._score(th, means, "verify")
+        ev["packings"] = n
+        ev["rows"] = per_row
+        ev["single_packing"] = {k: best[k] for k in ("rmse", "max_abs_error", "max_relative_error",
+                                                     "meets_criterion", "nll")}
+        b = best["rmse"]
+        self.wall_time_s = getattr(self, "wall_time_s", 0.0) + time.perf_counter() - t0
+        self.log("verification: rmse %s (mean of %d packings) vs %s (the search's one packing)"
+                 % ("%.3g" % ev["rmse"] if ev["rmse"] is not None else "n/a", n,
+                    "%.3g" % b if b is not None else "n/a"))
+        self.verification = ev
+        return ev
+
     def _candidate_units(self, it):
         from scipy.stats import qmc
         return qmc.Sobol(len(self.model.parameters), scramble=True,
@@ -923,7 +1029,7 @@ class Calibrator:
         # every set rescored with the current simulation-scatter estimate, so that sets simulated
         # before and after a refit compare on one scale
         for k, e in enumerate(self.evaluations):
-            self.evaluations[k] = dict(self._score(e["theta"], e["simulated"], e["stage"]))
+            self.evaluations[k] = dict(e, **self._score(e["theta"], e["simulated"], e["stage"]))
         return min(self.evaluations, key=lambda e: (e["nll"], e["max_relative_error"] or math.inf))
 
     # -- uncertainty and identifiability
@@ -1086,7 +1192,8 @@ def _copy_inputs(study, data_path, out_dir):
 
 
 def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=None, n_workers=None,
-              progress=True, label="calibrate", copy_inputs=True, data_path=None, write_report=True):
+              progress=True, label="calibrate", copy_inputs=True, data_path=None, write_report=True,
+              prior_runs=()):
     """Calibrate ``model`` (default: the study's declared parameters) against ``data`` (default:
     the study's data); write the study folder; return a CalibrationResult."""
     from .executor import Executor
@@ -1101,8 +1208,12 @@ def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=No
         if copy_inputs:
             _copy_inputs(study, data_path, out_dir)
         cal = Calibrator(study, data, model, out_dir, ex, label=label,
-                         log=None if progress else (lambda s: None))
+                         log=None if progress else (lambda s: None), prior_runs=prior_runs)
         best = cal.run()
+        ver = cal.verify(best)
+        if ver is not None:
+            cal.fit()  # the extra packings join the training set (better scatter estimate)
+            best = cal.best()  # rescored on the refitted scatter; the same set
         post = cal.posterior()
         ident = cal.identifiability(post, best)
         try:
@@ -1113,16 +1224,19 @@ def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=No
     finally:
         if own:
             ex.close()
-    res = CalibrationResult(_result_dict(study, data, model, cal, best, post, ident, sobol, data_path))
+    res = CalibrationResult(_result_dict(study, data, model, cal, best, post, ident, sobol, data_path, ver))
     _write_outputs(out_dir, cal, res, write_report)
     res.calibrator = cal  # the surrogates, for the loop's held-out errors
     return res
 
 
-def _result_dict(study, data, model, cal, best, post, ident, sobol, data_path):
+def _result_dict(study, data, model, cal, best, post, ident, sobol, data_path, ver=None):
+    """ver: Calibrator.verify's result; with it the rows and the best set's errors are those of the
+    mean over the verification packings (the search's single packing is kept beside them)."""
     from .executor import code_version
     rows = []
-    for m, v, e, r in zip(data, best["simulated"], best["errors"], best["relative_errors"]):
+    scored = ver if ver is not None else best
+    for i, (m, v, e, r) in enumerate(zip(data, scored["simulated"], scored["errors"], scored["relative_errors"])):
         rows.append({"id": m.id, "material": m.material, "test": m.test, "quantity": m.quantity,
                      "measured": m.value if not m.is_interval else None,
                      "uncertainty": m.uncertainty, "min": m.lo, "max": m.hi, "simulated": v, "error": e,
@@ -1130,16 +1244,27 @@ def _result_dict(study, data, model, cal, best, post, ident, sobol, data_path):
                      "meets_criterion": v is not None and m.meets_criterion(v, study["calibration"]["criterion_relative"]),
                      "predicted_band_90": post["predicted_band_90"][m.id], "conditions": m.conditions,
                      "source": m.source})
+        if ver is not None:
+            rows[-1].update({"simulated_first_packing": best["simulated"][i],
+                             "packing_values": ver["rows"][i]["packings"],
+                             "packing_std_error": ver["rows"][i]["std_error"]})
     return {"study": study["name"], "study_file": study["_path"], "data": os.path.abspath(data_path),
             "criterion_relative": study["calibration"]["criterion_relative"],
-            "stop_reason": cal.stop_reason, "meets_criterion": best["meets_criterion"],
+            "stop_reason": cal.stop_reason, "meets_criterion": scored["meets_criterion"],
             "runs": cal.runs_used(), "runs_cached": sum(1 for r in cal.runs if r.get("cached")),
             "runs_failed": sum(1 for r in cal.runs if r.get("status") != "ok"),
+            "runs_reused": len(cal.reused),
             "parameter_sets_simulated": len(cal.evaluations), "wall_time_s": cal.wall_time_s,
-            "model": model.to_dict(), "best": {"theta": best["theta"], "nll": best["nll"], "rmse": best["rmse"],
-                                               "max_abs_error": best["max_abs_error"],
-                                               "max_relative_error": best["max_relative_error"],
-                                               "effects": [e.describe(best["theta"]) for e in model.effects]},
+            "meets_criterion_single_packing": best["meets_criterion"],
+            "verify_packings": study["calibration"]["verify_packings"],
+            "model": model.to_dict(), "best": {"theta": best["theta"], "nll": scored["nll"], "rmse": scored["rmse"],
+                                               "max_abs_error": scored["max_abs_error"],
+                                               "max_relative_error": scored["max_relative_error"],
+                                               "effects": [e.describe(best["theta"]) for e in model.effects],
+                                               "errors_are": ("mean of %d packings per case" % ver["packings"])
+                                               if ver is not None else "one packing per case",
+                                               "single_packing": {k: best[k] for k in (
+                                                   "rmse", "max_abs_error", "max_relative_error", "nll")}},
             "rows": rows, "posterior": post, "identifiability": ident, "sobol_indices": sobol,
             "surrogates": {_group_name(g): s.describe() for g, s in cal.surrogates.items()},
             "simulation_scatter": {_group_name(g): cal.sigma_sim(g) for g in cal.surrogates},
@@ -1179,6 +1304,8 @@ def parameter_table(res):
         p = res["posterior"]["parameters"][name]
         lines.append("%-34s %12.4g %12.4g .. %-12.4g" % (name, v, p["q05"], p["q95"]))
     lines.append("")
+    if res.get("verify_packings", 1) > 1:
+        lines.append("simulated: %s" % res["best"]["errors_are"])
     lines.append("%-18s %-14s %-22s %10s %10s %8s" % ("row", "test", "measured", "simulated", "error",
                                                      "<= %g %%" % (100 * res["criterion_relative"])))
     for r in res["rows"]:

@@ -91,13 +91,10 @@ def plot_residuals(rows, condition, path, title, rows_after=None):
 def plot_convergence(cal, path):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 3.6))
-    runs_so_far, best, xs = 0, math.inf, []
-    per_set = max(1, len(cal.runs) and round(sum(1 for r in cal.runs if r["stage"] != "design")
-                                             / max(1, sum(1 for e in cal.evaluations))))
-    n_design = sum(1 for r in cal.runs if r["stage"] == "design")
+    best, xs = math.inf, []
     vals = []
-    for k, e in enumerate(cal.evaluations):
-        runs_so_far = n_design + (k + 1) * per_set
+    for e in cal.evaluations:
+        runs_so_far = e["runs_after"]  # the sets of one batch share the count at its end
         mre = e["max_relative_error"]
         vals.append(100 * mre if mre is not None else np.nan)
         best = min(best, vals[-1]) if not np.isnan(vals[-1]) else best
@@ -213,8 +210,16 @@ def report_md(res):
             "%+.1f %%" % (100 * r["relative_error"]) if r["relative_error"] is not None else "–",
             "yes" if r["meets_criterion"] else "no"))
     L.append("")
-    L.append("RMSE %s, largest |error| %s." % ("%.3g" % res["best"]["rmse"] if res["best"]["rmse"] is not None else "n/a",
-                                             "%.3g" % res["best"]["max_abs_error"] if res["best"]["max_abs_error"] is not None else "n/a"))
+    L.append("RMSE %s, largest |error| %s (%s)." % (
+        "%.3g" % res["best"]["rmse"] if res["best"]["rmse"] is not None else "n/a",
+        "%.3g" % res["best"]["max_abs_error"] if res["best"]["max_abs_error"] is not None else "n/a",
+        res["best"].get("errors_are", "one packing per case")))
+    sp = res["best"].get("single_packing")
+    if res.get("verify_packings", 1) > 1 and sp:
+        L.append("The search's single packing at the same set: RMSE %s, largest |error| %s. Packing values "
+                 "per row are in calibration.json (`packing_values`)." % (
+                     "%.3g" % sp["rmse"] if sp["rmse"] is not None else "n/a",
+                     "%.3g" % sp["max_abs_error"] if sp["max_abs_error"] is not None else "n/a"))
     L += ["", "## What the data can and cannot separate", "", res["identifiability"]["summary"] + ".", ""]
     L.append("Simulation scatter (GP white noise, floored): " + ", ".join(
         "%s %.3g" % (g, s) for g, s in res["simulation_scatter"].items()) + ".")

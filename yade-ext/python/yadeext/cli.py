@@ -8,6 +8,7 @@ Runs one repose test (yadeext.repose) and writes result.json, the VTK series and
 PNG into DIR (default out/<test name>_<engine>).  Exit codes: 0 done, 2 bad input (file, field
 and allowed range in the message), 3 physics the chosen engine lacks, 4 a physics blow-up, 5 no slope
 to measure (result.json says why), 6 the engine process failed (YADE crashed or timed out).
+calibrate and loop: 0 done, 2 bad input (study file, data or flag), 6 the calibration could not go on.
 """
 import argparse
 import json
@@ -61,38 +62,45 @@ def _common(a):
                          "(or 'serial' to run in this process), got %r" % a.scheduler)
 
 
-def _cmd_calibrate(a):
+def _study_command(name, a, work):
+    """calibrate and loop share their failure modes: bad input (study file, data, flags) exits 2 with
+    the file and field; a calibration that cannot go on (too few usable runs, a failed best set)
+    exits 6.  Returns (exit code, work's result, study)."""
     from . import calibration
     try:
         _common(a)
         study = calibration.load_study(a.study, quick=a.quick)
-        out = a.out or os.path.join("out", study["name"] + ("_quick" if a.quick else ""))
-        res = calibration.calibrate(study, out, scheduler=a.scheduler, n_workers=a.workers,
-                                    data_path=a.data)
+        return 0, work(study), study
     except ValueError as e:
-        sys.stderr.write("yadeext calibrate: %s\n" % e)
-        return 2
+        sys.stderr.write("yadeext %s: %s\n" % (name, e))
+        return 2, None, None
     except RuntimeError as e:
-        sys.stderr.write("yadeext calibrate: %s\n" % e)
-        return 6
+        sys.stderr.write("yadeext %s: %s\n" % (name, e))
+        return 6, None, None
+
+
+def _out(a, study, suffix):
+    return a.out or os.path.join("out", study["name"] + suffix)
+
+
+def _cmd_calibrate(a):
+    from . import calibration
+    suffix = "_quick" if a.quick else ""
+    rc, res, study = _study_command("calibrate", a, lambda st: calibration.calibrate(
+        st, _out(a, st, suffix), scheduler=a.scheduler, n_workers=a.workers, data_path=a.data))
+    if rc:
+        return rc
     print(calibration.parameter_table(res))
-    print("study folder: %s (report.md, calibration.json, runs.csv, plots)" % out)
+    print("study folder: %s (report.md, calibration.json, runs.csv, plots)" % _out(a, study, suffix))
     return 0
 
 
 def _cmd_loop(a):
-    from . import calibration, loop
-    try:
-        _common(a)
-        study = calibration.load_study(a.study, quick=a.quick)
-        out = a.out or os.path.join("out", study["name"] + "_loop")
-        res = loop.run_loop(study, a.data, out, scheduler=a.scheduler, n_workers=a.workers)
-    except ValueError as e:
-        sys.stderr.write("yadeext loop: %s\n" % e)
-        return 2
-    except RuntimeError as e:
-        sys.stderr.write("yadeext loop: %s\n" % e)
-        return 6
+    from . import loop
+    rc, res, study = _study_command("loop", a, lambda st: loop.run_loop(
+        st, a.data, _out(a, st, "_loop"), scheduler=a.scheduler, n_workers=a.workers))
+    if rc:
+        return rc
     flagged = ", ".join(f["condition"] for f in res["flagged_conditions"]) or "none"
     eff = res["added_effect"]["name"] if res["added_effect"] else "none"
     print("flagged conditions: %s; added effect: %s" % (flagged, eff))
@@ -100,7 +108,7 @@ def _cmd_loop(a):
         "%.3g" % v if v is not None else "n/a" for v in (res["rmse_before"], res["rmse_after"],
                                                           res["max_error_before"], res["max_error_after"],
                                                           res["heldout_rmse_before"], res["heldout_rmse_after"])))
-    print("loop folder: %s (loop.json, report.md, plots)" % out)
+    print("loop folder: %s (loop.json, report.md, plots)" % _out(a, study, "_loop"))
     return 0
 
 

@@ -365,13 +365,13 @@ def _summary(rows):
     return float(math.sqrt(np.mean(np.square(errs)))), float(np.max(np.abs(errs)))
 
 
-def _calibrate(study, data, model, out_dir, executor, data_path, label, budget_factor=1.0):
+def _calibrate(study, data, model, out_dir, executor, data_path, label, budget_factor=1.0, prior_runs=()):
     if budget_factor != 1.0:
         study = dict(study, calibration=dict(study["calibration"]))
         for k in ("initial_runs", "max_runs"):
             study["calibration"][k] = int(round(study["calibration"][k] * budget_factor))
     res = cal_mod.calibrate(study, out_dir, data=data, model=model, executor=executor, label=label,
-                            data_path=data_path)
+                            data_path=data_path, prior_runs=prior_runs)
     return res
 
 
@@ -421,8 +421,10 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
                 log("step 3: add %s (%s) for condition %r%s; re-calibrate %s" % (
                     eff.name, entry["physics"], flag["condition"],
                     " replacing %s" % replaces if replaces else "", ", ".join(m2.names)))
+                # the declared model's runs that are samples of the extended one (e.g. rolling
+                # resistance at the test file's value) train its surrogates without being re-run
                 res = _calibrate(study, data, m2, sub, ex, data_path, "after:" + eff.name,
-                                 settings["after_budget_factor"])
+                                 settings["after_budget_factor"], prior_runs=calib_before.run_log)
                 calib = res.calibrator
                 r_after, mx_after = _summary(res["rows"])
                 tried.append({"condition": flag["condition"], "effect": eff.name, "physics": entry["physics"],
