@@ -1213,7 +1213,12 @@ def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=No
         ver = cal.verify(best)
         if ver is not None:
             cal.fit()  # the extra packings join the training set (better scatter estimate)
-            best = cal.best()  # rescored on the refitted scatter; the same set
+            # every set rescored on the refitted scatter, the verified one kept (a rescoring may rank
+            # another set first, but the rows and errors reported are the verified set's)
+            cal.best()
+            best = next(e for e in cal.evaluations if e["theta"] == best["theta"])
+            ver.update({k: v for k, v in cal._score(best["theta"], ver["simulated"], "verify").items()
+                        if k in ("nll", "meets_criterion")})
         post = cal.posterior()
         ident = cal.identifiability(post, best)
         try:
