@@ -15,9 +15,12 @@ cut the RMSE by >= 50 % (the issue's bar), and must flag nothing on the control.
 The study scores the best set on the mean of 3 packings per case (verify_packings): one packing
 carries +-2-3 deg of its own on this heap.
 
-Default tests: moisture, size and control on the committed files (moisture 4 levels x 2 rows,
-size 3 x 3, control 8 rows), and one row of moisture.csv re-run to check the file still matches
-the code. Opt-in (YADEEXT_LONG=1): all three on freshly generated 7-level files.
+Default tests: size and control on the committed files (size 2 levels x 4 rows, control 8 rows),
+and one row of moisture.csv re-run to check the file still matches the code. Opt-in
+(YADEEXT_LONG=1): moisture on the committed file (4 levels x 2 rows; ~12 min on 2 cores, which
+would take the default suite past its ~20 min), and all three on freshly generated 7-level files.
+The loop's moisture path (the capillary effect, its slope sign) is also in the default suite on an
+analytic simulator (test_loop.py).
 """
 import csv
 import json
@@ -82,7 +85,10 @@ def _check_control(r):
     assert r["added_effect"] is None
 
 
+@pytest.mark.long
 def test_moisture_cohesion_is_found(study, cache, tmp_path):
+    """Opt-in for time only: it passes (2026-12-13, clean clone: RMSE 8.85 -> 3.41 deg, -61 %) but
+    takes ~12 min, a DEM loop on four moisture levels (4 cases per set, 57 runs)."""
     _check_moisture(_loop(study, DATA, "moisture", cache, tmp_path), str(tmp_path / "moisture"))
 
 
