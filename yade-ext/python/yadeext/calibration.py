@@ -1010,14 +1010,11 @@ class Calibrator:
         ev = self._score(th, means, "verify")
         ev["packings"] = n
         ev["rows"] = per_row
-        ev["single_packing"] = {k: best[k] for k in ("rmse", "max_abs_error", "max_relative_error",
-                                                     "meets_criterion", "nll")}
         b = best["rmse"]
         self.wall_time_s = getattr(self, "wall_time_s", 0.0) + time.perf_counter() - t0
         self.log("verification: rmse %s (mean of %d packings) vs %s (the search's one packing)"
                  % ("%.3g" % ev["rmse"] if ev["rmse"] is not None else "n/a", n,
                     "%.3g" % b if b is not None else "n/a"))
-        self.verification = ev
         return ev
 
     def _candidate_units(self, it):
