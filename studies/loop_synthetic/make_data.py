@@ -67,7 +67,7 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     study = calibration.load_study(STUDY)
-    from yadeext.executor import Executor
+    from yadeext.calibration.executor import Executor
     with Executor(os.path.join(a.out, "runs"), label="synthetic") as ex:
         for name, kw in datasets(a.out, a.size).items():
             if a.only and name != a.only:

@@ -34,7 +34,7 @@ if PYDIR not in sys.path:
 
 from yadeext import scene_description as sd  # noqa: E402
 from yadeext import yade_runner  # noqa: E402
-from yadeext.native_runner import build_scene, run_native, UnsupportedPhysicsError  # noqa: E402
+from yadeext.core.native_runner import build_scene, run_native, UnsupportedPhysicsError  # noqa: E402
 
 R = 2.0 ** -8
 D_A = 2.0 ** -10

@@ -26,7 +26,7 @@ if PYDIR not in sys.path:
     sys.path.insert(0, PYDIR)
 
 import yadeext as ye  # noqa: E402
-from yadeext.geometry_primitives import open_box_mesh  # noqa: E402
+from yadeext.core.geometry_primitives import open_box_mesh  # noqa: E402
 
 G = 9.81
 RHO = 2600.0

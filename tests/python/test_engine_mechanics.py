@@ -28,7 +28,7 @@ if PYDIR not in sys.path:
     sys.path.insert(0, PYDIR)
 
 import yadeext as ye  # noqa: E402
-from yadeext.geometry_primitives import closed_box_mesh, open_box_mesh, rectangle_mesh  # noqa: E402
+from yadeext.core.geometry_primitives import closed_box_mesh, open_box_mesh, rectangle_mesh  # noqa: E402
 
 G = 9.81
 R = 0.01  # sphere radius used by most single-sphere tests, m

@@ -18,7 +18,7 @@ import pytest
 
 import yadeext
 from yadeext import executor, materials, repose, rigs
-from yadeext.executor import Executor, RunCache, code_version, run_key, simulate
+from yadeext.calibration.executor import Executor, RunCache, code_version, run_key, simulate
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 TEST_FILE = os.path.join(ROOT, "studies", "repose", "cylinder_lift_hematite_friable.toml")
@@ -69,7 +69,7 @@ def test_code_version_covers_the_engine_and_the_modules_and_is_computed_once():
     assert set(v) == {"yadeext", "digest", "git"}
     assert v["yadeext"] == yadeext.__version__
     assert re.fullmatch(r"[0-9a-f]{64}", v["digest"])
-    pkg = os.path.dirname(executor.__file__)
+    pkg = executor.PACKAGE_DIR
     # every hashed file exists (a missing one would be hashed as absent, silently)
     for name in ("_yadeext.so",) + tuple(m + ".py" for m in executor.CODE_MODULES):
         assert os.path.isfile(os.path.join(pkg, name)), name

@@ -131,7 +131,7 @@ def _rows(path):
 def test_committed_data_still_match_the_code(study, cache, tmp_path):
     """Re-run the first row of moisture.csv: the same value (the engine is deterministic)."""
     from yadeext import synthetic
-    from yadeext.executor import Executor
+    from yadeext.calibration.executor import Executor
     md = _make_data()
     kw = dict(md.datasets(str(tmp_path))["moisture"])
     kw["levels"] = kw["levels"][:1]

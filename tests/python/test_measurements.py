@@ -5,7 +5,7 @@ import pathlib
 
 import pytest
 
-from yadeext.measurements import (Measurement, MeasurementFileError, MeasurementSet,
+from yadeext.lab.measurements import (Measurement, MeasurementFileError, MeasurementSet,
                                   load_measurements, write_measurements)
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from yadeext import mesh_check as mc
-from yadeext.geometry_primitives import closed_box_mesh, open_box_mesh
-from yadeext.mesh_io import read_stl
+from yadeext.core.geometry_primitives import closed_box_mesh, open_box_mesh
+from yadeext.core.mesh_io import read_stl
 
 try:
     mc.native()
@@ -260,7 +260,7 @@ def test_scene_add_stl_runs_the_check_and_can_skip_it(tmp_path):
     refused with a MeshError naming the file; check=False loads it (the engine's triangles are
     two-sided), and check options pass through (a closed mesh expected from an open one fails)."""
     from yadeext import Scene
-    from yadeext.mesh_check import MeshError
+    from yadeext.core.mesh_check import MeshError
     V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float) * 0.1
     T = np.array([[0, 1, 2], [0, 3, 2]])        # the second triangle wound the other way
     path = str(tmp_path / "flipped.stl")

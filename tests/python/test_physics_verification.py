@@ -31,7 +31,7 @@ if PYDIR not in sys.path:
 
 import yadeext as ye  # noqa: E402
 from yadeext import analytic as an  # noqa: E402
-from yadeext.geometry_primitives import closed_box_mesh, open_box_mesh  # noqa: E402
+from yadeext.core.geometry_primitives import closed_box_mesh, open_box_mesh  # noqa: E402
 
 G = 9.81
 R_BALL = 5e-3

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from yadeext import repose, rigs, staged
-from yadeext.packing import random_cloud
-from yadeext.yade_runner import UnsupportedPhysicsError
+from yadeext.lab.packing import random_cloud
+from yadeext.yade.yade_runner import UnsupportedPhysicsError
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 STUDIES = os.path.join(ROOT, "studies", "repose")
@@ -345,7 +345,7 @@ def test_rolling_damping_reaches_the_native_engine_and_only_model_c_takes_it():
 
 def test_rig_parameter_files_are_checked(tmp_path):
     """geometry/<kind>.toml holds the defaults; a broken file is an error naming it and the entry."""
-    from yadeext.rigs import _load_defaults
+    from yadeext.lab.rigs import _load_defaults
     for kind in rigs.RIG_KINDS:
         assert set(_load_defaults(kind)) == set(rigs.RIG_DEFAULTS[kind])
     bad = tmp_path / "cylinder_lift.toml"
@@ -382,7 +382,7 @@ def test_min_duration_holds_a_kinetic_stage():
 
 
 def test_failed_run_replaces_stale_outputs_with_a_failure_record(tmp_path):
-    from yadeext.errors import PhysicsError
+    from yadeext.core.errors import PhysicsError
     out = tmp_path / "out"
     (out / "vtk").mkdir(parents=True)
     (out / "vtk" / "spheres_0000.vtu").write_text("stale")

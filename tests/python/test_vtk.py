@@ -310,7 +310,7 @@ def test_write_step_no_walls_and_errors(tmp_path):
 # ----------------------------------------------------------------------------- import
 
 def test_import_is_light():
-    code = "import sys, yadeext.vtk; print('vtkmodules' in sys.modules)"
+    code = "import sys, yadeext.core.vtk; print('vtkmodules' in sys.modules)"
     env = dict(os.environ, PYTHONPATH=PYDIR)
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -54,7 +54,7 @@ import pytest
 from yadeext import parity_scenes as ps
 from yadeext import scene_description as sd
 from yadeext import yade_runner
-from yadeext.native_runner import run_native
+from yadeext.core.native_runner import run_native
 
 _YADE_OK = (os.path.isfile(os.path.join(yade_runner.YADE_PYPATH, "yade", "__init__.py"))
             and (os.path.isfile(yade_runner.YADE_PYTHON)

@@ -29,7 +29,7 @@ import pytest
 from yadeext import _yadeext
 from yadeext import parity_scenes as ps
 from yadeext import yade_runner
-from yadeext.native_runner import run_native
+from yadeext.core.native_runner import run_native
 
 pytestmark = pytest.mark.yade
 

@@ -52,7 +52,7 @@ from parity_frames import cached_run_yade, contact_frames
 from yadeext import parity_scenes as ps
 from yadeext import scene_description as sd
 from yadeext import yade_runner
-from yadeext.native_runner import run_native
+from yadeext.core.native_runner import run_native
 
 _YADE_OK = (os.path.isfile(os.path.join(yade_runner.YADE_PYPATH, "yade", "__init__.py"))
             and (os.path.isfile(yade_runner.YADE_PYTHON)
@@ -421,7 +421,7 @@ def test_spin_threads_and_checkpoint_bitwise(tmp_path):
     is part of the contact history) -- a small pile so that several contacts are at the cap."""
     def pile(threads):
         desc = rolling_pile(n=60, duration=0.02)
-        from yadeext.native_runner import build_scene
+        from yadeext.core.native_runner import build_scene
         s = build_scene(desc, parity="yade", threads=threads)
         return s
     a, b = pile(1), pile(2)

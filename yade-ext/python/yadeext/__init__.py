@@ -2,10 +2,63 @@
 
 The time loop runs in C++ (module ``_yadeext``); this package builds scenes, validates input,
 runs with progress, writes checkpoints and VTK output. SI units throughout.
+
+The package's folders are its layers (docs/architecture.md: diagram and import rules), each
+importing only the layers below it:
+
+    core/         the engine's Python face: Scene, errors, progress, time step, VTK, meshes,
+                  the native runner of a scene description
+    description/  the backend-neutral scene description and its validation; reference scenes
+    yade/         the YADE backend (runs a description in YADE, in a subprocess)
+    lab/          materials, size distributions, packing, rigs, staged runs, repose tests, angles,
+                  measured data
+    calibration/  study files, the model, surrogates, optimisation, analysis, reports, the run cache
+    equipment/    equipment studies (empty for now)
+    loop/         the residual loop and its synthetic data
+    cli.py        the ``yadeext`` command; demo.py the former main job
+
+This module imports nothing heavy: the names below are loaded on first use, so ``import yadeext``
+(e.g. inside YADE's interpreter, which must never load the compiled engine) stays cheap.
+``yadeext.Scene``, ``yadeext.PhysicsError``, ``yadeext.vtk`` and the public modules the README and
+docs name (``from yadeext import repose``) resolve to their layer's module.
 """
-from ._version import __version__
-from .errors import PhysicsError
-from .scene import Scene
-from . import vtk
+import importlib
+
+from yadeext._version import __version__
+
+# public name -> (module, attribute or None for the module itself)
+_PUBLIC = {
+    "Scene": ("yadeext.core.scene", "Scene"),
+    "PhysicsError": ("yadeext.core.errors", "PhysicsError"),
+}
+_PUBLIC_MODULES = {
+    "core": ("scene", "errors", "progress", "timestep", "analytic", "vtk", "mesh_io", "mesh_check",
+             "geometry_primitives", "native_runner"),
+    "description": ("scene_description", "parity_scenes"),
+    "yade": ("yade_runner",),
+    "lab": ("materials", "psd", "packing", "rigs", "staged", "repose", "angle", "measurements"),
+    "calibration": ("executor",),
+    "loop": ("synthetic",),
+}
+for _layer, _names in _PUBLIC_MODULES.items():
+    for _name in _names:
+        _PUBLIC[_name] = ("yadeext.%s.%s" % (_layer, _name), None)
+del _layer, _names, _name
 
 __all__ = ["Scene", "PhysicsError", "vtk", "__version__"]
+
+
+def __getattr__(name):
+    try:
+        module, attr = _PUBLIC[name]
+    except KeyError:
+        raise AttributeError("module 'yadeext' has no attribute %r" % name) from None
+    value = importlib.import_module(module)
+    if attr is not None:
+        value = getattr(value, attr)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_PUBLIC))

@@ -19,9 +19,9 @@ __all__ = ["main"]
 
 
 def _cmd_run(a):
-    from . import repose
-    from .errors import PhysicsError
-    from .yade_runner import UnsupportedPhysicsError
+    from yadeext.lab import repose
+    from yadeext.core.errors import PhysicsError
+    from yadeext.yade.yade_runner import UnsupportedPhysicsError
     try:
         test = repose.load_test(a.test)
         engine = a.engine or test["run"]["engine"]
@@ -66,7 +66,7 @@ def _study_command(name, a, work):
     """calibrate and loop share their failure modes: bad input (study file, data, flags) exits 2 with
     the file and field; a calibration that cannot go on (too few usable runs, a failed best set)
     exits 6.  Returns (exit code, work's result, study)."""
-    from . import calibration
+    from yadeext import calibration
     try:
         _common(a)
         study = calibration.load_study(a.study, quick=a.quick)
@@ -84,7 +84,7 @@ def _out(a, study, suffix):
 
 
 def _cmd_calibrate(a):
-    from . import calibration
+    from yadeext import calibration
     suffix = "_quick" if a.quick else ""
     rc, res, study = _study_command("calibrate", a, lambda st: calibration.calibrate(
         st, _out(a, st, suffix), scheduler=a.scheduler, n_workers=a.workers, data_path=a.data))
@@ -96,7 +96,7 @@ def _cmd_calibrate(a):
 
 
 def _cmd_loop(a):
-    from . import loop
+    from yadeext import loop
     rc, res, study = _study_command("loop", a, lambda st: loop.run_loop(
         st, a.data, _out(a, st, "_loop"), scheduler=a.scheduler, n_workers=a.workers))
     if rc:

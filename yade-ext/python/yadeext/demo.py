@@ -12,8 +12,9 @@ import time
 
 import numpy as np
 
-from . import Scene, vtk
-from .geometry_primitives import open_box_mesh
+from yadeext.core import vtk
+from yadeext.core.scene import Scene
+from yadeext.core.geometry_primitives import open_box_mesh
 
 # ---- parameters (SI) ----------------------------------------------------------------------------
 PARTICLE = dict(name="hematite", density=2600.0, young_modulus=0.24e9, poisson_ratio=0.3)  # seed Table 2

@@ -28,8 +28,8 @@ import re
 
 import numpy as np
 
-from . import calibration as cal_mod
-from . import measurements as meas_mod
+from yadeext import calibration as cal_mod
+from yadeext.lab import measurements as meas_mod
 
 __all__ = ["EFFECT_CATALOG", "dependence_tests", "candidate_effects", "run_loop", "LoopError"]
 
@@ -265,8 +265,8 @@ def _bond_range(study, test_name, bond_max):
     """Surface energy (per surface) giving a JKR pull-off of bond_max x the d50 sphere's weight.
 
     JKR pull-off 1.5 pi w R* with w = 2 gamma and R* = d50/4 for two d50 spheres."""
-    from . import materials as mat_mod
-    from . import psd as psd_mod
+    from yadeext.lab import materials as mat_mod
+    from yadeext.lab import psd as psd_mod
     t = study["tests"][test_name]["test"]
     part = mat_mod.load_material(t["materials"]["particle"])
     dist = psd_mod.SizeDistribution(part.psd["sizes_m"], part.psd["passing_fraction"])
@@ -278,7 +278,7 @@ def _bond_range(study, test_name, bond_max):
 
 
 def _card_adhesive_distance(study, test_name):
-    from . import materials as mat_mod
+    from yadeext.lab import materials as mat_mod
     t = study["tests"][test_name]["test"]
     a = t["materials"]["particle"]
     card = mat_mod.load_pair(a, a)
@@ -378,7 +378,7 @@ def _calibrate(study, data, model, out_dir, executor, data_path, label, budget_f
 def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress=True, max_effects=1,
              cache_dir=None, executor=None):
     """The loop (module docstring); returns the loop.json dict."""
-    from .executor import Executor
+    from yadeext.calibration.executor import Executor
     settings = _loop_settings(study)
     data = cal_mod.load_data(study, data_path)
     os.makedirs(out_dir, exist_ok=True)
@@ -492,7 +492,7 @@ def run_loop(study, data_path, out_dir, scheduler=None, n_workers=None, progress
 
 
 def _plots(out_dir, data, rows_before, rows_after, study, result):
-    from . import calibration_plots as plots
+    from yadeext.calibration import report as plots
     out = {"parity": os.path.basename(plots.plot_parity(
         rows_before, os.path.join(out_dir, "parity_before_after.png"),
         "%s: parity before/after the loop" % study["name"], study["calibration"]["criterion_relative"],

@@ -42,9 +42,9 @@ import time
 
 import numpy as np
 
-from . import measurements as meas_mod
-from . import repose
-from ._version import __version__
+from yadeext.lab import measurements as meas_mod
+from yadeext.lab import repose
+from yadeext._version import __version__
 
 __all__ = ["StudyFileError", "Parameter", "Effect", "Model", "load_study", "check_study", "calibrate",
            "CalibrationResult", "QUANTITIES", "set_path", "get_path"]
@@ -578,12 +578,12 @@ def _design(kind, n, d, seed):
 
 
 def _atomic_write(path, text):
-    from .vtk import _write_text_atomic
+    from yadeext.core.vtk import _write_text_atomic
     _write_text_atomic(path, text)
 
 
 def _atomic_json(path, obj):
-    from .angle import _plain
+    from yadeext.lab.angle import _plain
     _atomic_write(path, json.dumps(_plain(obj), indent=2, allow_nan=False))
 
 
@@ -1172,7 +1172,7 @@ class Calibrator:
 
 def _copy_inputs(study, data_path, out_dir):
     """inputs/: the study file, the data, the test files and the material cards, as they were."""
-    from . import materials as mat_mod
+    from yadeext.lab import materials as mat_mod
     d = os.path.join(out_dir, "inputs")
     os.makedirs(d, exist_ok=True)
     shutil.copy2(study["_path"], os.path.join(d, "study.toml"))
@@ -1193,7 +1193,7 @@ def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=No
               prior_runs=()):
     """Calibrate ``model`` (default: the study's declared parameters) against ``data`` (default:
     the study's data); write the study folder; return a CalibrationResult."""
-    from .executor import Executor
+    from yadeext.calibration.executor import Executor
     data_path = data_path or study["data"]
     data = data if data is not None else load_data(study, data_path)
     model = model or study["model"]
@@ -1235,7 +1235,7 @@ def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=No
 def _result_dict(study, data, model, cal, best, post, ident, sobol, data_path, ver=None):
     """ver: Calibrator.verify's result; with it the rows and the best set's errors are those of the
     mean over the verification packings (the search's single packing is kept beside them)."""
-    from .executor import code_version
+    from yadeext.calibration.executor import code_version
     rows = []
     scored = ver if ver is not None else best
     for i, (m, v, e, r) in enumerate(zip(data, scored["simulated"], scored["errors"], scored["relative_errors"])):
@@ -1291,7 +1291,7 @@ def _write_outputs(out_dir, cal, res, write_report):
                                       "ranges": s.ranges, "cond_ranges": s.cond_ranges}
                      for g, s in cal.surrogates.items()}, f)
     os.replace(tmp, os.path.join(out_dir, "surrogate.pkl"))
-    from . import calibration_plots as plots
+    from yadeext.calibration import report as plots
     pngs = plots.plot_all(out_dir, cal, res)
     res["plots"] = pngs
     _atomic_json(os.path.join(out_dir, "calibration.json"), dict(res))

@@ -93,10 +93,10 @@ import time
 
 import numpy as np
 
-from . import scene_description as sd
-from ._version import __version__
-from .scene import Scene, DAMPING_MODELS
-from .yade_runner import UnsupportedPhysicsError, check_supported, _plane_facet_vertices
+from yadeext.description import scene_description as sd
+from yadeext._version import __version__
+from yadeext.core.scene import Scene, DAMPING_MODELS
+from yadeext.yade.yade_runner import UnsupportedPhysicsError, check_supported, _plane_facet_vertices
 
 __all__ = ["build_scene", "run_native", "UnsupportedPhysicsError", "PLANE_MODES",
            "CONVENTIONS"]

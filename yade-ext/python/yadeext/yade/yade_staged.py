@@ -56,7 +56,7 @@ def _O():
 
 def run(spec, threads=1, quiet=False):
     yr = _load("_yadeext_yade_runner", "yade_runner.py")
-    pg = _load("_yadeext_progress", "progress.py")
+    pg = _load("_yadeext_progress", os.path.join("..", "core", "progress.py"))
     from yade import O, TranslationEngine, Vector3
     desc, sphere_ids, wall_ids, _ = yr.build_scene(spec["scene"])
     dt = O.dt

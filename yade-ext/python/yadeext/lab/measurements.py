@@ -534,6 +534,6 @@ def write_measurements(path, measurements, condition_names=None, comments=()):
                    [_cell_text(x) for x in (m.value, m.uncertainty, m.lo, m.hi)] +
                    [m.source] + [_cell_text(m.conditions.get(c)) for c in condition_names] +
                    [m.note])
-    from .vtk import _write_text_atomic  # the package's one atomic text writer
+    from yadeext.core.vtk import _write_text_atomic  # the package's one atomic text writer
     _write_text_atomic(os.fspath(path), buf.getvalue())
     return path

@@ -21,7 +21,7 @@ acting on one sphere. Approximate by design: a bound for choosing dt, not an exa
 """
 import math
 
-from . import analytic
+from yadeext.core import analytic
 
 __all__ = ["damping_ratio", "damping_time_step_limit", "leapfrog_damped_limit"]
 

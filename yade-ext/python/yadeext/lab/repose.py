@@ -31,16 +31,16 @@ import tomllib
 
 import numpy as np
 
-from . import analytic
-from . import angle as angle_mod
-from . import materials as mat_mod
-from . import psd as psd_mod
-from . import rigs
-from . import scene_description as sd
-from . import staged
-from . import timestep
-from ._version import __version__
-from .packing import random_cloud
+from yadeext.core import analytic
+from yadeext.lab import angle as angle_mod
+from yadeext.lab import materials as mat_mod
+from yadeext.lab import psd as psd_mod
+from yadeext.lab import rigs
+from yadeext.description import scene_description as sd
+from yadeext.lab import staged
+from yadeext.core import timestep
+from yadeext._version import __version__
+from yadeext.lab.packing import random_cloud
 
 __all__ = ["TestFileError", "load_test", "build_test", "run_test", "measure_angle", "ENGINES",
            "rayleigh_time_s"]
@@ -448,12 +448,12 @@ def _git_version():
 
 def _atomic_json(path, obj):
     """Strict JSON (NaN -> null, NumPy -> Python) written atomically (vtk's unique temp + rename)."""
-    from .vtk import _write_text_atomic
+    from yadeext.core.vtk import _write_text_atomic
     _write_text_atomic(path, json.dumps(angle_mod._plain(obj), indent=2, allow_nan=False))
 
 
 def _write_vtk(out_dir, spec, res, rig):
-    from . import vtk
+    from yadeext.core import vtk
     desc = spec["scene"]
     sph = vtk.PvdSeries(os.path.join(out_dir, "spheres.pvd"))
     wal = vtk.PvdSeries(os.path.join(out_dir, "walls.pvd"))

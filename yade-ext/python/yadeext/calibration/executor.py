@@ -33,18 +33,32 @@ import sys
 import tempfile
 import time
 
-from ._version import __version__
+from yadeext._version import __version__
 
 __all__ = ["code_version", "run_key", "RunCache", "simulate", "Executor", "SUMMARY_KEYS",
            "CODE_MODULES"]
 
-_PKG_DIR = os.path.dirname(os.path.abspath(__file__))
+# the package root (yade-ext/python/yadeext): the code digest's paths are relative to it
+PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-# The modules whose source shapes a simulation result (besides the compiled engine _yadeext.so).
-# geometry_primitives builds the rigs' wall meshes (rigs imports it), so it belongs here too.
-CODE_MODULES = ("repose", "rigs", "staged", "native_runner", "scene_description", "packing", "psd",
-                "angle", "materials", "timestep", "analytic", "scene", "yade_runner", "yade_staged",
-                "geometry_primitives")
+# The layers whose source shapes a simulation result (besides the compiled engine _yadeext.so): every
+# module in them, found on disk, so a new one (a rig, a sub-model's table) is in the digest without an
+# edit here.
+_RESULT_LAYERS = ("core", "description", "yade", "lab")
+
+
+def _code_modules():
+    out = []
+    for layer in _RESULT_LAYERS:
+        for root, dirs, files in os.walk(os.path.join(PACKAGE_DIR, layer)):
+            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+            rel = os.path.relpath(root, PACKAGE_DIR)
+            out += [os.path.join(rel, f[:-3]) for f in sorted(files) if f.endswith(".py")]
+    return tuple(out)
+
+
+# package-relative paths without ".py", e.g. "lab/repose"
+CODE_MODULES = _code_modules()
 _ENGINE_FILE = "_yadeext.so"
 
 # The fields of a run's summary (what simulate returns and Executor.run gives back), besides
@@ -126,7 +140,7 @@ _CODE_VERSION = None
 
 def _git_short_rev():
     try:
-        out = subprocess.run(["git", "-C", _PKG_DIR, "rev-parse", "--short", "HEAD"],
+        out = subprocess.run(["git", "-C", PACKAGE_DIR, "rev-parse", "--short", "HEAD"],
                              capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return None
@@ -143,7 +157,7 @@ def code_version():
         h = hashlib.sha256()
         for name in (_ENGINE_FILE,) + tuple(m + ".py" for m in CODE_MODULES):
             try:
-                with open(os.path.join(_PKG_DIR, name), "rb") as f:
+                with open(os.path.join(PACKAGE_DIR, name), "rb") as f:
                     data = f.read()
             except FileNotFoundError:
                 data = None
@@ -158,7 +172,8 @@ def _input_files(test):
     """{what: digest of the file's bytes (or a note why there is none)} for every file the run reads:
     the material cards (and a blend's component cards), the two pair cards and the rig's geometry
     parameter file."""
-    from . import materials, rigs
+    from yadeext.lab import materials
+    from yadeext.lab import rigs
     out = {}
     m = test.get("materials") if isinstance(test.get("materials"), dict) else {}
     part, wall = m.get("particle"), m.get("wall")
@@ -197,7 +212,7 @@ def _input_files(test):
 def _key_test(test_dict):
     """The test dict as keyed: defaults filled in (so a bare dict and its checked form agree), less
     the volatile keys. An invalid dict is keyed as given (its run fails and is cached as such)."""
-    from . import repose
+    from yadeext.lab import repose
     try:
         t = repose.check_test(test_dict)
     except ValueError:
@@ -316,7 +331,8 @@ def simulate(test_dict, run_dir, code_digest=None):
     gets test.json and result.json (the whole result, or the failure); after a transient failure
     (not a PhysicsError or ValueError) no result.json is left, so the run is not taken as done.
     code_digest: the driver's code digest; a worker whose code differs refuses the run (transient)."""
-    from . import errors, repose
+    from yadeext.core import errors
+    from yadeext.lab import repose
     t0 = time.perf_counter()
     run_dir = os.fspath(run_dir)
     name = (test_dict.get("test") or {}).get("name") if isinstance(test_dict.get("test"), dict) else None

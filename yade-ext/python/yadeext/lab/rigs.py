@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry_primitives import rectangle_mesh
+from yadeext.core.geometry_primitives import rectangle_mesh
 
 __all__ = ["Rig", "RIG_KINDS", "RIG_DEFAULTS", "build_rig", "rig_parameters"]
 
@@ -34,7 +34,7 @@ RIG_KINDS = ("cylinder_lift", "box", "drained")
 # Rig parameters live in geometry/<kind>.toml (default, allowed range, doc line per parameter), so
 # the folder holds the rigs' numbers and this module only their construction.
 GEOMETRY_DIR = os.environ.get("YADEEXT_GEOMETRY_DIR") or os.path.normpath(
-    os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "geometry"))
+    os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "..", "geometry"))
 
 
 def _load_defaults(kind, directory=None):

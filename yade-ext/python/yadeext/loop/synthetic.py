@@ -19,8 +19,8 @@ import os
 
 import numpy as np
 
-from . import calibration as cal_mod
-from . import measurements as meas_mod
+from yadeext import calibration as cal_mod
+from yadeext.lab import measurements as meas_mod
 
 __all__ = ["make_dataset"]
 
@@ -33,7 +33,7 @@ def make_dataset(study, out_csv, truth, condition=None, levels=(None,), hidden=N
     values per level} for conditions the study models (written as columns, applied by the study).
     packings_per_row: a row's value is the mean over this many packings (seeds), as a lab reports
     the mean of repeated tests; a row with any no-slope packing is dropped."""
-    from .executor import Executor
+    from yadeext.calibration.executor import Executor
     test = test or sorted(study["tests"])[0]
     model = study["model"]
     missing = [n for n in model.names if n not in truth]

@@ -7,9 +7,9 @@ import time as _time
 
 import numpy as np
 
-from . import _yadeext
-from .errors import PhysicsError
-from .progress import ProgressLine
+from yadeext import _yadeext
+from yadeext.core.errors import PhysicsError
+from yadeext.core.progress import ProgressLine
 
 ROLLING_MODELS = {"none": 0, "A": 1, "C": 2, "yade": 3}
 DAMPING_MODELS = {"edem": 0, "yade": 1, "exact": 2}
@@ -256,9 +256,9 @@ class Scene:
         orientation only if check_options state what to expect, e.g. expect_closed=True or
         expected_boundary_loops=2) and raises MeshError naming the file and the faces; nothing is
         repaired.  check=False skips it (e.g. for a mesh checked once already)."""
-        from .mesh_io import read_stl
+        from yadeext.core.mesh_io import read_stl
         if check:
-            from .mesh_check import check_stl
+            from yadeext.core.mesh_check import check_stl
             check_stl(path, scale=scale, weld_tolerance=weld_tolerance, **check_options)
         elif check_options:
             raise ValueError("add_stl: check options %s given with check=False" % sorted(check_options))
@@ -474,7 +474,7 @@ class Scene:
     def wall_meshes(self, plane_half_size=None):
         """Current wall geometry as a list of (vertices, triangles); planes as a square of
         2 * plane_half_size (default: the spheres' extent)."""
-        from .vtk import plane_quad
+        from yadeext.core.vtk import plane_quad
         if plane_half_size is None:
             pos = self.positions
             plane_half_size = float(np.ptp(pos, axis=0).max()) if len(pos) else 1.0

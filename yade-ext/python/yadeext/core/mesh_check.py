@@ -45,11 +45,11 @@ def native():
             path = os.path.join(where, "_meshcheck.so")
             if not os.path.isfile(path):
                 raise ImportError(f"YADEEXT_MESHCHECK_MODULE_DIR={where}: no _meshcheck.so there")
-            spec = importlib.util.spec_from_file_location(__package__ + "._meshcheck", path)
+            spec = importlib.util.spec_from_file_location("yadeext._meshcheck", path)
             mod = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(mod)
         else:
-            from . import _meshcheck as mod
+            from yadeext import _meshcheck as mod
     except ImportError as exc:
         raise ImportError("yadeext._meshcheck is not built: it needs CGAL (Debian libcgal-dev, installed by "
                           "tools/setup.sh) and is built with `cmake --build build --target _meshcheck` "

@@ -25,9 +25,9 @@ __all__ = [
     "add_to_scene", "DYNAMIC_COLUMN_READINGS", "RANGES",
 ]
 
-# yade-ext/python/yadeext/materials.py -> repo root is three folders up.
+# yade-ext/python/yadeext/lab/materials.py -> repo root is four folders up.
 MATERIALS_DIR = Path(os.environ.get("YADEEXT_MATERIALS_DIR")
-                     or Path(__file__).resolve().parents[3] / "materials")
+                     or Path(__file__).resolve().parents[4] / "materials")
 
 
 class MaterialCardError(ValueError):

@@ -1,6 +1,6 @@
 """Exceptions raised by yadeext."""
 try:
-    from ._yadeext import PhysicsError  # raised by the C++ engine: NaN, energy runaway, overlap, dt too large
+    from yadeext._yadeext import PhysicsError  # raised by the C++ engine: NaN, energy runaway, overlap, dt too large
 except ImportError as exc:  # pragma: no cover - the build step makes the module
     raise ImportError(
         "yadeext's compiled module _yadeext is missing: run the set-up command in README.md "

@@ -179,7 +179,7 @@ def plot_all(out_dir, cal, res):
 
 
 def report_md(res):
-    from .calibration import parameter_table
+    from yadeext.calibration import parameter_table
     L = ["# Calibration: %s" % res["study"], ""]
     L.append("Study file `%s`, data `%s`. Stop: **%s** after %d runs (%d from the cache, %d failed), "
              "%d parameter sets simulated, %.0f s." % (os.path.basename(res["study_file"]),

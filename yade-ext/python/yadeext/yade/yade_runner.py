@@ -96,7 +96,7 @@ import tempfile
 import time
 
 if __package__:
-    from . import scene_description as sd
+    from yadeext.description import scene_description as sd
 else:
     # Run as a plain script (inside YADE's interpreter): load the sibling module by path,
     # so the yadeext package __init__ (which imports the compiled engine _yadeext) is never
@@ -104,7 +104,8 @@ else:
     import importlib.util as _ilu
     _spec = _ilu.spec_from_file_location(
         "_yadeext_scene_description",
-        os.path.join(os.path.dirname(os.path.abspath(__file__)), "scene_description.py"))
+        os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "description",
+                     "scene_description.py"))
     sd = _ilu.module_from_spec(_spec)
     _spec.loader.exec_module(sd)
 

@@ -55,8 +55,8 @@ import time
 
 import numpy as np
 
-from . import scene_description as sd
-from .progress import ProgressLine
+from yadeext.description import scene_description as sd
+from yadeext.core.progress import ProgressLine
 
 __all__ = ["validate_staged", "run_staged_native", "run_staged_yade", "wall_displacements",
            "total_planned_time_s"]
@@ -221,8 +221,8 @@ def wall_displacements(spec, stages_log, time_s):
 def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress=True,
                       label="yade-ext"):
     """Run a staged spec on the native engine (see the module docstring for the result)."""
-    from . import native_runner
-    from ._version import __version__
+    from yadeext.core import native_runner
+    from yadeext._version import __version__
     spec = validate_staged(spec)
     scene, info = native_runner._build(spec["scene"], parity=parity, damping_model=damping_model,
                                        threads=threads)
@@ -322,7 +322,7 @@ def run_staged_yade(spec, threads=1, progress=True, timeout=None, workdir=None):
     YADE's progress lines are streamed to our stderr; physics YADE lacks raises
     yade_runner.UnsupportedPhysicsError before anything runs.
     """
-    from . import yade_runner
+    from yadeext.yade import yade_runner
     spec = validate_staged(spec)
     yade_runner.check_supported(spec["scene"])
     tmp = tempfile.mkdtemp(prefix="yadeext_staged_") if workdir is None else workdir
@@ -332,7 +332,7 @@ def run_staged_yade(spec, threads=1, progress=True, timeout=None, workdir=None):
     with open(spec_path, "w") as f:
         json.dump(spec, f)
     env = yade_runner.yade_environment(threads)
-    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "yade_staged.py")
+    script = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "yade", "yade_staged.py")
     cmd = [yade_runner.YADE_PYTHON, script, spec_path, out_path, "--threads", str(int(threads))]
     if not progress:
         cmd.append("--quiet")
@@ -360,7 +360,7 @@ def run_staged_yade(spec, threads=1, progress=True, timeout=None, workdir=None):
             if line.startswith("UnsupportedPhysicsError:"):
                 raise yade_runner.UnsupportedPhysicsError(line.split(":", 1)[1].strip())
             if line.startswith("PhysicsError:"):
-                from .errors import PhysicsError
+                from yadeext.core.errors import PhysicsError
                 raise PhysicsError("YADE: " + line.split(":", 1)[1].strip())
         raise RuntimeError("YADE staged run failed (rc=%d): %s\n--- stderr tail ---\n%s"
                            % (rc, " ".join(cmd), text[-4000:]))
