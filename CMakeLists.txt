@@ -68,3 +68,23 @@ if(GTest_FOUND)
   include(GoogleTest)
   gtest_discover_tests(yadeext_cpp_tests)
 endif()
+
+# Test-only build of _yadeext with the toy damping model of yade-ext/include/yadeext/contact/registry.hpp
+# compiled in (YADEEXT_TOY_MODEL), written to build/toy_model/ and never next to the package:
+# tests/python/test_registry.py loads it into a copy of the package in a subprocess, proving that one
+# registry entry reaches every Python table (docs/adding_a_contact_model.md). The engine is compiled
+# again with the same definition (the registry's tables are inline: one definition per program), from
+# the engine target's own sources and options.
+get_target_property(YADEEXT_ENGINE_SOURCES yadeext_engine SOURCES)
+get_target_property(YADEEXT_ENGINE_OPTIONS yadeext_engine COMPILE_OPTIONS)
+add_library(yadeext_engine_toy STATIC EXCLUDE_FROM_ALL ${YADEEXT_ENGINE_SOURCES})
+target_link_libraries(yadeext_engine_toy PUBLIC yadeext_contact OpenMP::OpenMP_CXX)
+target_compile_definitions(yadeext_engine_toy PUBLIC YADEEXT_TOY_MODEL)
+if(YADEEXT_ENGINE_OPTIONS)
+  target_compile_options(yadeext_engine_toy PRIVATE ${YADEEXT_ENGINE_OPTIONS})
+endif()
+add_library(_yadeext_toy MODULE EXCLUDE_FROM_ALL yade-ext/src/python_module.cpp)
+target_link_libraries(_yadeext_toy PRIVATE yadeext_engine_toy Boost::python${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR}
+                      Boost::numpy${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR} Python3::Python Python3::NumPy)
+set_target_properties(_yadeext_toy PROPERTIES OUTPUT_NAME _yadeext PREFIX "" SUFFIX ".so"
+                      LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/toy_model)

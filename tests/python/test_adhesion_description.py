@@ -148,7 +148,7 @@ def test_block_normalised_and_round_trip():
     ({"model": "dmt", "surface_energy": 0.5, "adhesive_distance": D_A},
      r"unknown key\(s\) \['adhesive_distance'\]"),
     ({"model": "rocky", "adhesive_distance": D_A},
-     r"adhesion\.model': must be one of \['none', 'dmt', 'jkr', 'constant', 'linear'\]"),
+     r"adhesion\.model': must be one of \['none', 'jkr', 'dmt', 'constant', 'linear'\]"),
 ])
 def test_block_validation_errors(blk, match):
     d = _desc({"model": "none"})

@@ -107,14 +107,14 @@ def test_dependence_linear_pattern_is_flagged_and_noise_is_not():
     rng = np.random.default_rng(0)
     rows = [_m(i, "t", {"moisture_pct": float(i % 6), "junk": float(rng.uniform())}) for i in range(12)]
     resid = [1.5 * r.conditions["moisture_pct"] + rng.normal(0, 0.5) for r in rows]
-    tests = {t["condition"]: t for t in loop.dependence_tests(rows, resid, [2.0] * 12, dict(loop._LOOP_DEFAULTS))}
+    tests = {t["condition"]: t for t in loop.dependence_tests(rows, resid, [2.0] * 12, dict(loop.LOOP_DEFAULTS))}
     assert tests["moisture_pct"]["flagged"] and tests["moisture_pct"]["p_value"] < 0.01
     assert not tests["junk"]["flagged"]
 
 
 def test_two_rows_use_the_weaker_magnitude_basis():
     rows = [_m(0, "cylinder_lift", {}), _m(1, "drained", {})]
-    t = loop.dependence_tests(rows, [0.0, -10.0], [2.0, 2.0], dict(loop._LOOP_DEFAULTS))[0]
+    t = loop.dependence_tests(rows, [0.0, -10.0], [2.0, 2.0], dict(loop.LOOP_DEFAULTS))[0]
     assert t["condition"] == "test" and not t["powered"] and t["flagged"]
     assert "magnitude only" in t["basis"]
 
@@ -126,7 +126,7 @@ def test_catalog_maps_names_to_effects(tmp_path):
     for cond, kind in (("moisture_pct", "numeric"), ("size_scale", "numeric"), ("wall_material", "categorical"),
                        ("lift_speed_m_s", "numeric"), ("test", "categorical"), ("colour", "numeric")):
         cands = loop.candidate_effects(study, study["model"], {"condition": cond, "kind": kind},
-                                          dict(loop._LOOP_DEFAULTS))
+                                          dict(loop.LOOP_DEFAULTS))
         names[cond] = [e.name for e, _, _ in cands]
     assert names["moisture_pct"][0] == "cohesion_capillary_moisture"
     assert names["size_scale"] == ["rolling_resistance_size"]

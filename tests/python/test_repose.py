@@ -345,15 +345,14 @@ def test_rolling_damping_reaches_the_native_engine_and_only_model_c_takes_it():
 
 def test_rig_parameter_files_are_checked(tmp_path):
     """geometry/<kind>.toml holds the defaults; a broken file is an error naming it and the entry."""
-    from yadeext.lab.rigs import _load_defaults
     for kind in rigs.RIG_KINDS:
-        assert set(_load_defaults(kind)) == set(rigs.RIG_DEFAULTS[kind])
+        assert set(rigs.load_parameter_file(rigs.RIGS[kind].parameter_path())) == set(rigs.RIG_DEFAULTS[kind])
     bad = tmp_path / "cylinder_lift.toml"
     bad.write_text('[parameters.lift_speed_m_s]\ndefault = 5.0\nrange = [0.001, 2.0]\ndoc = "x"\n')
     with pytest.raises(ValueError, match=r"cylinder_lift.toml: parameters.lift_speed_m_s.default"):
-        _load_defaults("cylinder_lift", str(tmp_path))
+        rigs.load_parameter_file(str(bad))
     with pytest.raises(ValueError, match="missing"):
-        _load_defaults("box", str(tmp_path))
+        rigs.load_parameter_file(str(tmp_path / "box.toml"))
 
 
 def test_kinetic_energy_criterion_ignores_spheres_below_z_min():

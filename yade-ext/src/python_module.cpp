@@ -1,6 +1,6 @@
 // Boost.Python bindings of the native engine. Arrays cross as NumPy float64/int arrays (copies);
-// the time loop (Engine::step) runs with the GIL released.
-#define BOOST_PYTHON_MAX_ARITY 20  // set_pair takes 18 arguments
+// the time loop (Engine::step) runs with the GIL released. The model families are exported from the
+// registry (yadeext/registry.hpp), and a pair's contact parameters cross as a PairSpec with named fields.
 #include <boost/python.hpp>
 #include <boost/python/numpy.hpp>
 
@@ -8,6 +8,7 @@
 
 #include "yadeext/contact/restitution.hpp"
 #include "yadeext/engine/engine.hpp"
+#include "yadeext/registry.hpp"
 
 namespace bp = boost::python;
 namespace np = boost::python::numpy;
@@ -75,29 +76,79 @@ int add_material(Engine& e, const std::string& name, double rho, double E, doubl
     return e.add_material(m);
 }
 
-void set_pair(Engine& e, int a, int b, double restitution, double mu_s, double mu_d, int rolling_model, double mu_r,
-              double eta_r, int damping_model, bool tangential_damping, int adhesion_model, double work_of_adhesion,
-              int jkr_break, double adhesive_distance, double force_fraction, double stiffness_fraction,
-              double rolling_stiffness) {
-    yadeext::contact::PairSpec s;
-    s.restitution = restitution;
-    s.friction_static = mu_s;
-    s.friction_dynamic = mu_d;
-    s.rolling_model = static_cast<yadeext::contact::RollingModel>(rolling_model);
-    s.rolling_friction = mu_r;
-    s.rolling_damping = eta_r;
-    s.rolling_stiffness = rolling_stiffness;
-    s.damping_model = static_cast<yadeext::contact::DampingModel>(damping_model);
-    s.tangential_damping = tangential_damping;
-    s.adhesion.model = static_cast<yadeext::contact::AdhesionModel>(adhesion_model);
-    s.adhesion.work_of_adhesion = work_of_adhesion;
-    s.adhesion.break_control = static_cast<yadeext::contact::JkrBreak>(jkr_break);
-    s.adhesion.adhesive_distance = adhesive_distance;
-    s.adhesion.force_fraction = force_fraction;
-    s.adhesion.stiffness_fraction = stiffness_fraction;
+void set_pair(Engine& e, int a, int b, const yadeext::contact::PairSpec& s) {
     e.pairs.set_pair(a, b, s);
     e.pairs_changed();
 }
+
+// ---- the registry: model names <-> enum values, the parameters each model reads
+namespace reg = yadeext::contact::registry;
+
+template <class Table>
+bp::list family_list(const Table& table) {
+    bp::list out;
+    for (const auto& m : table) {
+        bp::dict d;
+        d["name"] = std::string(m.name);
+        d["value"] = static_cast<int>(m.value);
+        bp::list params;
+        for (const auto& p : m.parameters)
+            if (!p.empty()) params.append(std::string(p));
+        d["parameters"] = params;
+        d["summary"] = std::string(m.summary);
+        out.append(d);
+    }
+    return out;
+}
+
+bp::dict model_registry() {
+    bp::dict d;
+    d["rolling"] = family_list(reg::kRollingModels);
+    d["adhesion"] = family_list(reg::kAdhesionModels);
+    d["jkr_break"] = family_list(reg::kJkrBreaks);
+    bp::list damping = family_list(reg::kDampingModels);
+    for (size_t k = 0; k < std::size(reg::kDampingModels); ++k) {
+        bp::dict m = bp::extract<bp::dict>(damping[k]);
+        m["clips_attraction"] = reg::kDampingModels[k].clips_attraction;
+        m["yade_style"] = reg::kDampingModels[k].yade_style;
+    }
+    d["damping"] = damping;
+    d["integrator"] = family_list(yadeext::registry::kIntegrators);
+    return d;
+}
+
+template <class Table>
+auto value_of(const Table& table, const std::string& name, const char* family) {
+    std::string names;
+    for (const auto& m : table) {
+        if (m.name == name) return m.value;
+        names += (names.empty() ? "'" : ", '") + std::string(m.name) + "'";
+    }
+    throw std::invalid_argument(std::string(family) + " = '" + name + "'; registered: " + names);
+}
+
+template <class Table, class Enum>
+std::string name_of(const Table& table, Enum value, const char* family) {
+    return std::string(reg::entry_of(table, value, family).name);
+}
+
+// a damping model's factor c / sqrt(S m*) for restitution e, through its registry entry
+double registry_damping_factor(const std::string& model, double e) {
+    return reg::damping(value_of(reg::kDampingModels, model, "damping_model")).factor(e);
+}
+
+// ---- PairSpec / AdhesionParams: named fields; the model fields take and give registry names
+using yadeext::contact::AdhesionParams;
+using yadeext::contact::PairSpec;
+
+std::string spec_rolling(const PairSpec& s) { return name_of(reg::kRollingModels, s.rolling_model, "rolling_model"); }
+void set_spec_rolling(PairSpec& s, const std::string& n) { s.rolling_model = value_of(reg::kRollingModels, n, "rolling_model"); }
+std::string spec_damping(const PairSpec& s) { return name_of(reg::kDampingModels, s.damping_model, "damping_model"); }
+void set_spec_damping(PairSpec& s, const std::string& n) { s.damping_model = value_of(reg::kDampingModels, n, "damping_model"); }
+std::string adhesion_model(const AdhesionParams& a) { return name_of(reg::kAdhesionModels, a.model, "adhesion model"); }
+void set_adhesion_model(AdhesionParams& a, const std::string& n) { a.model = value_of(reg::kAdhesionModels, n, "adhesion model"); }
+std::string adhesion_break(const AdhesionParams& a) { return name_of(reg::kJkrBreaks, a.break_control, "break_control"); }
+void set_adhesion_break(AdhesionParams& a, const std::string& n) { a.break_control = value_of(reg::kJkrBreaks, n, "break_control"); }
 
 double pair_damping_factor(Engine& e, int a, int b) { return e.pairs.get(a, b).normal_damping.factor; }
 double pair_effective_modulus(Engine& e, int a, int b) { return e.pairs.get(a, b).hertz.effective_modulus; }
@@ -322,8 +373,10 @@ np::ndarray get_gravity(const Engine& e) { return vec3_out(e.gravity); }
 void set_gravity(Engine& e, const bp::object& g) { e.gravity = vec3(g); }
 int get_integrator(const Engine& e) { return static_cast<int>(e.integrator); }
 void set_integrator(Engine& e, int k) {
-    if (k < 0 || k > 1) throw std::invalid_argument("integrator must be 0 (leapfrog) or 1 (velocity_verlet)");
-    e.integrator = static_cast<yadeext::engine::Integrator>(k);
+    // checked against the registry: a value with no entry is no integrator
+    const auto v = static_cast<yadeext::engine::Integrator>(k);
+    reg::entry_of(yadeext::registry::kIntegrators, v, "integrator");
+    e.integrator = v;
 }
 int num_spheres(const Engine& e) { return static_cast<int>(e.pos.size()); }
 int num_walls(const Engine& e) { return static_cast<int>(e.walls.size()); }
@@ -353,6 +406,30 @@ BOOST_PYTHON_MODULE(_yadeext) {
     bp::def("yade_damping_factor", &yade_factor);
     bp::def("exact_damping_factor", &exact_factor);
     bp::def("hertz_restitution_clipped", &restitution_clipped);
+    bp::def("model_registry", &model_registry,
+            "{family: [{name, value, parameters, summary, ...}]} for rolling, adhesion, jkr_break, damping, integrator");
+    bp::def("damping_factor", &registry_damping_factor, "damping factor c / sqrt(S m*) of a damping model at restitution e");
+
+    bp::class_<AdhesionParams>("AdhesionParams", "a pair's adhesion model and its parameters (SI)")
+        .add_property("model", &adhesion_model, &set_adhesion_model)
+        .def_readwrite("work_of_adhesion", &AdhesionParams::work_of_adhesion)
+        .add_property("break_control", &adhesion_break, &set_adhesion_break)
+        .def_readwrite("adhesive_distance", &AdhesionParams::adhesive_distance)
+        .def_readwrite("force_fraction", &AdhesionParams::force_fraction)
+        .def_readwrite("stiffness_fraction", &AdhesionParams::stiffness_fraction);
+
+    bp::class_<PairSpec>("PairSpec", "a material pair's contact parameters (SI), as Engine.set_pair takes them")
+        .def_readwrite("restitution", &PairSpec::restitution)
+        .def_readwrite("friction_static", &PairSpec::friction_static)
+        .def_readwrite("friction_dynamic", &PairSpec::friction_dynamic)
+        .add_property("rolling_model", &spec_rolling, &set_spec_rolling)
+        .def_readwrite("rolling_friction", &PairSpec::rolling_friction)
+        .def_readwrite("rolling_damping", &PairSpec::rolling_damping)
+        .def_readwrite("rolling_stiffness", &PairSpec::rolling_stiffness)
+        .add_property("damping_model", &spec_damping, &set_spec_damping)
+        .def_readwrite("tangential_damping", &PairSpec::tangential_damping)
+        .add_property("adhesion", bp::make_getter(&PairSpec::adhesion, bp::return_internal_reference<>()),
+                      bp::make_setter(&PairSpec::adhesion));
 
     bp::class_<Engine, boost::noncopyable>("Engine")
         .def("add_material", &add_material)

@@ -3,19 +3,23 @@
 The time loop runs in C++ (module ``_yadeext``); this package builds scenes, validates input,
 runs with progress, writes checkpoints and VTK output. SI units throughout.
 
-The package's folders are its layers (docs/architecture.md: diagram and import rules), each
-importing only the layers below it:
+The package's folders are its layers (docs/architecture.md: diagram and import rules), listed from
+the bottom up; each imports only layers listed above it (core and yade side by side, neither
+importing the other; calibration and equipment likewise):
 
-    core/         the engine's Python face: Scene, errors, progress, time step, VTK, meshes,
-                  the native runner of a scene description
-    description/  the backend-neutral scene description and its validation; reference scenes
+    (top level)   the foundation: util (atomic writes, TOML, number checks, JSON cleaning, the
+                  progress line), models (the engine's model registry), _version
+    description/  the backend-neutral scene description and its validation; what YADE can run of it;
+                  reference scenes
+    core/         the engine's Python face: Scene, errors, time step, VTK, meshes, the native runner
+                  of a scene description
     yade/         the YADE backend (runs a description in YADE, in a subprocess)
     lab/          materials, size distributions, packing, rigs, staged runs, repose tests, angles,
                   measured data
     calibration/  study files, the model, surrogates, optimisation, analysis, reports, the run cache
     equipment/    equipment studies (empty for now)
     loop/         the residual loop and its synthetic data
-    cli.py        the ``yadeext`` command; demo.py the former main job
+    cli.py        the ``yadeext`` command; demo.py the former main job (entry points: any layer)
 
 This module imports nothing heavy: the names below are loaded on first use, so ``import yadeext``
 (e.g. inside YADE's interpreter, which must never load the compiled engine) stays cheap.
@@ -32,9 +36,9 @@ _PUBLIC = {
     "PhysicsError": ("yadeext.core.errors", "PhysicsError"),
 }
 _PUBLIC_MODULES = {
-    "core": ("scene", "errors", "progress", "timestep", "analytic", "vtk", "mesh_io", "mesh_check",
-             "geometry_primitives", "native_runner"),
-    "description": ("scene_description", "parity_scenes"),
+    "core": ("scene", "errors", "timestep", "analytic", "vtk", "mesh_io", "mesh_check", "geometry_primitives",
+             "native_runner"),
+    "description": ("scene_description", "yade_profile", "parity_scenes"),
     "yade": ("yade_runner",),
     "lab": ("materials", "psd", "packing", "rigs", "staged", "repose", "angle", "measurements"),
     "calibration": ("executor",),

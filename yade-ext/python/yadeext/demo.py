@@ -15,6 +15,7 @@ import numpy as np
 from yadeext.core import vtk
 from yadeext.core.scene import Scene
 from yadeext.core.geometry_primitives import open_box_mesh
+from yadeext.util import atomic_path, write_json_atomic
 
 # ---- parameters (SI) ----------------------------------------------------------------------------
 PARTICLE = dict(name="hematite", density=2600.0, young_modulus=0.24e9, poisson_ratio=0.3)  # seed Table 2
@@ -56,10 +57,9 @@ def write_side_view(scene, path):
     ax.set_xlabel("x [m]")
     ax.set_ylabel("z [m]")
     ax.set_title(f"{scene.num_spheres} spheres settled, t = {scene.time:.2f} s")
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 
@@ -118,10 +118,7 @@ def main(argv=None):
                   fill_height_m=float((pos[:, 2] + scene.radii).max()), energy=scene.energy(),
                   neighbour_builds=scene.neighbour_builds, vtk_series=os.path.join(a.out, "spheres.pvd"))
     result["plot_png"] = write_side_view(scene, os.path.join(a.out, "side_view.png"))
-    tmp = os.path.join(a.out, ".result.json.tmp")
-    with open(tmp, "w") as f:
-        json.dump(result, f, indent=2)
-    os.replace(tmp, os.path.join(a.out, "result.json"))
+    write_json_atomic(os.path.join(a.out, "result.json"), result, strict=False, indent=2)
     print(json.dumps({k: v for k, v in result.items() if k != "energy"}))
     return 0
 

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "contact_law.hpp"
+#include "registry.hpp"
 #include "restitution.hpp"
 
 namespace yadeext::contact {
@@ -45,10 +46,11 @@ inline PairParams make_pair_params(const Material& a, const Material& b, const P
     PairParams p;
     p.hertz.effective_modulus = effective_modulus(a, b);
     p.mindlin.effective_shear_modulus = effective_shear_modulus(a, b);
-    const double factor = damping_factor(s.damping_model, s.restitution);
+    const registry::DampingEntry& damping = registry::damping(s.damping_model);  // the mapping is registered there
+    const double factor = damping.factor(s.restitution);
     p.normal_damping.factor = factor;
-    p.normal_damping.clip_attraction = clips_attraction(s.damping_model);
-    p.normal_damping.yade_style = s.damping_model == DampingModel::Yade;
+    p.normal_damping.clip_attraction = damping.clips_attraction;
+    p.normal_damping.yade_style = damping.yade_style;
     p.adhesion = s.adhesion;
     p.tangential_damping.factor = s.tangential_damping ? factor : 0.0;
     p.tangential_stiffness_ratio = 4.0 * p.mindlin.effective_shear_modulus / p.hertz.effective_modulus;

@@ -22,7 +22,6 @@ docs/calibration.md ("Execution and the run cache").
 from __future__ import annotations
 
 import contextlib
-import copy
 import hashlib
 import json
 import logging
@@ -30,10 +29,10 @@ import math
 import os
 import subprocess
 import sys
-import tempfile
 import time
 
 from yadeext._version import __version__
+from yadeext.util import plain, write_json_atomic
 
 __all__ = ["code_version", "run_key", "RunCache", "simulate", "Executor", "SUMMARY_KEYS",
            "CODE_MODULES"]
@@ -41,14 +40,15 @@ __all__ = ["code_version", "run_key", "RunCache", "simulate", "Executor", "SUMMA
 # the package root (yade-ext/python/yadeext): the code digest's paths are relative to it
 PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-# The layers whose source shapes a simulation result (besides the compiled engine _yadeext.so): every
-# module in them, found on disk, so a new one (a rig, a sub-model's table) is in the digest without an
+# The layers whose source shapes a simulation result (besides the compiled engine _yadeext.so): the
+# foundation and every module of these, found on disk, so a new one (a rig) is in the digest without an
 # edit here.
-_RESULT_LAYERS = ("core", "description", "yade", "lab")
+_FOUNDATION = ("util", "models")
+_RESULT_LAYERS = ("description", "core", "yade", "lab")
 
 
 def _code_modules():
-    out = []
+    out = list(_FOUNDATION)
     for layer in _RESULT_LAYERS:
         for root, dirs, files in os.walk(os.path.join(PACKAGE_DIR, layer)):
             dirs[:] = sorted(d for d in dirs if d != "__pycache__")
@@ -78,41 +78,10 @@ TEST_FILE = "test.json"
 
 # ------------------------------------------------------------------------------ JSON, files
 
-def _plain(obj):
-    """JSON-able copy: NumPy scalars/arrays -> Python, tuples -> lists, paths -> str, NaN/inf -> None."""
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
-        return obj
-    if isinstance(obj, int):
-        return int(obj)
-    if isinstance(obj, float):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, os.PathLike):
-        return os.fspath(obj)
-    tolist = getattr(obj, "tolist", None)       # NumPy scalars and arrays
-    if tolist is not None:
-        return _plain(tolist())
-    return str(obj)
-
-
 def _write_json_atomic(path, obj):
-    """Strict JSON written to a unique temporary file in the same folder, fsynced, then renamed."""
-    text = json.dumps(_plain(obj), indent=1, allow_nan=False, sort_keys=True)
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=d)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.remove(tmp)
-        raise
+    """Strict JSON (sorted keys) written to a unique temporary file in the same folder, fsynced, then
+    renamed."""
+    write_json_atomic(path, obj, indent=1, sort_keys=True)
 
 
 def _read_json(path):
@@ -204,7 +173,7 @@ def _input_files(test):
                                               else "unavailable: %s" % type(e).__name__)
     kind = (test.get("test") or {}).get("kind") if isinstance(test.get("test"), dict) else None
     if isinstance(kind, str):
-        p = os.path.join(rigs.GEOMETRY_DIR, kind + ".toml")
+        p = rigs.RIGS[kind].parameter_path() if kind in rigs.RIGS else os.path.join(rigs.GEOMETRY_DIR, kind + ".toml")
         out["geometry:" + kind] = _file_digest(p) if os.path.isfile(p) else "absent"
     return out
 
@@ -214,10 +183,10 @@ def _key_test(test_dict):
     the volatile keys. An invalid dict is keyed as given (its run fails and is cached as such)."""
     from yadeext.lab import repose
     try:
-        t = repose.check_test(test_dict)
+        t = repose.checked(test_dict)
     except ValueError:
-        t = copy.deepcopy(test_dict)
-    t = _plain(t)
+        t = test_dict
+    t = plain(t)
     t.pop("_path", None)
     if isinstance(t.get("run"), dict):
         for k in _VOLATILE_RUN_KEYS:
@@ -349,8 +318,8 @@ def simulate(test_dict, run_dir, code_digest=None):
             return _summary(prior)          # another driver ran it while this one waited
         _write_json_atomic(os.path.join(run_dir, TEST_FILE), test_dict)
         try:
-            repose.run_test(copy.deepcopy(test_dict), engine=None, out_dir=run_dir, threads=1,
-                            progress=False, write_vtk=False)
+            # run_test does not change the test; a CheckedTest is run as it is (not checked again)
+            repose.run_test(test_dict, engine=None, out_dir=run_dir, threads=1, progress=False, write_vtk=False)
         except Exception as e:
             kind = ("physics" if isinstance(e, errors.PhysicsError)
                     else "invalid" if isinstance(e, ValueError) else "transient")
@@ -386,6 +355,14 @@ def _fmt_duration(s):
         return "%d min %d s" % divmod(s, 60)
     h, rest = divmod(s, 3600)
     return "%d h %d min" % (h, rest // 60)
+
+
+def _checked_or_raw(test):
+    from yadeext.lab import repose
+    try:
+        return repose.checked(test)
+    except ValueError:
+        return test
 
 
 def _cacheable(summary):
@@ -488,7 +465,9 @@ class Executor:
         """Run every test not in the cache; return the summaries in input order, each with
         "run_key", "cached" (taken from the cache, not run now) and "tag" (if tags are given).
         A test given twice (same key) runs once. Each run goes into the cache as it finishes."""
-        tests = list(tests)
+        # each test checked once here (a CheckedTest is taken as it is): the key and the run use the same
+        # checked test; an invalid one is run as given, fails, and is cached as such
+        tests = [_checked_or_raw(t) for t in tests]
         if tags is not None:
             tags = list(tags)
             if len(tags) != len(tests):

@@ -1,10 +1,16 @@
-"""Plots and report.md of a calibration study folder (yadeext.calibration)."""
+"""The study folder of a calibration: calibration.json, runs.csv, evaluations.csv, surrogate.pkl,
+the plots (parity, convergence, posterior, sensitivity, residuals) and report.md with the closing
+parameter table."""
+import csv
 import math
 import os
 
 import numpy as np
 
-__all__ = ["plot_all", "report_md", "plot_parity", "plot_residuals"]
+from yadeext.calibration.study import group_name
+from yadeext.util import atomic_path, write_bytes_atomic, write_json_atomic, write_text_atomic
+
+__all__ = ["write_outputs", "plot_all", "report_md", "parameter_table", "plot_parity", "plot_residuals"]
 
 
 def _plt():
@@ -15,9 +21,8 @@ def _plt():
 
 
 def _save(fig, path):
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    os.replace(tmp, path)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
     _plt().close(fig)
     return path
 
@@ -114,7 +119,7 @@ def plot_posterior(cal, res, path):
     plt = _plt()
     names = cal.model.names
     d = len(names)
-    post = getattr(cal, "_post", None)
+    post = getattr(cal, "posterior_samples", None)
     if post is None:
         return None
     vals, w = post["vals"], post["w"]
@@ -179,7 +184,6 @@ def plot_all(out_dir, cal, res):
 
 
 def report_md(res):
-    from yadeext.calibration import parameter_table
     L = ["# Calibration: %s" % res["study"], ""]
     L.append("Study file `%s`, data `%s`. Stop: **%s** after %d runs (%d from the cache, %d failed), "
              "%d parameter sets simulated, %.0f s." % (os.path.basename(res["study_file"]),
@@ -226,3 +230,66 @@ def report_md(res):
     L += ["", "Plots: " + ", ".join("`%s`" % v for v in res.get("plots", {}).values()), "",
           "```", parameter_table(res), "```", ""]
     return "\n".join(L)
+
+
+def write_outputs(out_dir, cal, res, write_report):
+    import pickle
+    write_csv(os.path.join(out_dir, "runs.csv"), cal.runs)
+    ev_rows = []
+    for k, e in enumerate(cal.evaluations):
+        r = {"set": k, "stage": e["stage"], "nll": e["nll"], "rmse": e["rmse"], "max_abs_error": e["max_abs_error"],
+             "max_relative_error": e["max_relative_error"], "meets_criterion": e["meets_criterion"]}
+        r.update(e["theta"])
+        r.update({"sim:" + m.id: v for m, v in zip(cal.data, e["simulated"])})
+        ev_rows.append(r)
+    write_csv(os.path.join(out_dir, "evaluations.csv"), ev_rows)
+    write_json_atomic(os.path.join(out_dir, "calibration.json"), dict(res), indent=2)
+    write_bytes_atomic(os.path.join(out_dir, "surrogate.pkl"), pickle.dumps(
+        {group_name(g): {"gp": s.gp, "inputs": s.input_names + s.numeric_conditions, "ranges": s.ranges,
+                         "cond_ranges": s.cond_ranges} for g, s in cal.surrogates.items()}))
+    pngs = plot_all(out_dir, cal, res)
+    res["plots"] = pngs
+    write_json_atomic(os.path.join(out_dir, "calibration.json"), dict(res), indent=2)
+    if write_report:
+        write_text_atomic(os.path.join(out_dir, "report.md"), report_md(res))
+
+
+def parameter_table(res):
+    """The closing table: parameter, best value, 90 % band; then each row's error."""
+    lines = ["%-34s %12s %26s" % ("parameter", "best", "posterior 90 % band")]
+    for name, v in res["best"]["theta"].items():
+        p = res["posterior"]["parameters"][name]
+        lines.append("%-34s %12.4g %12.4g .. %-12.4g" % (name, v, p["q05"], p["q95"]))
+    lines.append("")
+    if res.get("verify_packings", 1) > 1:
+        lines.append("simulated: %s" % res["best"]["errors_are"])
+    lines.append("%-18s %-14s %-22s %10s %10s %8s" % ("row", "test", "measured", "simulated", "error",
+                                                     "<= %g %%" % (100 * res["criterion_relative"])))
+    for r in res["rows"]:
+        meas = ("%.4g-%.4g" % (r["min"], r["max"])) if r["measured"] is None else (
+            "%.4g +- %.2g" % (r["measured"], r["uncertainty"]))
+        lines.append("%-18s %-14s %-22s %10s %10s %8s" % (
+            r["id"], r["test"], meas, "%.3g" % r["simulated"] if r["simulated"] is not None else "failed",
+            "%+.3g" % r["error"] if r["error"] is not None else "-", "yes" if r["meets_criterion"] else "NO"))
+    lines.append("")
+    lines.append("stop: %s after %d runs (%d cached, %d failed); identifiability: %s"
+                 % (res["stop_reason"], res["runs"], res["runs_cached"], res["runs_failed"],
+                    res["identifiability"]["summary"]))
+    return "\n".join(lines)
+
+
+def write_csv(path, rows, columns=None):
+    """rows (dicts) as CSV, every key a column (first-seen order), written atomically."""
+    import io
+    if columns is None:
+        columns = []
+        for r in rows:
+            for k in r:
+                if k not in columns:
+                    columns.append(k)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in columns})
+    write_text_atomic(path, buf.getvalue())

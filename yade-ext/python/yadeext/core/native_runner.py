@@ -88,15 +88,15 @@ computed from (frame k-1), as YADE.  Body ids: id = sphere index, -1 - w for wal
 ids: spheres first, then facets).
 """
 
-import math
 import time
 
 import numpy as np
 
-from yadeext.description import scene_description as sd
+from yadeext import models
 from yadeext._version import __version__
-from yadeext.core.scene import Scene, DAMPING_MODELS
-from yadeext.yade.yade_runner import UnsupportedPhysicsError, check_supported, _plane_facet_vertices
+from yadeext.core.scene import Scene
+from yadeext.description import scene_description as sd
+from yadeext.description.yade_profile import UnsupportedPhysicsError, check_supported, plane_facet_vertices
 
 __all__ = ["build_scene", "run_native", "UnsupportedPhysicsError", "PLANE_MODES",
            "CONVENTIONS"]
@@ -124,7 +124,7 @@ CONVENTIONS = {
 
 def _square_vertices(w):
     p, n, h = w["point"], w["normal"], w["half_size"]
-    # the same in-plane axes as yade_runner._plane_facet_vertices
+    # the same in-plane axes as yade_profile.plane_facet_vertices
     a = [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0]
     d = sum(a[i] * n[i] for i in range(3))
     u = np.array([a[i] - d * n[i] for i in range(3)])
@@ -137,14 +137,13 @@ def _square_vertices(w):
 
 def _check_native_supported(desc, parity):
     for i, it in enumerate(desc["interactions"]):
-        for k in sd.ADHESION_KEYS:
-            if k in it and not (k == "adhesion_model" and it[k] == "none"):
-                raise UnsupportedPhysicsError(
-                    "interactions[%d] %s: flat adhesion key %r=%r is not mapped by the "
-                    "native runner; give the adhesion as the block \"adhesion\": "
-                    "{\"model\": \"dmt\"|\"jkr\", \"surface_energy\": gamma} or {\"model\": "
-                    "\"constant\"|\"linear\", \"adhesive_distance\": d_a, \"force_fraction\""
-                    "|\"stiffness_fraction\": f}" % (i, it["materials"], k, it[k]))
+        for k in sd.flat_adhesion_keys(it):
+            raise UnsupportedPhysicsError(
+                "interactions[%d] %s: flat adhesion key %r=%r is not mapped by the "
+                "native runner; give the adhesion as the block \"adhesion\": "
+                "{\"model\": \"dmt\"|\"jkr\", \"surface_energy\": gamma} or {\"model\": "
+                "\"constant\"|\"linear\", \"adhesive_distance\": d_a, \"force_fraction\""
+                "|\"stiffness_fraction\": f}" % (i, it["materials"], k, it[k]))
     if parity == "yade":
         try:
             check_supported(desc)
@@ -158,7 +157,7 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
            integrator="leapfrog"):
     if parity not in PARITY_MODES:
         raise ValueError("parity must be one of %s, got %r" % (list(PARITY_MODES), parity))
-    desc = sd.validate(desc)
+    desc = sd.validated(desc)
     _check_native_supported(desc, parity)
     damping_model_arg = damping_model
     if parity == "yade":
@@ -172,9 +171,9 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
         damping_model = "yade"
     elif damping_model is None:
         damping_model = "edem"
-    if damping_model not in DAMPING_MODELS:
+    if damping_model not in models.DAMPING:
         raise ValueError("damping_model must be one of %s, got %r"
-                         % (sorted(DAMPING_MODELS), damping_model))
+                         % (sorted(models.DAMPING), damping_model))
     if plane_mode is None:
         plane_mode = "yade_facets" if parity == "yade" else "square"
     if plane_mode not in PLANE_MODES:
@@ -189,14 +188,14 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
         adhesive_damping = "exact"  # the engine refuses "edem" with adhesion
     for it in desc["interactions"]:
         a, b = it["materials"]
-        adh = sd.adhesion_of(it)
+        adh = it["adhesion"]
         kw = {}
         dm = damping_model
-        if adh["model"] in ("dmt", "jkr"):
+        if adh["model"] in models.ADHESION.with_parameter("work_of_adhesion"):
             kw = dict(adhesion_model=adh["model"], surface_energy=adh["surface_energy"],
                       surface_energy_convention="per_surface")
             dm = adhesive_damping
-        elif adh["model"] in ("constant", "linear"):
+        elif adh["model"] in models.ADHESION.with_parameter("adhesive_distance"):
             key, engine_key = sd.ADHESION_FRACTION_KEYS[adh["model"]]
             kw = {"adhesion_model": adh["model"], "adhesive_distance": adh["adhesive_distance"],
                   engine_key: adh[key]}
@@ -232,7 +231,7 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
             v, t = _square_vertices(w)
             wid = scene.add_mesh(v, t, w["material"])
         elif w["type"] == "plane":
-            tris = _plane_facet_vertices(w)
+            tris = plane_facet_vertices(w)
             v = np.array([c for tri in tris for c in tri], dtype=float)
             wid = scene.add_mesh(v, np.array([[0, 1, 2], [3, 4, 5]], dtype=np.int64),
                                  w["material"])

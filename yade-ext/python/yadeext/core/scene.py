@@ -1,41 +1,21 @@
 """Scene: the Python face of the native engine (set-up, validation, running, state, checkpoints)."""
 import json
 import math
-import os
-import tempfile
 import time as _time
 
 import numpy as np
 
+from yadeext import models  # first: says how to build a missing compiled module
 from yadeext import _yadeext
-from yadeext.core.errors import PhysicsError
-from yadeext.core.progress import ProgressLine
+from yadeext.util import Fields, ProgressLine, atomic_path
 
-ROLLING_MODELS = {"none": 0, "A": 1, "C": 2, "yade": 3}
-DAMPING_MODELS = {"edem": 0, "yade": 1, "exact": 2}
-ADHESION_MODELS = {"none": 0, "jkr": 1, "dmt": 2, "constant": 3, "linear": 4}
-JKR_BREAKS = {"displacement": 0, "force": 1}
 SURFACE_ENERGY_CONVENTIONS = ("per_surface", "work_of_adhesion")
-INTEGRATORS = {"leapfrog": 0, "velocity_verlet": 1}
 _DOF_BITS = {"x": 1, "y": 2, "z": 4, "X": 8, "Y": 16, "Z": 32}
 
 
 def _check_range(name, value, lo=None, hi=None, lo_open=False, hi_open=False, where="Scene"):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{where}: {name} must be a number, got {value!r}") from None
-    bad = not math.isfinite(v)
-    if lo is not None:
-        bad |= v <= lo if lo_open else v < lo
-    if hi is not None:
-        bad |= v >= hi if hi_open else v > hi
-    if bad:
-        lb = "(" if lo_open else "["
-        rb = ")" if hi_open else "]"
-        raise ValueError(f"{where}: {name} = {value!r} is outside the allowed range "
-                         f"{lb}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{rb}")
-    return v
+    """An argument of the Scene API: a finite number in the range, else ValueError naming it."""
+    return Fields(where, arguments=True).number(name, value, lo, hi, lo_open=lo_open, hi_open=hi_open)
 
 
 def _rows(name, a, n=None, cols=3):
@@ -55,19 +35,6 @@ def _vec3(name, v):
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be a finite 3-vector, got {v!r}")
     return a
-
-
-def _atomic_write_bytes(path, writer):
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=folder)
-    os.close(fd)
-    try:
-        writer(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
 
 
 class Scene:
@@ -130,8 +97,8 @@ class Scene:
         e = _check_range("restitution", restitution, 0, 1, lo_open=True, where=w)
         mus = _check_range("friction_static", friction_static, 0, 100, where=w)
         mud = mus if friction_dynamic is None else _check_range("friction_dynamic", friction_dynamic, 0, mus, where=w)
-        if rolling_model not in ROLLING_MODELS:
-            raise ValueError(f"{w}: rolling_model = {rolling_model!r}; allowed: {sorted(ROLLING_MODELS)}")
+        if rolling_model not in models.ROLLING:
+            raise ValueError(f"{w}: rolling_model = {rolling_model!r}; allowed: {sorted(models.ROLLING)}")
         mur = _check_range("rolling_friction", rolling_friction, 0, 100, where=w)
         etar = _check_range("rolling_damping", rolling_damping, 0, 1, where=w)
         kr = 0.0
@@ -145,14 +112,12 @@ class Scene:
         elif rolling_stiffness is not None:
             raise ValueError(f"{w}: rolling_stiffness belongs to rolling_model 'yade' (got rolling_model "
                              f"{rolling_model!r}; model C derives k_r from the normal stiffness)")
-        if damping_model not in DAMPING_MODELS:
-            raise ValueError(f"{w}: damping_model = {damping_model!r}; allowed: {sorted(DAMPING_MODELS)}")
-        if adhesion_model not in ADHESION_MODELS:
-            raise ValueError(f"{w}: adhesion_model = {adhesion_model!r}; allowed: {sorted(ADHESION_MODELS)}")
-        if jkr_break not in JKR_BREAKS:
-            raise ValueError(f"{w}: jkr_break = {jkr_break!r}; allowed: {sorted(JKR_BREAKS)}")
+        for family, name in ((models.DAMPING, damping_model), (models.ADHESION, adhesion_model),
+                             (models.JKR_BREAK, jkr_break)):
+            if name not in family:
+                raise ValueError(f"{w}: {family.label} = {name!r}; allowed: {sorted(family)}")
         wadh = 0.0
-        if adhesion_model in ("jkr", "dmt"):
+        if adhesion_model in models.ADHESION.with_parameter("work_of_adhesion"):
             if (work_of_adhesion is None) == (surface_energy is None):
                 raise ValueError(f"{w}: adhesion_model {adhesion_model!r} needs exactly one of work_of_adhesion "
                                  f"[J/m^2] or surface_energy (with surface_energy_convention)")
@@ -171,7 +136,7 @@ class Scene:
         dist = _check_range("adhesive_distance [m]", adhesive_distance, 0, 1.0, where=w)
         ffrac = _check_range("adhesive_force_fraction", adhesive_force_fraction, 0, 1e3, where=w)
         kfrac = _check_range("adhesive_stiffness_fraction", adhesive_stiffness_fraction, 0, 1e3, where=w)
-        if adhesion_model in ("constant", "linear"):
+        if adhesion_model in models.ADHESION.with_parameter("adhesive_distance"):
             if dist <= 0:
                 raise ValueError(f"{w}: adhesion_model {adhesion_model!r} needs adhesive_distance > 0 [m]")
             if adhesion_model == "constant" and kfrac:
@@ -184,15 +149,21 @@ class Scene:
             # the EDEM form's tensile end of contact would add to the adhesive pull: use a clipped mapping
             raise ValueError(f"{w}: adhesion needs damping_model 'exact' or 'yade' (the 'edem' mapping lets damping "
                              f"pull; with adhesion the viscous force may not add tension)")
-        self._e.set_pair(ia, ib, e, mus, mud, ROLLING_MODELS[rolling_model], mur, etar, DAMPING_MODELS[damping_model],
-                         bool(tangential_damping), ADHESION_MODELS[adhesion_model], wadh, JKR_BREAKS[jkr_break],
-                         dist, ffrac, kfrac, kr)
+        spec = _yadeext.PairSpec()
+        spec.restitution, spec.friction_static, spec.friction_dynamic = e, mus, mud
+        spec.rolling_model, spec.rolling_friction, spec.rolling_damping = rolling_model, mur, etar
+        spec.rolling_stiffness = kr
+        spec.damping_model, spec.tangential_damping = damping_model, bool(tangential_damping)
+        adh = spec.adhesion
+        adh.model, adh.work_of_adhesion, adh.break_control = adhesion_model, wadh, jkr_break
+        adh.adhesive_distance, adh.force_fraction, adh.stiffness_fraction = dist, ffrac, kfrac
+        self._e.set_pair(ia, ib, spec)
         kw = dict(a=ia, b=ib, restitution=e, friction_static=mus, friction_dynamic=mud, rolling_model=rolling_model,
                   rolling_friction=mur, rolling_damping=etar, damping_model=damping_model,
                   tangential_damping=bool(tangential_damping), adhesion_model=adhesion_model,
                   jkr_break=jkr_break, adhesive_distance=dist, adhesive_force_fraction=ffrac,
                   adhesive_stiffness_fraction=kfrac)
-        if adhesion_model in ("jkr", "dmt"):
+        if adhesion_model in models.ADHESION.with_parameter("work_of_adhesion"):
             kw["work_of_adhesion"] = wadh
         if rolling_model == "yade":
             kw["rolling_stiffness"] = kr
@@ -329,10 +300,7 @@ class Scene:
 
     @threads.setter
     def threads(self, n):
-        n = int(n)
-        if n < 1 or n > 1024:
-            raise ValueError(f"threads = {n} is outside [1, 1024]")
-        self._e.threads = n
+        self._e.threads = Fields("", arguments=True).integer("threads", n, 1, 1024)
 
     @property
     def skin(self):
@@ -344,13 +312,13 @@ class Scene:
 
     @property
     def integrator(self):
-        return {v: k for k, v in INTEGRATORS.items()}[self._e.integrator]
+        return models.INTEGRATOR.name(self._e.integrator)
 
     @integrator.setter
     def integrator(self, name):
-        if name not in INTEGRATORS:
-            raise ValueError(f"integrator = {name!r}; allowed: {sorted(INTEGRATORS)}")
-        self._e.integrator = INTEGRATORS[name]
+        if name not in models.INTEGRATOR:
+            raise ValueError(f"integrator = {name!r}; allowed: {sorted(models.INTEGRATOR)}")
+        self._e.integrator = models.INTEGRATOR.value(name)
 
     @property
     def max_overlap_fraction(self):
@@ -507,10 +475,9 @@ class Scene:
             # neighbour lists exactly as the uninterrupted one (bitwise continuation)
             build_time=np.array([self._e.build_time()]), build_positions=self._e.build_positions())
 
-        def write(tmp):
+        with atomic_path(path) as tmp:
             with open(tmp, "wb") as f:
                 np.savez(f, **arrays)
-        _atomic_write_bytes(path, write)
 
     @classmethod
     def load_checkpoint(cls, path):

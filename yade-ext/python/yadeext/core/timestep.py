@@ -21,22 +21,29 @@ acting on one sphere. Approximate by design: a bound for choosing dt, not an exa
 """
 import math
 
+from yadeext import models
 from yadeext.core import analytic
 
 __all__ = ["damping_ratio", "damping_time_step_limit", "leapfrog_damped_limit"]
 
-DAMPING_MODELS = ("edem", "yade", "exact")
+# zeta(e) of the damping models with a closed form in yadeext.core.analytic (the time steps of the
+# committed runs were computed with these); a registered model without one uses the engine's own
+# mapping, factor / 2 (tests/python/test_registry.py checks that both agree where both exist)
+_ANALYTIC_DAMPING_RATIO = {
+    "edem": lambda e: math.sqrt(5.0 / 6.0) * abs(float(analytic.edem_beta(e))),
+    "yade": lambda e: float(analytic.yade_betan(e)),
+    "exact": lambda e: float(analytic.yade_betan_exact(e, clipped=True)),
+}
 
 
 def damping_ratio(restitution, model):
     """zeta of c = 2 zeta sqrt(S m*) for the engine's damping model (see damping.hpp)."""
-    if model == "edem":
-        return math.sqrt(5.0 / 6.0) * abs(float(analytic.edem_beta(restitution)))
-    if model == "yade":
-        return float(analytic.yade_betan(restitution))
-    if model == "exact":
-        return float(analytic.yade_betan_exact(restitution, clipped=True))
-    raise ValueError("damping model must be one of %s, got %r" % (list(DAMPING_MODELS), model))
+    if model not in models.DAMPING:
+        raise ValueError("damping model must be one of %s, got %r" % (list(models.DAMPING), model))
+    closed_form = _ANALYTIC_DAMPING_RATIO.get(model)
+    if closed_form is not None:
+        return closed_form(restitution)
+    return 0.5 * models.damping_factor(model, restitution)
 
 
 def leapfrog_damped_limit(omega, zeta):

@@ -46,11 +46,12 @@ import math
 import numbers
 import os
 import re
-import uuid
 import xml.etree.ElementTree as ET
 from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
+
+from yadeext.util import atomic_path, write_text_atomic
 
 __all__ = [
     "write_spheres_vtu",
@@ -207,49 +208,19 @@ def _check_path(name: str, path) -> str:
 
 # --------------------------------------------------------------------------- atomic writes
 
-def _temp_name(path: str) -> str:
-    folder, base = os.path.split(os.path.abspath(path))
-    return os.path.join(folder, f".{base}.{os.getpid()}.{uuid.uuid4().hex[:12]}.tmp")
-
-
-def _remove_quietly(path: str) -> None:
-    try:
-        os.remove(path)
-    except OSError:
-        pass
-
-
 def _write_vtk_atomic(writer_cls, data, path: str) -> None:
     """Write ``data`` with a VTK XML writer to a temp file, then rename it onto ``path``."""
-    tmp = _temp_name(path)
     writer = writer_cls()
-    writer.SetFileName(tmp)
     writer.SetInputData(data)
     writer.SetDataModeToAppended()  # raw binary, appended after the XML header
     writer.EncodeAppendedDataOff()  # no base64
     writer.SetCompressorTypeToZLib()
     writer.SetHeaderTypeToUInt64()  # arrays > 4 GiB
-    try:
+    with atomic_path(path) as tmp:
+        writer.SetFileName(tmp)
         ok = writer.Write()
         if ok != 1 or writer.GetErrorCode() != 0 or not os.path.isfile(tmp):
             raise OSError(f"VTK could not write {path!r} (error code {writer.GetErrorCode()})")
-        os.replace(tmp, path)
-    except BaseException:
-        _remove_quietly(tmp)
-        raise
-
-
-def _write_text_atomic(path: str, text: str) -> None:
-    tmp = _temp_name(path)
-    try:
-        with open(tmp, "x", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        _remove_quietly(tmp)
-        raise
 
 
 # --------------------------------------------------------------------------- VTK helpers
@@ -484,7 +455,7 @@ class PvdSeries:
         if hasattr(ET, "indent"):  # Python >= 3.9
             ET.indent(root)
         text = '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
-        _write_text_atomic(self.path, text)
+        write_text_atomic(self.path, text)
         return self.path
 
 

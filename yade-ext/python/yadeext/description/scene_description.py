@@ -24,7 +24,8 @@ Optional top-level keys: "name" (str), "meta" (any JSON-able dict, ignored by en
 
 Conventions (SI units throughout):
   * restitution in (0, 1]; friction coefficients >= 0 (Coulomb mu, not an angle).
-  * rolling_model is one of "none", "A" (EDEM type A, constant torque), "C" (EPSD) or
+  * rolling_model is one of the engine's registered rolling models (yadeext.models.ROLLING):
+    "none", "A" (EDEM type A, constant torque), "C" (EPSD) or
     "yade" (YADE's Mindlin moment law: constant rolling stiffness, cap eta R_mean |F_n|);
     rolling_friction must be 0 when rolling_model is "none".  "yade" takes
     rolling_friction = eta (>= 0; 0: no cap) and "rolling_stiffness" = k_r [N m/rad] > 0
@@ -44,8 +45,11 @@ Conventions (SI units throughout):
         "adhesion": {"model": "jkr", "surface_energy": gamma}
         "adhesion": {"model": "constant", "adhesive_distance": d_a, "force_fraction": f}
         "adhesion": {"model": "linear", "adhesive_distance": d_a, "stiffness_fraction": f}
-    model is one of ADHESION_BLOCK_MODELS ("none", "dmt", "jkr", "constant", "linear"); each
-    model takes exactly the keys shown (all required).  "dmt" and "jkr" need
+    model is one of ADHESION_BLOCK_MODELS, the engine's registered adhesion models
+    (yadeext.models.ADHESION: "none", "jkr", "dmt", "constant", "linear"); each model takes
+    exactly the keys shown (all required): the registry's parameters of the model, with its work of
+    adhesion w given as the per-surface energy gamma = w/2 (JKR's break is always displacement
+    control here).  "dmt" and "jkr" need
     surface_energy gamma > 0 [J/m^2], the energy of ONE free surface (work of adhesion
     w = 2 gamma; YADE's Ip2_FrictMat_FrictMat_MindlinPhys.gamma, EDEM's and LAMMPS's
     convention), so the DMT pull-off force is F_ad = 4 pi R* gamma = 2 pi R* w (JKR:
@@ -76,32 +80,65 @@ Conventions (SI units throughout):
 
 `validate(desc)` raises ValueError naming the offending field and the allowed range;
 on success it returns a normalised deep copy (all optional fields filled in, numbers
-as float/int, lists instead of arrays).  `load(path)` reads JSON and validates.
+as float/int, lists instead of arrays), a Description: the layers below (the runners) take a
+Description as it is (`validated`), so a description is checked once.  A deep copy of a
+Description is a plain dict again (it is made to be edited), validated again where it is used.
+`load(path)` reads JSON and validates.  `check_interaction` is the one check of an interaction
+entry, for other inputs that carry interactions (a repose-test file names its own fields).
 """
 
 import copy
 import json
 import math
-import numbers
 
-__all__ = ["validate", "load", "loads", "dump", "dumps", "material_pairs_needed",
-           "interaction_for", "ADHESION_KEYS", "ADHESION_MODELS", "ADHESION_BLOCK_MODELS",
-           "ADHESION_FRACTION_KEYS", "ROLLING_MODELS", "adhesion_of"]
+from yadeext import models
+from yadeext.util import Checked, Fields, or_list
 
-ROLLING_MODELS = ("none", "A", "C", "yade")
-ADHESION_MODELS = ("none", "constant", "linear", "jkr", "dmt")
+__all__ = ["validate", "validated", "Description", "load", "loads", "dump", "dumps", "material_pairs_needed",
+           "interaction_for", "check_interaction", "flat_adhesion_keys", "UnsupportedPhysicsError", "ADHESION_KEYS",
+           "ADHESION_MODELS", "ADHESION_BLOCK_MODELS", "ADHESION_FRACTION_KEYS", "ROLLING_MODELS",
+           "adhesion_of"]
+
+# the engine's registered models (yadeext.models), in enum order
+ROLLING_MODELS = models.ROLLING.names
+ADHESION_MODELS = models.ADHESION.names          # the flat "adhesion_model" key (no runner maps it)
+ADHESION_BLOCK_MODELS = models.ADHESION.names    # the "adhesion" block's "model"
 # optional numeric adhesion parameters (all >= 0)
 ADHESION_KEYS = ("adhesion_model", "surface_energy", "adhesive_distance",
                  "adhesive_fraction", "cohesion_energy_density")
-# models of the per-interaction "adhesion" block, and the keys each one takes
-ADHESION_BLOCK_MODELS = ("none", "dmt", "jkr", "constant", "linear")
-_ADHESION_BLOCK_KEYS = {"none": {"model"}, "dmt": {"model", "surface_energy"},
-                        "jkr": {"model", "surface_energy"},
-                        "constant": {"model", "adhesive_distance", "force_fraction"},
-                        "linear": {"model", "adhesive_distance", "stiffness_fraction"}}
+# how the block names an engine parameter (AdhesionParams): w as the per-surface energy gamma = w/2;
+# the JKR break control is not in the description (always "displacement")
+_BLOCK_KEY_OF_PARAMETER = {"work_of_adhesion": "surface_energy", "break_control": None}
+# each block key's range and its meaning, as the errors print it
+_BLOCK_KEY_RULES = {
+    "surface_energy": dict(lo=0.0, lo_open=True, allowed="(0, inf) J/m^2, per surface (w = 2 gamma)"),
+    "adhesive_distance": dict(lo=0.0, lo_open=True, hi=1.0,
+                              allowed="(0, 1] m (the surface gap below which the attraction acts)"),
+    "force_fraction": dict(lo=0.0, hi=1e3, allowed="[0, 1e3] (x the particle's weight)"),
+    "stiffness_fraction": dict(lo=0.0, hi=1e3, allowed="[0, 1e3] (x the Hertz secant stiffness at an "
+                                                        "overlap of adhesive_distance)"),
+}
+
+
+def _block_keys(model):
+    """The keys of an adhesion block of `model`, in the registry's parameter order."""
+    keys = [_BLOCK_KEY_OF_PARAMETER.get(p, p) for p in models.ADHESION.parameters(model)]
+    return ["model"] + [k for k in keys if k is not None]
+
+
 # the adhesive-distance models' fraction key (the engine's set_interaction keyword)
 ADHESION_FRACTION_KEYS = {"constant": ("force_fraction", "adhesive_force_fraction"),
                           "linear": ("stiffness_fraction", "adhesive_stiffness_fraction")}
+
+
+class UnsupportedPhysicsError(ValueError):
+    """The description asks for physics an engine (or YADE, for a parity run) cannot reproduce."""
+
+
+class Description(Checked):
+    """A validated, normalised scene description: what validate returns and the runners take as is
+    (as long as it is not edited: util.Checked)."""
+
 
 _TOP_KEYS = {"gravity", "dt", "materials", "interactions", "spheres", "walls", "run",
              "name", "meta"}
@@ -115,8 +152,11 @@ _MESH_KEYS = {"type", "vertices", "triangles", "material"}
 _RUN_KEYS = {"steps", "record_every"}
 
 
+_FIELDS = Fields("scene description")
+
+
 def _err(field, msg):
-    raise ValueError("scene description: field %r: %s" % (field, msg))
+    _FIELDS.fail(field, msg)
 
 
 def _tolist(x):
@@ -124,41 +164,13 @@ def _tolist(x):
     return tl() if callable(tl) else x
 
 
-def _is_num(x):
-    return isinstance(x, numbers.Real) and not isinstance(x, bool)
-
-
-def _num(x, field, lo=None, hi=None, lo_open=False, hi_open=False, rng=None):
+def _num(x, field, lo=None, hi=None, lo_open=False, hi_open=False, rng=None, fields=_FIELDS):
     """Finite real number in [lo, hi] (open ends as requested)."""
-    x = _tolist(x)
-    if rng is None:
-        rng = "%s%s, %s%s" % ("(" if (lo_open or lo is None) else "[",
-                              "-inf" if lo is None else repr(lo),
-                              "+inf" if hi is None else repr(hi),
-                              ")" if (hi_open or hi is None) else "]")
-    if not _is_num(x) or not math.isfinite(float(x)):
-        _err(field, "must be a finite real number in %s, got %r" % (rng, x))
-    x = float(x)
-    if lo is not None and (x < lo or (lo_open and x == lo)):
-        _err(field, "must be in %s, got %r" % (rng, x))
-    if hi is not None and (x > hi or (hi_open and x == hi)):
-        _err(field, "must be in %s, got %r" % (rng, x))
-    return x
+    return fields.number(field, x, lo, hi, lo_open=lo_open, hi_open=hi_open, allowed=rng)
 
 
 def _int(x, field, lo=None, hi=None):
-    x = _tolist(x)
-    if isinstance(x, bool) or not isinstance(x, numbers.Integral):
-        if _is_num(x) and float(x).is_integer():
-            x = int(x)
-        else:
-            _err(field, "must be an integer in [%s, %s], got %r"
-                 % (lo, "+inf" if hi is None else hi, x))
-    x = int(x)
-    if (lo is not None and x < lo) or (hi is not None and x > hi):
-        _err(field, "must be an integer in [%s, %s], got %r"
-             % (lo, "+inf" if hi is None else hi, x))
-    return x
+    return _FIELDS.integer(field, x, lo, hi)
 
 
 def _vec3(v, field):
@@ -177,17 +189,17 @@ def _vec3_list(v, field, n=None):
     return [_vec3(p, "%s[%d]" % (field, i)) for i, p in enumerate(v)]
 
 
-def _check_keys(d, allowed, field):
+def _check_keys(d, allowed, field, fields=_FIELDS):
     if not isinstance(d, dict):
-        _err(field, "must be a dict (JSON object), got %s" % type(d).__name__)
-    extra = sorted(set(d) - allowed)
+        fields.fail(field, "must be a dict (JSON object), got %s" % type(d).__name__)
+    extra = sorted(set(d) - set(allowed))
     if extra:
-        _err(field, "unknown key(s) %s; allowed keys: %s" % (extra, sorted(allowed)))
+        fields.fail(field, "unknown key(s) %s; allowed keys: %s" % (extra, sorted(allowed)))
 
 
-def _require(d, key, field):
+def _require(d, key, field, fields=_FIELDS):
     if key not in d:
-        _err("%s.%s" % (field, key) if field else key, "is required")
+        fields.fail("%s.%s" % (field, key) if field else key, "is required")
     return d[key]
 
 
@@ -263,51 +275,8 @@ def validate(desc):
             _err(f + ".materials", "pair %s already defined in interactions[%d]"
                  % (list(pair), seen_pairs[key]))
         seen_pairs[key] = i
-        mu_s = _num(_require(it, "friction_static", f), f + ".friction_static", lo=0.0)
-        mu_d = _num(it.get("friction_dynamic", mu_s), f + ".friction_dynamic", lo=0.0)
-        rm = it.get("rolling_model", "none")
-        if rm not in ROLLING_MODELS:
-            _err(f + ".rolling_model", "must be one of %s, got %r" % (list(ROLLING_MODELS), rm))
-        mu_r = _num(it.get("rolling_friction", 0.0), f + ".rolling_friction", lo=0.0)
-        if rm == "none" and mu_r != 0.0:
-            _err(f + ".rolling_friction",
-                 "must be 0 when rolling_model is 'none' (got %r); set rolling_model "
-                 "'A', 'C' or 'yade' to use rolling friction" % mu_r)
-        if rm == "yade":
-            k_r = _num(_require(it, "rolling_stiffness", f), f + ".rolling_stiffness", lo=0.0,
-                       lo_open=True, rng="(0, +inf) N m/rad")
-        elif "rolling_stiffness" in it:
-            _err(f + ".rolling_stiffness", "belongs to rolling_model 'yade' (got rolling_model %r)"
-                 % rm)
-        if rm == "C":
-            eta_r = _num(it.get("rolling_damping", 0.0), f + ".rolling_damping", lo=0.0)
-        elif "rolling_damping" in it:
-            _err(f + ".rolling_damping", "belongs to rolling_model 'C' (got rolling_model %r)" % rm)
-        e = _num(_require(it, "restitution", f), f + ".restitution", lo=0.0, lo_open=True,
-                 hi=1.0)
-        o = {"materials": [pair[0], pair[1]], "restitution": e,
-             "friction_static": mu_s, "friction_dynamic": mu_d,
-             "rolling_model": rm, "rolling_friction": mu_r}
-        if rm == "yade":
-            o["rolling_stiffness"] = k_r
-        if rm == "C":
-            o["rolling_damping"] = eta_r
-        for k in ADHESION_KEYS:
-            if k not in it:
-                continue
-            if k == "adhesion_model":
-                if it[k] not in ADHESION_MODELS:
-                    _err(f + "." + k, "must be one of %s, got %r" % (list(ADHESION_MODELS), it[k]))
-                o[k] = it[k]
-            else:
-                o[k] = _num(it[k], f + "." + k, lo=0.0)
-        o["adhesion"] = _adhesion_block(it.get("adhesion", {"model": "none"}), f + ".adhesion")
-        if o["adhesion"]["model"] != "none":
-            flat = [k for k in ADHESION_KEYS
-                    if k in o and not (k == "adhesion_model" and o[k] == "none")]
-            if flat:
-                _err(f + ".adhesion", "cannot be combined with the flat adhesion key(s) %s; "
-                     "give the adhesion in one place" % flat)
+        o = {"materials": [pair[0], pair[1]]}
+        o.update(check_interaction({k: v for k, v in it.items() if k != "materials"}, _FIELDS, f))
         out["interactions"].append(o)
 
     # --- spheres
@@ -413,34 +382,86 @@ def validate(desc):
     _check_keys(run, _RUN_KEYS, "run")
     out["run"] = {"steps": _int(run.get("steps", 1000), "run.steps", 0),
                   "record_every": _int(run.get("record_every", 1), "run.record_every", 1)}
-    return out
+    return Description(out).seal()
 
 
-def _adhesion_block(a, field):
+def validated(desc):
+    """``desc`` itself if it is a Description as validated (not edited since), else validate(desc)."""
+    return desc if isinstance(desc, Description) and desc.intact() else validate(desc)
+
+
+def check_interaction(it, fields=_FIELDS, field="interaction"):
+    """The one check of an interaction entry's contact parameters (every key of the format but
+    "materials"): errors through ``fields`` (a Fields: the input's name and error class) naming
+    ``field``.<key> and the allowed range. Returns the normalised entry (without "materials")."""
+    _check_keys(it, _INTER_KEYS - {"materials"}, field, fields)
+    f = field
+    mu_s = _num(_require(it, "friction_static", f, fields), f + ".friction_static", lo=0.0, fields=fields)
+    mu_d = _num(it.get("friction_dynamic", mu_s), f + ".friction_dynamic", lo=0.0, fields=fields)
+    rm = it.get("rolling_model", "none")
+    if rm not in ROLLING_MODELS:
+        fields.fail(f + ".rolling_model", "must be one of %s, got %r" % (list(ROLLING_MODELS), rm))
+    reads = models.ROLLING.parameters(rm)
+    mu_r = _num(it.get("rolling_friction", 0.0), f + ".rolling_friction", lo=0.0, fields=fields)
+    if "rolling_friction" not in reads and mu_r != 0.0:
+        fields.fail(f + ".rolling_friction",
+                    "must be 0 when rolling_model is %r (got %r); set rolling_model %s to use rolling "
+                    "friction" % (rm, mu_r, or_list(models.ROLLING.with_parameter("rolling_friction"))))
+    o = {"restitution": None, "friction_static": mu_s, "friction_dynamic": mu_d, "rolling_model": rm,
+         "rolling_friction": mu_r}
+    # rolling_stiffness: required by the models that read it; rolling_damping: optional (0) there
+    for key, required, rng in (("rolling_stiffness", True, "(0, inf) N m/rad"), ("rolling_damping", False, None)):
+        if key in reads:
+            v = _require(it, key, f, fields) if required else it.get(key, 0.0)
+            o[key] = _num(v, f + "." + key, lo=0.0, lo_open=required, rng=rng, fields=fields)
+        elif key in it:
+            fields.fail(f + "." + key, "belongs to rolling_model %s (got rolling_model %r)"
+                        % (or_list(models.ROLLING.with_parameter(key)), rm))
+    o["restitution"] = _num(_require(it, "restitution", f, fields), f + ".restitution", lo=0.0, lo_open=True,
+                            hi=1.0, fields=fields)
+    for k in ADHESION_KEYS:
+        if k not in it:
+            continue
+        if k == "adhesion_model":
+            if it[k] not in ADHESION_MODELS:
+                fields.fail(f + "." + k, "must be one of %s, got %r" % (list(ADHESION_MODELS), it[k]))
+            o[k] = it[k]
+        else:
+            o[k] = _num(it[k], f + "." + k, lo=0.0, fields=fields)
+    o["adhesion"] = _adhesion_block(it.get("adhesion", {"model": "none"}), f + ".adhesion", fields)
+    if o["adhesion"]["model"] != "none":
+        flat = flat_adhesion_keys(o)
+        if flat:
+            fields.fail(f + ".adhesion", "cannot be combined with the flat adhesion key(s) %s; "
+                        "give the adhesion in one place" % flat)
+    return o
+
+
+def flat_adhesion_keys(it):
+    """The flat adhesion keys an interaction entry sets (adhesion_model "none" does not count): no
+    runner maps them."""
+    return [k for k in ADHESION_KEYS if k in it and not (k == "adhesion_model" and it[k] == "none")]
+
+
+def _adhesion_block(a, field, fields=_FIELDS):
     """Validate an interaction's "adhesion" block; return the normalised dict."""
     a = _tolist(a)
     if not isinstance(a, dict):
-        _err(field, "must be a dict such as {'model': 'dmt', 'surface_energy': 0.5}, got %r"
-             % (a,))
+        fields.fail(field, "must be a dict such as {'model': 'dmt', 'surface_energy': 0.5}, got %r" % (a,))
     model = a.get("model")
     if model not in ADHESION_BLOCK_MODELS:
-        _err(field + ".model", "must be one of %s, got %r" % (list(ADHESION_BLOCK_MODELS), model))
-    _check_keys(a, _ADHESION_BLOCK_KEYS[model], field)
-    if model == "none":
-        return {"model": "none"}
-    if model in ("dmt", "jkr"):
-        gamma = _num(_require(a, "surface_energy", field), field + ".surface_energy", lo=0.0,
-                     lo_open=True, rng="(0, +inf) J/m^2, per surface (w = 2 gamma)")
-        return {"model": model, "surface_energy": gamma}
-    dist = _num(_require(a, "adhesive_distance", field), field + ".adhesive_distance", lo=0.0,
-                lo_open=True, hi=1.0, rng="(0, 1] m (the surface gap below which the "
-                "attraction acts)")
-    key = ADHESION_FRACTION_KEYS[model][0]
-    frac = _num(_require(a, key, field), field + "." + key, lo=0.0, hi=1e3,
-                rng="[0, 1e3] (%s)" % ("x the particle's weight" if model == "constant" else
-                                        "x the Hertz secant stiffness at an overlap of "
-                                        "adhesive_distance"))
-    return {"model": model, "adhesive_distance": dist, key: frac}
+        fields.fail(field + ".model", "must be one of %s, got %r" % (list(ADHESION_BLOCK_MODELS), model))
+    keys = _block_keys(model)
+    _check_keys(a, keys, field, fields)
+    out = {"model": model}
+    for k in keys[1:]:
+        out[k] = _num(_require(a, k, field, fields), field + "." + k, fields=fields, **_rule(k))
+    return out
+
+
+def _rule(key):
+    rule = dict(_BLOCK_KEY_RULES[key])
+    return dict(lo=rule.get("lo"), hi=rule.get("hi"), lo_open=rule.get("lo_open", False), rng=rule["allowed"])
 
 
 def adhesion_of(it):

@@ -25,10 +25,11 @@ SI units: metres, kilograms, degrees only in names that say ``_deg``.
 
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 
 import numpy as np
+
+from yadeext.util import Fields, atomic_path, plain
 
 # A sector's fit needs this many surface cells in its band (fewer: not a slope, skipped).
 MIN_BAND_CELLS = 5
@@ -73,31 +74,14 @@ class AngleResult:
 
     def to_dict(self, include_profile=False):
         """JSON-able summary; the per-sector point arrays only with include_profile=True."""
-        out = {k: _plain(getattr(self, k)) for k in (
+        out = {k: plain(getattr(self, k)) for k in (
             "angle_deg", "spread_deg", "sector_angles_deg", "sector_ids_used", "sectors_used",
             "sectors_total", "fit_residual_m", "pooled_angle_deg", "heap_height_m",
             "heap_radius_m", "slope_extent_m", "method")}
         arrays = ("coord_m", "surface_z_m", "in_band", "inlier")
-        out["sectors"] = [{k: _plain(v) for k, v in p.items()
+        out["sectors"] = [{k: plain(v) for k, v in p.items()
                            if include_profile or k not in arrays} for p in self.profile]
         return out
-
-
-def _plain(v):
-    """NumPy scalars/arrays to Python types; NaN to None (strict JSON has no NaN)."""
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return [_plain(x) for x in v.tolist()]
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return None if not math.isfinite(v) else float(v)
-    return v
 
 
 # ----------------------------------------------------------------------------- validation
@@ -120,29 +104,19 @@ def _particles(centers, radii):
     return x, r
 
 
+_ARGS = Fields("", arguments=True)
+
+
 def _finite(name, v):
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {v!r}") from None
-    if not math.isfinite(f):
-        raise ValueError(f"{name} must be a finite number, got {v!r}")
-    return f
+    return _ARGS.number(name, v)
 
 
 def _positive_or_none(name, v):
-    if v is None:
-        return None
-    f = _finite(name, v)
-    if f <= 0:
-        raise ValueError(f"{name} must be > 0 m (or None), got {v!r}")
-    return f
+    return None if v is None else _ARGS.number(name, v, 0.0, None, lo_open=True)
 
 
 def _count(name, v, lo=2):
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-        raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
-    return int(v)
+    return _ARGS.integer(name, v, lo)
 
 
 def _band(band):
@@ -615,13 +589,6 @@ def plot_profile(result, path, title=""):
     if title:
         ax.set_title(title)
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=".png", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png")
     return path

@@ -15,9 +15,10 @@ from __future__ import annotations
 import math
 import os
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+
+from yadeext.util import Fields, interval_text, read_toml
 
 __all__ = [
     "MATERIALS_DIR", "MaterialCardError", "MaterialNotSimulatableError", "NoSeedValueError",
@@ -74,13 +75,7 @@ _SUM_TOL = 1e-9
 
 def _range_text(key):
     lo, hi, lo_open, hi_open = RANGES[key]
-    fmt = lambda v: "inf" if math.isinf(v) else f"{v:g}"
-    return f"{'(' if lo_open else '['}{fmt(lo)}, {fmt(hi)}{')' if hi_open else ']'}"
-
-
-def _in_range(key, v):
-    lo, hi, lo_open, hi_open = RANGES[key]
-    return (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+    return interval_text(lo, hi, lo_open, hi_open)
 
 
 class _Ctx:
@@ -88,6 +83,7 @@ class _Ctx:
 
     def __init__(self, path):
         self.path = Path(path)
+        self.fields = Fields(self.path, MaterialCardError)
 
     def err(self, field, msg, cls=MaterialCardError):
         return cls(f"{self.path}: field '{field}': {msg}")
@@ -109,12 +105,8 @@ class _Ctx:
         return v
 
     def number(self, field, v, key):
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.err(field, f"must be a number in {_range_text(key)}; got {type(v).__name__} {v!r}")
-        v = float(v)
-        if not math.isfinite(v) or not _in_range(key, v):
-            raise self.err(field, f"= {v!r} is out of range; allowed {_range_text(key)}")
-        return v
+        lo, hi, lo_open, hi_open = RANGES[key]
+        return self.fields.number(field, v, lo, hi, lo_open=lo_open, hi_open=hi_open)
 
     def number_list(self, field, v, key):
         if not isinstance(v, list) or len(v) < 2:
@@ -139,14 +131,7 @@ class _Ctx:
 
 
 def _read_toml(path):
-    path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise MaterialCardError(f"{path}: no such card") from None
-    except tomllib.TOMLDecodeError as e:
-        raise MaterialCardError(f"{path}: not valid TOML: {e}") from None
+    return read_toml(Path(path), "card", MaterialCardError)
 
 
 def _quantity(ctx, field, q, key, sources, conflicts):
@@ -311,7 +296,7 @@ def load_material(name_or_path, directory=None, _component_of=None):
             if f in missing:
                 ctx.string(f"missing.{f}", missing[f])
                 if f in raw:
-                    raise ctx.err(f, f"is given and also listed in [missing]; remove one")
+                    raise ctx.err(f, "is given and also listed in [missing]; remove one")
             elif f not in raw:
                 raise ctx.err(f, "required key missing; give it, or name it in [missing] with the reason "
                                  "the source lacks it")

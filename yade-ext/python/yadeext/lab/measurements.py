@@ -25,6 +25,8 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from yadeext.util import Fields, write_text_atomic
+
 __all__ = ["MeasurementFileError", "Measurement", "MeasurementSet", "load_measurements",
            "write_measurements", "KNOWN_QUANTITIES"]
 
@@ -57,12 +59,7 @@ def _fmt(x: float) -> str:
 
 def _finite_number(x, what: str) -> float:
     """float(x) for a real finite number; ValueError otherwise (bool is not a number here)."""
-    if isinstance(x, (bool, str, bytes)) or not hasattr(x, "__float__"):
-        raise ValueError(f"{what} must be a number, got {x!r}")
-    v = float(x)
-    if not math.isfinite(v):
-        raise ValueError(f"{what} must be finite, got {v!r}")
-    return v
+    return Fields("", arguments=True).number(what, x)
 
 
 def _field_problems(quantity, value, uncertainty, lo, hi):
@@ -534,6 +531,5 @@ def write_measurements(path, measurements, condition_names=None, comments=()):
                    [_cell_text(x) for x in (m.value, m.uncertainty, m.lo, m.hi)] +
                    [m.source] + [_cell_text(m.conditions.get(c)) for c in condition_names] +
                    [m.note])
-    from yadeext.core.vtk import _write_text_atomic  # the package's one atomic text writer
-    _write_text_atomic(os.fspath(path), buf.getvalue())
+    write_text_atomic(os.fspath(path), buf.getvalue())
     return path

@@ -20,6 +20,8 @@ from typing import Optional
 
 import numpy as np
 
+from yadeext.util import Fields
+
 __all__ = [
     "SizeDistribution", "FinesPolicy", "SampleResult", "sample_diameters", "passing_by_mass",
     "target_passing", "expected_count_per_kg", "fill_mass_kg",
@@ -30,13 +32,7 @@ _LAST_TOL = 1e-12
 
 
 def _finite_positive(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: must be a number > 0, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
-    return v
+    return Fields("", arguments=True).number(name, value, 0.0, None, lo_open=True)
 
 
 def _as_1d(name, values):

@@ -19,31 +19,39 @@ settings.  The protocol, identical on both engines:
 Outputs in out_dir: result.json, the VTK series (spheres.pvd + walls.pvd), the heap-profile PNG,
 and a progress line with ETA while it runs.  Physics YADE lacks raises
 UnsupportedPhysicsError on engine="yade" before anything runs.
+
+A test file is checked once, by check_test (load_test reads and checks it): its sections and keys,
+the cards it names, the interactions the cards and its overrides make (by the scene description's
+own rules, yadeext.description.scene_description.check_interaction), the rig's parameters (by the
+rig table, yadeext.lab.rigs) and the run and measuring settings; every error names the file, the
+field and the allowed range.  The CheckedTest it returns carries what it loaded (cards, the
+interactions, the rig's parameters); build_test and run_test take it as it is.  A copy of a
+CheckedTest (copy.deepcopy) is a plain dict again, checked again where it is run.
 """
 import copy
-import json
 import math
 import os
 import platform
 import subprocess
 import time
-import tomllib
+from dataclasses import dataclass
 
 import numpy as np
 
-from yadeext.core import analytic
+from yadeext import models
+from yadeext._version import __version__
+from yadeext.core import analytic, timestep
+from yadeext.description import scene_description as sd
 from yadeext.lab import angle as angle_mod
 from yadeext.lab import materials as mat_mod
 from yadeext.lab import psd as psd_mod
-from yadeext.lab import rigs
-from yadeext.description import scene_description as sd
-from yadeext.lab import staged
-from yadeext.core import timestep
-from yadeext._version import __version__
+from yadeext.lab import rigs, staged
 from yadeext.lab.packing import random_cloud
+from yadeext.lab.rigs import measure_angle
+from yadeext.util import Checked, Fields, or_list, read_toml, write_json_atomic
 
-__all__ = ["TestFileError", "load_test", "build_test", "run_test", "measure_angle", "ENGINES",
-           "rayleigh_time_s"]
+__all__ = ["TestFileError", "CheckedTest", "load_test", "check_test", "checked", "build_test", "run_test",
+           "measure_angle", "ENGINES", "rayleigh_time_s"]
 
 ENGINES = ("native", "yade")
 G = 9.81
@@ -59,7 +67,7 @@ _SECTIONS = {
     "interaction": {"particle_particle", "particle_wall"},
     "particles": {"fines", "fines_diameter_m", "min_diameter_m", "seed", "fill_solid_fraction",
                   "size_scale"},
-    "rig": None,  # checked by rigs.rig_parameters
+    "rig": None,  # checked by the rig table (rigs.check_parameters)
     "run": {"engine", "threads", "time_step_safety", "native_damping_model", "settle_energy_ratio",
             "max_fill_s", "max_settle_s", "snapshot_every_s", "native_parity", "max_overlap_fraction",
             "damping_stability_margin", "damping_reference_overlap"},
@@ -76,129 +84,146 @@ _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  # (docs/repose_tests.md, "Overlap guard")
                  "max_overlap_fraction": 0.3,
                  # dt <= margin x the dashpots' stable step at an overlap of 5 % of r_min
-                 # (yadeext/timestep.py); the margin covers several contacts on one sphere
+                 # (yadeext/core/timestep.py); the margin covers several contacts on one sphere
                  "damping_stability_margin": 0.7, "damping_reference_overlap": 0.05}
 _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter_m": None,
                       "seed": 1, "fill_solid_fraction": 0.58, "size_scale": 1.0}
 _MEASURE_DEFAULTS = {"sectors": 8, "strips": 4, "band": [0.25, 0.75], "bin_width_dmean": 1.0}
 
 
-def _fail(path, field, msg, error=None):
-    raise (error or TestFileError)("%s: field %r: %s" % (path, field, msg))
+class CheckedTest(Checked):
+    """A checked test (check_test's result: every default filled in) and what checking it loaded:
+    ``cards`` (particle, wall, particle-particle and particle-wall pair cards), ``interactions``
+    ({pair: (the normalised interaction entry, its sources)}) and ``rig_parameters`` (the rig's
+    checked parameters, dimensionless). build_test and run_test take it as it is, as long as it is not
+    edited (util.Checked): an edited test is checked again."""
 
 
-def _num(path, field, v, lo, hi, integer=False, error=None):
-    """A number (or integer) in [lo, hi], else ``error`` (default TestFileError) naming file and field."""
-    ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
-    if integer:
-        ok = ok and float(v).is_integer()
-    if not ok or not lo <= v <= hi:
-        _fail(path, field, "must be %s in [%g, %g], got %r" % ("an integer" if integer else "a number",
-                                                              lo, hi, v), error)
-    return int(v) if integer else float(v)
+@dataclass(frozen=True)
+class Cards:
+    particle: object
+    wall: object
+    particle_particle: object
+    particle_wall: object
 
 
-def _read_toml(path, what="test file", error=None):
-    """A TOML file as a dict; a missing or malformed file raises ``error`` (default TestFileError)
-    naming the file."""
-    error = error or TestFileError
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise error("%s: no such %s" % (path, what)) from None
-    except tomllib.TOMLDecodeError as e:
-        raise error("%s: not valid TOML: %s" % (path, e)) from None
+_READINGS = mat_mod.DYNAMIC_COLUMN_READINGS
 
 
 def load_test(path):
-    """Read and check a test file; return a dict with every default filled in."""
+    """Read and check a test file; return a CheckedTest with every default filled in."""
     path = os.fspath(path)
-    return check_test(_read_toml(path), path)
+    return check_test(read_toml(path, "test file", TestFileError), path)
+
+
+def checked(test):
+    """``test`` itself if it is a CheckedTest as checked (not edited since), else check_test(test)."""
+    return test if isinstance(test, CheckedTest) and test.intact() else check_test(test)
 
 
 def check_test(raw, path="<test>"):
+    """The one check of a test (a dict as read from its file, or a test dict): see the module
+    docstring. Returns a CheckedTest."""
     raw = copy.deepcopy(raw)
     path = raw.pop("_path", path)
+    f = Fields(path, TestFileError)
     for sec in raw:
         if sec not in _SECTIONS:
-            _fail(path, sec, "unknown section (allowed: %s)" % sorted(_SECTIONS))
+            f.fail(sec, "unknown section (allowed: %s)" % sorted(_SECTIONS))
         if not isinstance(raw[sec], dict):
-            _fail(path, sec, "must be a table")
+            f.fail(sec, "must be a table")
         allowed = _SECTIONS[sec]
         if allowed is not None:
             for k in raw[sec]:
                 if k not in allowed:
-                    _fail(path, "%s.%s" % (sec, k), "unknown key (allowed: %s)" % sorted(allowed))
+                    f.fail("%s.%s" % (sec, k), "unknown key (allowed: %s)" % sorted(allowed))
     t = raw.get("test", {})
     for k in ("name", "kind"):
         if not isinstance(t.get(k), str) or not t.get(k):
-            _fail(path, "test." + k, "is required (a string)")
-    if t["kind"] not in rigs.RIG_KINDS:
-        _fail(path, "test.kind", "must be one of %s, got %r" % (list(rigs.RIG_KINDS), t["kind"]))
+            f.fail("test." + k, "is required (a string)")
+    if t["kind"] not in rigs.RIGS:
+        f.fail("test.kind", "must be one of %s, got %r" % (list(rigs.RIGS), t["kind"]))
     m = raw.get("materials", {})
     for k in ("particle", "wall", "parameter_set", "dynamic_column_as"):
         if not isinstance(m.get(k), str) or not m.get(k):
-            _fail(path, "materials." + k, "is required (a string)")
-    if m["dynamic_column_as"] not in ("dynamic_friction", "rolling_resistance"):
-        _fail(path, "materials.dynamic_column_as",
-              "must be 'dynamic_friction' or 'rolling_resistance' (the seed's 'Dynamic Friction' "
-              "column, conflict 1 in docs/seed_data.md), got %r" % m["dynamic_column_as"])
+            f.fail("materials." + k, "is required (a string)")
+    if m["dynamic_column_as"] not in _READINGS:
+        f.fail("materials.dynamic_column_as",
+               "must be %s (the seed's 'Dynamic Friction' column, conflict 1 in docs/seed_data.md), got %r"
+               % (or_list(_READINGS), m["dynamic_column_as"]))
     inter = raw.get("interaction", {})
     for pair in ("particle_particle", "particle_wall"):
         sub = inter.get(pair, {})
         if not isinstance(sub, dict):
-            _fail(path, "interaction." + pair, "must be a table")
+            f.fail("interaction." + pair, "must be a table")
         for k in sub:
             if k not in _INTERACTION_KEYS:
-                _fail(path, "interaction.%s.%s" % (pair, k),
-                      "unknown key (allowed: %s)" % sorted(_INTERACTION_KEYS))
+                f.fail("interaction.%s.%s" % (pair, k), "unknown key (allowed: %s)" % sorted(_INTERACTION_KEYS))
         inter[pair] = dict(sub)
     raw["interaction"] = inter
     p = dict(_PARTICLE_DEFAULTS, **raw.get("particles", {}))
-    p["seed"] = _num(path, "particles.seed", p["seed"], 0, 2 ** 32 - 1, integer=True)
-    p["fill_solid_fraction"] = _num(path, "particles.fill_solid_fraction", p["fill_solid_fraction"],
-                                    0.3, 0.74)
+    p["seed"] = f.integer("particles.seed", p["seed"], 0, 2 ** 32 - 1)
+    p["fill_solid_fraction"] = f.number("particles.fill_solid_fraction", p["fill_solid_fraction"], 0.3, 0.74)
     # every size of the card's distribution times this factor (a size condition of a calibration:
     # the rig, given in d_max, scales with it)
-    p["size_scale"] = _num(path, "particles.size_scale", p["size_scale"], 0.01, 100.0)
+    p["size_scale"] = f.number("particles.size_scale", p["size_scale"], 0.01, 100.0)
     for k in ("fines_diameter_m", "min_diameter_m"):
         if p[k] is not None:
-            p[k] = _num(path, "particles." + k, p[k], 1e-6, 10.0)
+            p[k] = f.number("particles." + k, p[k], 1e-6, 10.0)
     raw["particles"] = p
     r = dict(_RUN_DEFAULTS, **raw.get("run", {}))
     if r["engine"] not in ENGINES:
-        _fail(path, "run.engine", "must be one of %s, got %r" % (list(ENGINES), r["engine"]))
-    r["threads"] = _num(path, "run.threads", r["threads"], 1, 1024, integer=True)
-    r["time_step_safety"] = _num(path, "run.time_step_safety", r["time_step_safety"], 0.01, 0.5)
-    r["settle_energy_ratio"] = _num(path, "run.settle_energy_ratio", r["settle_energy_ratio"], 1e-9, 1.0)
+        f.fail("run.engine", "must be one of %s, got %r" % (list(ENGINES), r["engine"]))
+    r["threads"] = f.integer("run.threads", r["threads"], 1, 1024)
+    r["time_step_safety"] = f.number("run.time_step_safety", r["time_step_safety"], 0.01, 0.5)
+    r["settle_energy_ratio"] = f.number("run.settle_energy_ratio", r["settle_energy_ratio"], 1e-9, 1.0)
     for k in ("max_fill_s", "max_settle_s", "snapshot_every_s"):
-        r[k] = _num(path, "run." + k, r[k], 1e-3, 1e4)
-    r["max_overlap_fraction"] = _num(path, "run.max_overlap_fraction", r["max_overlap_fraction"],
-                                     0.001, 0.5)
-    r["damping_stability_margin"] = _num(path, "run.damping_stability_margin",
-                                         r["damping_stability_margin"], 0.05, 1.0)
-    r["damping_reference_overlap"] = _num(path, "run.damping_reference_overlap",
-                                          r["damping_reference_overlap"], 0.001, 0.5)
-    if r["native_damping_model"] not in ("edem", "yade", "exact"):
-        _fail(path, "run.native_damping_model", "must be 'edem', 'yade' or 'exact', got %r"
-              % r["native_damping_model"])
+        r[k] = f.number("run." + k, r[k], 1e-3, 1e4)
+    r["max_overlap_fraction"] = f.number("run.max_overlap_fraction", r["max_overlap_fraction"], 0.001, 0.5)
+    r["damping_stability_margin"] = f.number("run.damping_stability_margin", r["damping_stability_margin"],
+                                             0.05, 1.0)
+    r["damping_reference_overlap"] = f.number("run.damping_reference_overlap", r["damping_reference_overlap"],
+                                              0.001, 0.5)
+    if r["native_damping_model"] not in models.DAMPING:
+        f.fail("run.native_damping_model", "must be %s, got %r" % (or_list(models.DAMPING.names),
+                                                                   r["native_damping_model"]))
     if r["native_parity"] not in (None, "yade"):
-        _fail(path, "run.native_parity", "must be absent or 'yade', got %r" % r["native_parity"])
+        f.fail("run.native_parity", "must be absent or 'yade', got %r" % r["native_parity"])
     raw["run"] = r
     ms = dict(_MEASURE_DEFAULTS, **raw.get("measure", {}))
-    ms["sectors"] = _num(path, "measure.sectors", ms["sectors"], 2, 64, integer=True)
+    ms["sectors"] = f.integer("measure.sectors", ms["sectors"], 2, 64)
     b = ms["band"]
     if (not isinstance(b, list) or len(b) != 2 or not all(isinstance(x, (int, float)) for x in b)
             or not 0.0 <= b[0] < b[1] <= 1.0):
-        _fail(path, "measure.band", "must be [lo, hi] with 0 <= lo < hi <= 1, got %r" % (b,))
-    ms["strips"] = _num(path, "measure.strips", ms["strips"], 2, 64, integer=True)
-    ms["bin_width_dmean"] = _num(path, "measure.bin_width_dmean", ms["bin_width_dmean"], 0.2, 5.0)
+        f.fail("measure.band", "must be [lo, hi] with 0 <= lo < hi <= 1, got %r" % (b,))
+    ms["strips"] = f.integer("measure.strips", ms["strips"], 2, 64)
+    ms["bin_width_dmean"] = f.number("measure.bin_width_dmean", ms["bin_width_dmean"], 0.2, 5.0)
     raw["measure"] = ms
     raw["rig"] = dict(raw.get("rig", {}))
     raw["_path"] = path
-    return raw
+    out = CheckedTest(raw)
+    out.rig_parameters = rigs.check_parameters(t["kind"], raw["rig"], f, prefix="rig.")
+    out.cards = _cards(f, m)
+    out.interactions = {
+        pair: _interaction(f, card, m["parameter_set"], m["dynamic_column_as"], inter[pair], a, b, pair)
+        for pair, card, a, b in (("particle_particle", out.cards.particle_particle, m["particle"], m["particle"]),
+                                 ("particle_wall", out.cards.particle_wall, m["particle"], m["wall"]))}
+    return out.seal()
 
+
+def _cards(f, m):
+    """The test's four cards, each checked by its own loader (errors name the card's file and field)."""
+    try:
+        cards = Cards(mat_mod.load_material(m["particle"]), mat_mod.load_material(m["wall"]),
+                      mat_mod.load_pair(m["particle"], m["particle"]), mat_mod.load_pair(m["particle"], m["wall"]))
+    except ValueError as e:
+        raise TestFileError("%s: materials: %s" % (f.where, e)) from None
+    for card, field in ((cards.particle, "materials.particle"), (cards.wall, "materials.wall")):
+        if not card.simulatable or card.density_kg_m3 is None:
+            f.fail(field, "material %r cannot be simulated (its card lacks density/E/nu)" % card.name)
+    if cards.particle.psd is None:
+        f.fail("materials.particle", "material %r has no size distribution" % cards.particle.name)
+    return cards
 
 def rayleigh_time_s(radius_m, density_kg_m3, young_modulus_Pa, poisson_ratio):
     """Rayleigh time of the smallest sphere, pi r sqrt(rho/G) / (0.1631 nu + 0.8766)."""
@@ -206,14 +231,16 @@ def rayleigh_time_s(radius_m, density_kg_m3, young_modulus_Pa, poisson_ratio):
                                         analytic.shear_modulus(young_modulus_Pa, poisson_ratio), poisson_ratio))
 
 
-def _interaction(path, pair_card, set_name, reading, overrides, a, b, where):
+
+def _interaction(f, pair_card, set_name, reading, overrides, a, b, where):
+    """The interaction entry a pair's card (in the chosen set and reading) and the test's overrides
+    make, checked by the description's rules with this file's field names; and its sources."""
     try:
         prm = pair_card.parameters(set_name, reading)
     except ValueError as e:
-        raise TestFileError("%s: %s: %s" % (path, where, e)) from None
-    it = {"materials": [a, b], "restitution": prm["restitution"],
-          "friction_static": prm["friction_static"], "friction_dynamic": prm["friction_dynamic"],
-          "rolling_model": "none", "rolling_friction": 0.0}
+        raise TestFileError("%s: %s: %s" % (f.where, where, e)) from None
+    it = {"restitution": prm["restitution"], "friction_static": prm["friction_static"],
+          "friction_dynamic": prm["friction_dynamic"], "rolling_model": "none", "rolling_friction": 0.0}
     source = {"card": os.path.relpath(pair_card.path) if getattr(pair_card, "path", None) else None,
               "set": set_name, "reading": reading, "seed_values": {
                   k: prm.get(k) for k in ("friction_static", "friction_dynamic", "rolling_friction",
@@ -223,12 +250,11 @@ def _interaction(path, pair_card, set_name, reading, overrides, a, b, where):
         it["rolling_friction"] = prm["rolling_friction"]
     for k, v in overrides.items():
         it[k] = v
+    field = "interaction." + where
     if it["rolling_friction"] and it["rolling_model"] == "none":
-        raise TestFileError(
-            "%s: interaction.%s: the reading %r gives rolling_friction %r but no rolling_model; set "
-            "interaction.%s.rolling_model ('A', 'C' or 'yade')" % (path, where, reading,
-                                                                  it["rolling_friction"], where))
-    if it.get("adhesion", {"model": "none"}).get("model", "none") != "none":
+        f.fail(field, "the reading %r gives rolling_friction %r but no rolling_model; set %s.rolling_model (%s)"
+               % (reading, it["rolling_friction"], field, or_list(models.ROLLING.with_parameter("rolling_friction"))))
+    if isinstance(it.get("adhesion"), dict) and it["adhesion"].get("model", "none") != "none":
         source["adhesion_note"] = (
             "adhesion ON as set in the test file: %r (the seed gives no adhesion model, force fraction or "
             "surface energy, docs/seed_data.md conflict 7)" % (it["adhesion"],))
@@ -237,63 +263,26 @@ def _interaction(path, pair_card, set_name, reading, overrides, a, b, where):
             "the seed gives an adhesive distance (%g m) but no adhesion model, force fraction or "
             "surface energy (docs/seed_data.md conflict 7): adhesion is OFF in this test"
             % prm["adhesive_distance_m"])
-    return it, source
+    return dict({"materials": [a, b]}, **sd.check_interaction(it, f, field)), source
 
 
 def build_test(test, engine=None):
-    """Build the staged run of a checked test dict; returns (staged_spec, context)."""
+    """Build the staged run of a test (a CheckedTest is taken as it is); returns (staged_spec, context)."""
+    test = checked(test)
     path = test["_path"]
+    f = Fields(path, TestFileError)
     engine = engine or test["run"]["engine"]
     if engine not in ENGINES:
         raise TestFileError("%s: engine must be one of %s, got %r" % (path, list(ENGINES), engine))
-    m = test["materials"]
-    try:
-        part = mat_mod.load_material(m["particle"])
-        wall = mat_mod.load_material(m["wall"])
-        pp_card = mat_mod.load_pair(m["particle"], m["particle"])
-        pw_card = mat_mod.load_pair(m["particle"], m["wall"])
-    except ValueError as e:
-        raise TestFileError("%s: materials: %s" % (path, e)) from None
-    for card, field in ((part, "materials.particle"), (wall, "materials.wall")):
-        if not getattr(card, "simulatable", True) or card.density_kg_m3 is None:
-            _fail(path, field, "material %r cannot be simulated (its card lacks density/E/nu)" % card.name)
-    if part.psd is None:
-        _fail(path, "materials.particle", "material %r has no size distribution" % part.name)
-    pp, pp_src = _interaction(path, pp_card, m["parameter_set"], m["dynamic_column_as"],
-                              test["interaction"]["particle_particle"], part.name, part.name,
-                              "particle_particle")
-    pw, pw_src = _interaction(path, pw_card, m["parameter_set"], m["dynamic_column_as"],
-                              test["interaction"]["particle_wall"], part.name, wall.name,
-                              "particle_wall")
-    # the two interactions as the engines will see them: checked now, so a bad override names the
-    # file and the pair (scene_description's ranges and model names)
-    for it, where in ((pp, "particle_particle"), (pw, "particle_wall")):
-        probe = {"gravity": [0.0, 0.0, -G], "dt": 1.0,
-                 "materials": [{"name": c.name, "density": c.density_kg_m3, "young_modulus": c.young_modulus_Pa,
-                                "poisson_ratio": c.poisson_ratio} for c in (part, wall)],
-                 "interactions": [it],
-                 "spheres": {"centers": [[0.0, 0.0, 1.0]], "radii": [1e-3], "materials": [part.name]},
-                 "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0],
-                            "material": wall.name, "half_size": 1.0}],
-                 "run": {"steps": 1, "record_every": 1}}
-        # the probe holds one sphere and one wall, so only the pair under test is needed: give the
-        # other pair a neutral stand-in
-        other = [part.name, part.name] if where == "particle_wall" else [part.name, wall.name]
-        probe["interactions"].append({"materials": other, "restitution": 0.5, "friction_static": 0.5})
-        try:
-            sd.validate(probe)
-        except ValueError as e:
-            msg = str(e).replace("field 'interactions[0]", "field 'interaction.%s" % where)
-            raise TestFileError("%s: %s" % (path, msg)) from None
+    part, wall = test.cards.particle, test.cards.wall
+    pp, pp_src = test.interactions["particle_particle"]
+    pw, pw_src = test.interactions["particle_wall"]
     pa = test["particles"]
     dist = psd_mod.SizeDistribution([pa["size_scale"] * d for d in part.psd["sizes_m"]],
                                     part.psd["passing_fraction"], name=part.name)
     d_max = dist.d_max_m
-    try:
-        rig = rigs.build_rig(test["test"]["kind"], d_max, wall.name, test["rig"],
-                             where="%s: rig" % path)
-    except ValueError as e:
-        raise TestFileError(str(e)) from None
+    kind = test["test"]["kind"]
+    rig = rigs.build(kind, d_max, wall.name, test.rig_parameters)
     # fill mass: the fill region up to the fill height at the poured solid fraction
     fr = rig.fill_region
     if fr["shape"] == "cylinder":
@@ -309,21 +298,17 @@ def build_test(test, engine=None):
     centres, z_top = random_cloud(radii, dict(fr, z0=0.0) if fr["shape"] == "cylinder" else fr, rng)
     # the walls must hold the poured cloud (about twice the fill height: random addition jams near a
     # solid fraction of 0.3), or spheres land on the rim and ride up with the lifted tube (seen)
-    height_key = "tube_height_ratio" if rig.kind == "cylinder_lift" else "box_height_ratio"
-    height_now = rig.parameters["tube_height_m" if rig.kind == "cylinder_lift" else "box_height_m"]
+    rule = rigs.RIGS[kind].wall_height
+    height_now = rig.parameters[rule.height]
     raised_walls = None
     if z_top + d_max > height_now:
         ratio = (z_top + d_max) / rig.fill_height_m
-        hi = rigs.RIG_DEFAULTS[rig.kind][height_key][1][1]
+        hi = rigs.RIG_DEFAULTS[kind][rule.ratio][1][1]
         if ratio > hi:
-            _fail(path, "rig." + height_key, "the poured cloud needs walls %.2f x the fill height, above "
-                  "the allowed %g: lower the fill height" % (ratio, hi))
-        try:
-            rig = rigs.build_rig(test["test"]["kind"], d_max, wall.name, dict(test["rig"], **{height_key: ratio}),
-                                 where="%s: rig" % path)
-        except ValueError as e:
-            raise TestFileError(str(e)) from None
-        raised_walls = {"parameter": height_key, "from_m": height_now, "to_m": z_top + d_max,
+            f.fail("rig." + rule.ratio, "the poured cloud needs walls %.2f x the fill height, above "
+                   "the allowed %g: lower the fill height" % (ratio, hi))
+        rig = rigs.build(kind, d_max, wall.name, dict(test.rig_parameters, **{rule.ratio: ratio}))
+        raised_walls = {"parameter": rule.ratio, "from_m": height_now, "to_m": z_top + d_max,
                         "why": "hold the poured cloud (top %.3f m)" % z_top}
     run = test["run"]
     t_r = rayleigh_time_s(float(radii.min()), part.density_kg_m3, part.young_modulus_Pa, part.poisson_ratio)
@@ -382,58 +367,6 @@ def build_test(test, engine=None):
     return staged.validate_staged(spec), context
 
 
-def measure_angle(rig, centres, radii, measure, d_mean_m):
-    """Angle of the slope the rig left, with the settings of the test's [measure] section."""
-    ms = rig.measure
-    bin_w = measure["bin_width_dmean"] * d_mean_m
-    band = tuple(measure["band"])
-    if ms["kind"] == "cone":
-        res = angle_mod.measure_cone(centres, radii, axis_xy=tuple(ms["axis_xy"]), base_z=ms["base_z"],
-                                     sectors=measure["sectors"], band=band, bin_width_m=bin_w,
-                                     r_max_m=ms["r_max_m"])
-        return res.to_dict(), [res]
-    if ms["kind"] == "wedge":
-        res = angle_mod.measure_wedge(centres, radii, origin=ms["origin"], direction=ms["direction"],
-                                      width_axis=ms["width_axis"], base_z=ms["base_z"], band=band,
-                                      bin_width_m=bin_w, strips=measure["strips"],
-                                      x_range_m=tuple(ms["x_range_m"]), rising=True,
-                                      width_range_m=(0.0, ms["width_m"]))
-        return res.to_dict(), [res]
-    # trough: two wedges rising away from the slot edges
-    xa, xb = ms["slot_x_m"]
-    L = ms["length_m"]
-    strips = measure["strips"]
-    sides, errors = {}, {}
-    try:
-        sides["left"] = angle_mod.measure_wedge(centres, radii, origin=[xa, 0.0, 0.0], direction=[-1.0, 0.0, 0.0],
-                                   width_axis=[0.0, 1.0, 0.0], base_z=ms["base_z"], band=band,
-                                   bin_width_m=bin_w, strips=strips, x_range_m=(0.0, xa), rising=True,
-                                   width_range_m=(0.0, ms["width_m"]))
-    except ValueError as e:
-        errors["left"] = str(e)
-    try:
-        sides["right"] = angle_mod.measure_wedge(centres, radii, origin=[xb, 0.0, 0.0], direction=[1.0, 0.0, 0.0],
-                                    width_axis=[0.0, 1.0, 0.0], base_z=ms["base_z"], band=band,
-                                    bin_width_m=bin_w, strips=strips, x_range_m=(0.0, L - xb),
-                                    rising=True, width_range_m=(0.0, ms["width_m"]))
-    except ValueError as e:
-        errors["right"] = str(e)
-    if not sides:
-        raise ValueError("neither side of the slot could be measured: left: %s; right: %s"
-                         % (errors["left"], errors["right"]))
-    # each side's mean is one reading; the angle is their mean, the spread the std over all strips
-    # of both sides (a left/right difference shows in side_angles_deg)
-    sec = [a for res in sides.values() for a in res.sector_angles_deg]
-    out = {"angle_deg": float(np.mean([r.angle_deg for r in sides.values()])),
-           "spread_deg": float(np.std(sec, ddof=1)),
-           "sector_angles_deg": [float(a) for a in sec],
-           "side_angles_deg": {k: float(r.angle_deg) for k, r in sides.items()},
-           "sides_used": sorted(sides), "side_errors": errors,
-           "sides": {k: r.to_dict() for k, r in sides.items()},
-           "fit_residual_m": float(math.sqrt(np.mean([r.fit_residual_m ** 2 for r in sides.values()])))}
-    return out, [sides[k] for k in ("left", "right") if k in sides]
-
-
 def _git_version():
     here = os.path.dirname(os.path.abspath(__file__))
     try:
@@ -447,9 +380,8 @@ def _git_version():
 
 
 def _atomic_json(path, obj):
-    """Strict JSON (NaN -> null, NumPy -> Python) written atomically (vtk's unique temp + rename)."""
-    from yadeext.core.vtk import _write_text_atomic
-    _write_text_atomic(path, json.dumps(angle_mod._plain(obj), indent=2, allow_nan=False))
+    """Strict JSON (NaN -> null, NumPy -> Python) written atomically."""
+    write_json_atomic(path, obj, indent=2)
 
 
 def _write_vtk(out_dir, spec, res, rig):
@@ -486,12 +418,12 @@ def _write_vtk(out_dir, spec, res, rig):
 
 def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=True, write_vtk=True):
     """Run one repose test; write its outputs into out_dir (if given); return the result dict."""
-    test = load_test(test_or_path) if not isinstance(test_or_path, dict) else check_test(test_or_path)
-    if threads is not None:
-        test["run"]["threads"] = int(threads)
+    test = checked(test_or_path) if isinstance(test_or_path, dict) else load_test(test_or_path)
     spec, ctx = build_test(test, engine)
     engine = ctx["engine"]
-    run = test["run"]
+    run = dict(test["run"])  # the test is not changed: a thread count given here goes into this run only
+    if threads is not None:
+        run["threads"] = Fields("run_test", arguments=True).integer("threads", threads, 1, 1024)
     if out_dir:
         os.makedirs(out_dir, exist_ok=True)
         _clear_outputs(out_dir)
@@ -584,9 +516,12 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
             title = "%s (%s): %.1f° ± %.1f°" % (test["test"]["name"], engine, measured["angle_deg"],
                                                 measured["spread_deg"])
             if len(results) == 1:
-                angle_mod.plot_profile(results[0], png, title=title)
+                angle_mod.plot_profile(results[0][2], png, title=title)
             else:
-                _plot_trough(results, png, title)
+                # the rig's profiles: heap_profile.png is the first, the others carry their suffix
+                base, ext = os.path.splitext(png)
+                for suffix, note, res_k in results:
+                    angle_mod.plot_profile(res_k, base + suffix + ext, title=title + note)
             result["profile_png"] = png
         _atomic_json(os.path.join(out_dir, "result.json"), result)
     return result
@@ -595,7 +530,8 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
 def _clear_outputs(out_dir):
     """Remove a previous run's outputs from out_dir, so nothing stale is left beside the new ones."""
     import shutil
-    for name in ("result.json", "spheres.pvd", "walls.pvd", "heap_profile.png", "heap_profile_right.png"):
+    profiles = [n for n in os.listdir(out_dir) if n.startswith("heap_profile") and n.endswith(".png")]
+    for name in ["result.json", "spheres.pvd", "walls.pvd"] + profiles:
         try:
             os.remove(os.path.join(out_dir, name))
         except FileNotFoundError:
@@ -603,13 +539,6 @@ def _clear_outputs(out_dir):
     vtk_dir = os.path.join(out_dir, "vtk")
     if os.path.isdir(vtk_dir):
         shutil.rmtree(vtk_dir)
-
-
-def _plot_trough(results, png, title):
-    # one PNG per side next to the main one, then the main one is the left side's with both titles
-    base, ext = os.path.splitext(png)
-    angle_mod.plot_profile(results[1], base + "_right" + ext, title=title + " (right of slot)")
-    angle_mod.plot_profile(results[0], png, title=title + " (left of slot)")
 
 
 def _fill_top(pos, radii, rig):

@@ -42,24 +42,24 @@ run when an overlap exceeds that fraction of the smaller radius; Scene default 0
 such guard.
 
 Snapshots are taken every ``snapshot_every_s`` of simulated time and at the end of each stage.
+
+``validate_staged`` is the one check of a spec (its scene through scene_description.validate, unless
+it is a validated Description already); it returns a StagedSpec, which the runners take as is.
 """
 
-import json
+import copy
 import math
 import numbers
-import os
-import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
 
 from yadeext.description import scene_description as sd
-from yadeext.core.progress import ProgressLine
+from yadeext.util import Checked, Fields, ProgressLine
 
-__all__ = ["validate_staged", "run_staged_native", "run_staged_yade", "wall_displacements",
-           "total_planned_time_s"]
+__all__ = ["validate_staged", "validated", "StagedSpec", "run_staged_native", "run_staged_yade",
+           "wall_displacements", "total_planned_time_s", "stage_duration"]
 
 _SPEC_KEYS = {"scene", "stages", "wall_labels", "snapshot_every_s", "max_overlap_fraction",
               "kinetic_energy_z_min"}
@@ -67,27 +67,29 @@ _STAGE_KEYS = {"name", "duration_s", "kinetic_energy_below_J", "max_duration_s",
                "min_duration_s", "translations", "clear_particles"}
 
 
+_FIELDS = Fields("staged run")
+
+
 def _err(field, msg):
-    raise ValueError("staged run: field %r: %s" % (field, msg))
+    _FIELDS.fail(field, msg)
 
 
 def _pos_num(x, field, allow_zero=False):
-    if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(float(x)):
-        _err(field, "must be a finite number, got %r" % (x,))
-    x = float(x)
-    if x < 0 or (x == 0 and not allow_zero):
-        _err(field, "must be %s, got %r" % (">= 0" if allow_zero else "> 0", x))
-    return x
+    return _FIELDS.number(field, x, 0.0, None, lo_open=not allow_zero)
 
 
-def _finite_num(x, field):
-    if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(float(x)):
-        _err(field, "must be a finite number, got %r" % (x,))
-    return float(x)
+class StagedSpec(Checked):
+    """A validated, normalised staged spec: what validate_staged returns and the runners take as is
+    (as long as it is not edited: util.Checked)."""
+
+
+def validated(spec):
+    """``spec`` itself if it is a StagedSpec as validated (not edited since), else validate_staged(spec)."""
+    return spec if isinstance(spec, StagedSpec) and spec.intact() else validate_staged(spec)
 
 
 def validate_staged(spec):
-    """Check a staged-run spec; return a normalised deep copy (scene validated too)."""
+    """Check a staged-run spec; return a normalised deep copy (scene validated too), a StagedSpec."""
     if not isinstance(spec, dict):
         _err("<spec>", "must be a dict")
     unknown = set(spec) - _SPEC_KEYS
@@ -95,7 +97,7 @@ def validate_staged(spec):
         _err(sorted(unknown)[0], "unknown key (allowed: %s)" % sorted(_SPEC_KEYS))
     if "scene" not in spec or "stages" not in spec:
         _err("scene" if "scene" not in spec else "stages", "is required")
-    out = {"scene": sd.validate(spec["scene"])}
+    out = StagedSpec(scene=sd.validated(spec["scene"]))
     nw = len(out["scene"]["walls"])
     labels = spec.get("wall_labels")
     if labels is None:
@@ -104,14 +106,10 @@ def validate_staged(spec):
         _err("wall_labels", "must be %d non-empty strings (one per wall), got %r" % (nw, labels))
     out["wall_labels"] = list(labels)
     kz = spec.get("kinetic_energy_z_min")
-    if kz is not None and (isinstance(kz, bool) or not isinstance(kz, numbers.Real)
-                           or not math.isfinite(float(kz))):
-        _err("kinetic_energy_z_min", "must be a finite height [m] or absent, got %r" % (kz,))
-    out["kinetic_energy_z_min"] = None if kz is None else float(kz)
+    out["kinetic_energy_z_min"] = None if kz is None else _FIELDS.number("kinetic_energy_z_min", kz)
     mo = spec.get("max_overlap_fraction")
-    out["max_overlap_fraction"] = None if mo is None else _pos_num(mo, "max_overlap_fraction")
-    if mo is not None and out["max_overlap_fraction"] > 0.5:
-        _err("max_overlap_fraction", "must be in (0, 0.5], got %r" % mo)
+    out["max_overlap_fraction"] = None if mo is None else _FIELDS.number("max_overlap_fraction", mo, 0.0, 0.5,
+                                                                          lo_open=True)
     se = spec.get("snapshot_every_s")
     out["snapshot_every_s"] = None if se is None else _pos_num(se, "snapshot_every_s")
     stages = spec["stages"]
@@ -178,7 +176,7 @@ def validate_staged(spec):
             trs = s["translations"]
             if len(trs) != 1 or not trs[0]["velocity"][2] > 0:
                 _err(g, "needs exactly one translation moving up (velocity z > 0)")
-            s["clear_particles"] = {"wall_bottom_z_m": _finite_num(cp["wall_bottom_z_m"], g + ".wall_bottom_z_m"),
+            s["clear_particles"] = {"wall_bottom_z_m": _FIELDS.number(g + ".wall_bottom_z_m", cp["wall_bottom_z_m"]),
                                     "clearance_m": _pos_num(cp["clearance_m"], g + ".clearance_m", allow_zero=True)}
         norm.append(s)
     out["stages"] = norm
@@ -223,9 +221,9 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
     """Run a staged spec on the native engine (see the module docstring for the result)."""
     from yadeext.core import native_runner
     from yadeext._version import __version__
-    spec = validate_staged(spec)
-    scene, info = native_runner._build(spec["scene"], parity=parity, damping_model=damping_model,
-                                       threads=threads)
+    spec = validated(spec)
+    scene = native_runner.build_scene(spec["scene"], parity=parity, damping_model=damping_model, threads=threads)
+    info = scene.native_runner_info
     scene.dt = spec["scene"]["dt"]
     if spec["max_overlap_fraction"] is not None:
         scene.max_overlap_fraction = spec["max_overlap_fraction"]
@@ -317,68 +315,32 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
 # -------------------------------------------------------------------------------- YADE
 
 def run_staged_yade(spec, threads=1, progress=True, timeout=None, workdir=None):
-    """Run a staged spec in YADE (subprocess under Debian's python3); same result as native.
+    """Run a staged spec in YADE (yadeext.yade.yade_staged in a subprocess under Debian's python3);
+    the same result as run_staged_native.
 
     YADE's progress lines are streamed to our stderr; physics YADE lacks raises
-    yade_runner.UnsupportedPhysicsError before anything runs.
+    UnsupportedPhysicsError before anything runs; a blow-up in YADE raises PhysicsError.
     """
+    from yadeext.core.errors import PhysicsError
     from yadeext.yade import yade_runner
-    spec = validate_staged(spec)
-    yade_runner.check_supported(spec["scene"])
-    tmp = tempfile.mkdtemp(prefix="yadeext_staged_") if workdir is None else workdir
-    os.makedirs(tmp, exist_ok=True)
-    spec_path = os.path.join(tmp, "staged.json")
-    out_path = os.path.join(tmp, "staged_out.json")
-    with open(spec_path, "w") as f:
-        json.dump(spec, f)
-    env = yade_runner.yade_environment(threads)
-    script = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "yade", "yade_staged.py")
-    cmd = [yade_runner.YADE_PYTHON, script, spec_path, out_path, "--threads", str(int(threads))]
-    if not progress:
-        cmd.append("--quiet")
-    tail = []
-    t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                         text=True, cwd=tmp)
+    spec = validated(spec)
+    payload = dict(spec, scene=yade_runner.yade_scene(spec["scene"]))
+
+    def forward(line):
+        if progress and line.startswith("[yade"):
+            sys.stderr.write(line)
+            sys.stderr.flush()
     try:
-        for line in p.stderr:
-            tail.append(line)
-            del tail[:-200]
-            if progress and line.startswith("[yade"):
-                sys.stderr.write(line)
-                sys.stderr.flush()
-            if timeout is not None and time.perf_counter() - t0 > timeout:
-                p.kill()
-                raise TimeoutError("YADE staged run exceeded %s s" % timeout)
-        rc = p.wait()
-    finally:
-        if p.poll() is None:
-            p.kill()
-    if rc != 0:
-        text = "".join(tail)
-        for line in tail:
-            if line.startswith("UnsupportedPhysicsError:"):
-                raise yade_runner.UnsupportedPhysicsError(line.split(":", 1)[1].strip())
-            if line.startswith("PhysicsError:"):
-                from yadeext.core.errors import PhysicsError
-                raise PhysicsError("YADE: " + line.split(":", 1)[1].strip())
-        raise RuntimeError("YADE staged run failed (rc=%d): %s\n--- stderr tail ---\n%s"
-                           % (rc, " ".join(cmd), text[-4000:]))
-    with open(out_path) as f:
-        res = json.load(f)
+        res = yade_runner.run_worker("yade_staged", payload, threads=threads, timeout=timeout, workdir=workdir,
+                                     on_line=forward, args=() if progress else ("--quiet",))
+    except yade_runner.WorkerError as e:
+        for line in e.stderr_lines:
+            if line.startswith("PhysicsError:"):  # yade_staged's report of a non-finite state
+                raise PhysicsError("YADE: " + line.split(":", 1)[1].strip()) from None
+        raise
     res["radii"] = np.asarray(res["radii"])
     for s in res["snapshots"]:
         s["positions"] = np.asarray(s["positions"])
     for k in list(res["final"]):
         res["final"][k] = np.asarray(res["final"][k])
-    if workdir is None:
-        for fn in (spec_path, out_path):
-            try:
-                os.remove(fn)
-            except OSError:
-                pass
-        try:
-            os.rmdir(tmp)
-        except OSError:
-            pass
     return res

@@ -14,13 +14,13 @@ conditions, source); the hidden effect goes to a sidecar ``<csv>.truth.json`` th
 reads.  A run whose heap leaves no measurable slope is dropped, as a lab drops such a test, and
 listed in the sidecar.  ``extra`` adds irrelevant condition columns (random numbers or labels) for control sets.
 """
-import json
 import os
 
 import numpy as np
 
 from yadeext import calibration as cal_mod
 from yadeext.lab import measurements as meas_mod
+from yadeext.util import write_json_atomic
 
 __all__ = ["make_dataset"]
 
@@ -108,10 +108,10 @@ def make_dataset(study, out_csv, truth, condition=None, levels=(None,), hidden=N
                 names.append(c)
     ms = meas_mod.MeasurementSet(rows, path=out_csv, condition_names=names)
     meas_mod.write_measurements(out_csv, ms, condition_names=names)
-    cal_mod._atomic_json(out_csv + ".truth.json", {
+    write_json_atomic(out_csv + ".truth.json", {
         "truth": truth, "condition": condition, "levels": list(levels), "hidden": {k: list(v) for k, v in hidden.items()},
         "hidden_fixed": hidden_fixed, "replicates": replicates, "packings_per_row": packings_per_row,
         "extra_columns": extra or {},
         "dropped_no_slope": dropped,
-        "note": "written by yadeext.synthetic; the loop never reads this file"})
+        "note": "written by yadeext.synthetic; the loop never reads this file"}, indent=2)
     return ms

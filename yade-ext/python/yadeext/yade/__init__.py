@@ -1,10 +1,12 @@
 """yade: the YADE backend -- a scene description (or a staged run) run in YADE 2023.02a.
 
-yade_runner (the caller side: YADE's capability check, the subprocess; and the YADE side that builds
-the scene), yade_staged (the YADE side of a staged run). The YADE side runs under Debian's python3
-with YADE's module path: it imports YADE's own ``yade`` module by absolute import, which this package
-(``yadeext.yade``) never shadows, and it never loads the compiled engine.
+yade_runner: the caller side (the description resolved into YADE's terms, the subprocess under
+Debian's python3 with YADE's module path). worker and yade_staged: the YADE side, run inside YADE's
+interpreter; they import YADE's own ``yade`` module by absolute import (this package,
+``yadeext.yade``, never shadows it) and only yadeext.util of this package, so neither the compiled
+engine nor the model registry is loaded into YADE's process.
 
 May import: yadeext.description, the foundation (yadeext.util, yadeext.models, yadeext._version)
-and the standard library. Nothing from core, lab, calibration, equipment or loop.
+and the standard library; the YADE side only yadeext.util and yadeext.yade.worker. Nothing from
+core, lab, calibration, equipment or loop.
 """

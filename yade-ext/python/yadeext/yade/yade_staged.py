@@ -1,29 +1,26 @@
-"""YADE side of a staged run (see staged.py); runs under Debian's python3 with YADE importable::
+"""YADE side of a staged run (yadeext.lab.staged); started by yade_runner.run_worker as::
 
-    PYTHONPATH=/usr/lib/x86_64-linux-gnu/yade-double/py /usr/bin/python3 yade_staged.py spec.json out.json
+    PYTHONPATH=<YADE's module path>:<yade-ext/python> /usr/bin/python3 -m yadeext.yade.yade_staged \
+        input.json output.json [--threads N] [--quiet]
 
-The scene is built by yade_runner.build_scene (same materials, MatchMakers, facets, laws as
-the parity runs).  A stage's wall translation is a TranslationEngine on the wall's facets,
+input.json is a validated staged spec whose "scene" is already resolved for YADE
+(yade_runner.yade_scene); the scene is built by yadeext.yade.worker.build_scene (same materials,
+MatchMakers, facets, laws as the parity runs). Nothing is checked here (the caller did).  A stage's wall translation is a TranslationEngine on the wall's facets,
 placed before NewtonIntegrator (which moves the non-dynamic facets with their velocity); at
 the end of the stage the engine is removed and the facets' velocities are set to zero.  The
 kinetic energy is the translational sum(0.5 m v^2) over the spheres above kinetic_energy_z_min
-(leapfrog mid-step velocities, as the native engine's check; staged.py says why not rotation).  The package __init__ (compiled module) is never imported.
+(leapfrog mid-step velocities, as the native engine's check; staged.py says why not rotation).
+Imports only the standard library, yadeext.util, yadeext.yade.worker and YADE: the compiled engine is
+never loaded into YADE's process.
 """
-import importlib.util
 import json
 import math
 import os
 import sys
 import time
 
-_HERE = os.path.dirname(os.path.abspath(__file__))
-
-
-def _load(name, fn):
-    spec = importlib.util.spec_from_file_location(name, os.path.join(_HERE, fn))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from yadeext.util import ProgressLine, write_json_atomic
+from yadeext.yade.worker import build_scene
 
 
 def _v(x):
@@ -55,10 +52,8 @@ def _O():
 
 
 def run(spec, threads=1, quiet=False):
-    yr = _load("_yadeext_yade_runner", "yade_runner.py")
-    pg = _load("_yadeext_progress", os.path.join("..", "core", "progress.py"))
     from yade import O, TranslationEngine, Vector3
-    desc, sphere_ids, wall_ids, _ = yr.build_scene(spec["scene"])
+    sphere_ids, wall_ids, _ = build_scene(spec["scene"])
     dt = O.dt
     n = len(sphere_ids)
     bodies = O.bodies
@@ -90,7 +85,7 @@ def run(spec, threads=1, quiet=False):
         return k
 
     total = sum(s.get("duration_s") or s["max_duration_s"] for s in spec["stages"])
-    bar = None if quiet else pg.ProgressLine(total, label="yade", particles=n)
+    bar = None if quiet else ProgressLine(total, label="yade", particles=n)
     done_planned = 0.0
     steps = 0
     log = []
@@ -179,20 +174,15 @@ def main(argv=None):
     os.environ["OMP_NUM_THREADS"] = str(a.threads)
     with open(a.spec) as f:
         spec = json.load(f)
-    yr = _load("_yadeext_yade_runner_check", "yade_runner.py")
-    try:
-        yr.check_supported(yr.sd.validate(spec["scene"]))
-    except yr.UnsupportedPhysicsError as e:
-        sys.stderr.write("UnsupportedPhysicsError: %s\n" % e)
-        return 3
     try:
         res = run(spec, a.threads, a.quiet)
     except _Blowup as e:
         sys.stderr.write("PhysicsError: %s\n" % e)
         return 4
-    yr.write_json_atomic(a.out, res)
+    write_json_atomic(a.out, res, strict=False)
     return 0
 
 
 if __name__ == "__main__":
     sys.exit(main())
+

@@ -1,0 +1,122 @@
+"""One calibration from study to study folder: ``calibrate(study, out_dir)``.
+
+Runs the Calibrator (yadeext.calibration.optimise) through an Executor (the run cache, Dask or
+serial), verifies the best set at more packings, analyses the result on the final surrogates
+(yadeext.calibration.analysis) and writes the study folder (yadeext.calibration.report):
+calibration.json, runs.csv, evaluations.csv, proposals.jsonl, surrogate.pkl, plots and report.md.
+"""
+import os
+import shutil
+
+from yadeext._version import __version__
+from yadeext.calibration import analysis, report
+from yadeext.calibration.executor import Executor, code_version
+from yadeext.calibration.optimise import Calibrator
+from yadeext.calibration.study import group_name, load_data
+from yadeext.lab import materials as mat_mod
+
+__all__ = ["calibrate", "CalibrationResult"]
+
+
+class CalibrationResult(dict):
+    """calibration.json as a dict (best, errors, posterior, identifiability, ...)."""
+
+
+def _copy_inputs(study, data_path, out_dir):
+    """inputs/: the study file, the data, the test files and the material cards, as they were."""
+    d = os.path.join(out_dir, "inputs")
+    os.makedirs(d, exist_ok=True)
+    shutil.copy2(study["_path"], os.path.join(d, "study.toml"))
+    shutil.copy2(data_path, os.path.join(d, os.path.basename(data_path)))
+    for name, t in study["tests"].items():
+        shutil.copy2(t["file"], os.path.join(d, "test_%s.toml" % name))
+        m = t["test"]["materials"]
+        for card in (mat_mod.load_material(m["particle"]), mat_mod.load_material(m["wall"]),
+                     mat_mod.load_pair(m["particle"], m["particle"]), mat_mod.load_pair(m["particle"], m["wall"])):
+            p = getattr(card, "path", None)
+            if p:
+                shutil.copy2(p, os.path.join(d, os.path.basename(str(p))))
+    return d
+
+
+def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=None, n_workers=None,
+              progress=True, label="calibrate", copy_inputs=True, data_path=None, write_report=True,
+              prior_runs=()):
+    """Calibrate ``model`` (default: the study's declared parameters) against ``data`` (default:
+    the study's data); write the study folder; return a CalibrationResult."""
+    data_path = data_path or study["data"]
+    data = data if data is not None else load_data(study, data_path)
+    model = model or study["model"]
+    os.makedirs(out_dir, exist_ok=True)
+    own = executor is None
+    cache_dir = os.path.join(out_dir, "runs")
+    ex = executor or Executor(cache_dir, scheduler=scheduler, n_workers=n_workers, progress=progress, label=label)
+    try:
+        if copy_inputs:
+            _copy_inputs(study, data_path, out_dir)
+        cal = Calibrator(study, data, model, out_dir, ex, label=label,
+                         log=None if progress else (lambda s: None), prior_runs=prior_runs)
+        best = cal.run()
+        ver = cal.verify(best)
+        if ver is not None:
+            cal.fit()  # the extra packings join the training set (better scatter estimate)
+            # every set rescored on the refitted scatter, the verified one kept (a rescoring may rank
+            # another set first, but the rows and errors reported are the verified set's)
+            cal.best()
+            best = next(e for e in cal.evaluations if e["theta"] == best["theta"])
+            ver.update({k: v for k, v in cal._score(best["theta"], ver["simulated"], "verify").items()
+                        if k in ("nll", "meets_criterion")})
+        post = analysis.posterior(cal)
+        ident = analysis.identifiability(cal, post, best)
+        try:
+            sobol = analysis.sobol_indices(cal)
+        except ImportError as e:
+            raise RuntimeError("SALib is needed for the sensitivity indices (requirements.txt; run "
+                               "tools/setup.sh): %s" % e) from None
+    finally:
+        if own:
+            ex.close()
+    res = CalibrationResult(_result_dict(study, data, model, cal, best, post, ident, sobol, data_path, ver))
+    report.write_outputs(out_dir, cal, res, write_report)
+    res.calibrator = cal  # the surrogates, for the loop's held-out errors
+    return res
+
+
+def _result_dict(study, data, model, cal, best, post, ident, sobol, data_path, ver=None):
+    """ver: Calibrator.verify's result; with it the rows and the best set's errors are those of the
+    mean over the verification packings (the search's single packing is kept beside them)."""
+    rows = []
+    scored = ver if ver is not None else best
+    for i, (m, v, e, r) in enumerate(zip(data, scored["simulated"], scored["errors"], scored["relative_errors"])):
+        rows.append({"id": m.id, "material": m.material, "test": m.test, "quantity": m.quantity,
+                     "measured": m.value if not m.is_interval else None,
+                     "uncertainty": m.uncertainty, "min": m.lo, "max": m.hi, "simulated": v, "error": e,
+                     "relative_error": r,
+                     "meets_criterion": v is not None and m.meets_criterion(v, study["calibration"]["criterion_relative"]),
+                     "predicted_band_90": post["predicted_band_90"][m.id], "conditions": m.conditions,
+                     "source": m.source})
+        if ver is not None:
+            rows[-1].update({"simulated_first_packing": best["simulated"][i],
+                             "packing_values": ver["rows"][i]["packings"],
+                             "packing_std_error": ver["rows"][i]["std_error"]})
+    return {"study": study["name"], "study_file": study["_path"], "data": os.path.abspath(data_path),
+            "criterion_relative": study["calibration"]["criterion_relative"],
+            "stop_reason": cal.stop_reason, "meets_criterion": scored["meets_criterion"],
+            "runs": cal.runs_used(), "runs_cached": sum(1 for r in cal.runs if r.get("cached")),
+            "runs_failed": sum(1 for r in cal.runs if r.get("status") != "ok"),
+            "runs_reused": len(cal.reused),
+            "parameter_sets_simulated": len(cal.evaluations), "wall_time_s": cal.wall_time_s,
+            "meets_criterion_single_packing": best["meets_criterion"],
+            "verify_packings": study["calibration"]["verify_packings"],
+            "model": model.to_dict(), "best": {"theta": best["theta"], "nll": scored["nll"], "rmse": scored["rmse"],
+                                               "max_abs_error": scored["max_abs_error"],
+                                               "max_relative_error": scored["max_relative_error"],
+                                               "effects": [e.describe(best["theta"]) for e in model.effects],
+                                               "errors_are": ("mean of %d packings per case" % ver["packings"])
+                                               if ver is not None else "one packing per case",
+                                               "single_packing": {k: best[k] for k in (
+                                                   "rmse", "max_abs_error", "max_relative_error", "nll")}},
+            "rows": rows, "posterior": post, "identifiability": ident, "sobol_indices": sobol,
+            "surrogates": {group_name(g): s.describe() for g, s in cal.surrogates.items()},
+            "simulation_scatter": {group_name(g): cal.sigma_sim(g) for g in cal.surrogates},
+            "code_version": dict(code_version(), yadeext=__version__)}

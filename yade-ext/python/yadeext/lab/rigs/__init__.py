@@ -1,0 +1,118 @@
+"""The repose rigs as a table: RIGS maps each rig kind to its builder, its parameter file, the
+parameter that holds the poured cloud (wall height) and its measuring function.
+
+* ``cylinder_lift`` (cylinder_lift.py): a tube on a base plate, lifted; the cone left on the plate.
+* ``box`` (box.py): a box whose gate lifts; the wedge left inside.
+* ``drained`` (drained.py): a box whose floor slot opens; the two slopes left beside the slot.
+
+Every rig has a catch floor ``catch_depth_m`` below the base, large enough for what leaves the rig
+(spillage and drained material come to rest there instead of falling for ever, which would keep the
+kinetic energy from settling); measurements only use particles on the rig. The defaults scale with
+the largest particle diameter d_max; they are read from geometry/<kind>.toml (RIG_DEFAULTS) and
+justified in docs/repose_tests.md. A new rig (or an equipment geometry measured like one) is one new
+module beside these and one entry in RIGS (docs/adding_a_rig.md); nothing else names the kinds.
+
+    rig = build_rig("cylinder_lift", d_max_m=0.0325, wall_material="steel", overrides={...})
+"""
+from collections.abc import Mapping
+
+from yadeext.lab.rigs import box, cylinder_lift, drained
+from yadeext.lab.rigs.base import (GEOMETRY_DIR, Rig, RigKind, WallHeight, load_parameter_file, mesh_wall,
+                                   plane_wall, rectangle_wall, tube_mesh)
+from yadeext.util import Fields
+
+__all__ = ["RIGS", "RIG_KINDS", "RIG_DEFAULTS", "Rig", "RigKind", "WallHeight", "GEOMETRY_DIR", "build_rig",
+           "build", "rig_parameters", "check_parameters", "measure_angle", "load_parameter_file", "tube_mesh",
+           "mesh_wall", "plane_wall", "rectangle_wall"]
+
+RIGS = {
+    "cylinder_lift": RigKind("cylinder_lift", cylinder_lift.build, cylinder_lift.measure, "cylinder_lift.toml",
+                             WallHeight("tube_height_ratio", "tube_height_m")),
+    "box": RigKind("box", box.build, box.measure, "box.toml", WallHeight("box_height_ratio", "box_height_m")),
+    "drained": RigKind("drained", drained.build, drained.measure, "drained.toml",
+                       WallHeight("box_height_ratio", "box_height_m"), check=drained.check),
+}
+
+# the kinds, as the table holds them now (a live view: an entry added later is in it)
+RIG_KINDS = RIGS.keys()
+
+# parameters that are integers (every other one is a float)
+_INTEGER_PARAMETERS = ("segments",)
+
+_TABLES = {}
+
+
+def _table(kind):
+    """{name: (default, (lo, hi), doc)} of a kind, read once from its parameter file."""
+    entry = RIGS[kind]
+    path = entry.parameter_path()
+    if _TABLES.get(kind, (None,))[0] != path:
+        _TABLES[kind] = (path, load_parameter_file(path))
+    return _TABLES[kind][1]
+
+
+class _Defaults(Mapping):
+    """RIG_DEFAULTS[kind] = {name: (default, (lo, hi), doc)}, read from the kinds' parameter files."""
+
+    def __getitem__(self, kind):
+        if kind not in RIGS:
+            raise KeyError(kind)
+        return _table(kind)
+
+    def __iter__(self):
+        return iter(RIGS)
+
+    def __len__(self):
+        return len(RIGS)
+
+
+RIG_DEFAULTS = _Defaults()
+
+
+def check_parameters(kind, overrides=None, fields=None, prefix=""):
+    """The one check of a rig's parameters: kind, unknown names, ranges (from its parameter file) and
+    the kind's own rules; errors through ``fields`` (default: ValueError naming "rig") with the field
+    ``prefix`` + name. Returns the resolved parameters (defaults filled in), dimensionless as given."""
+    fields = fields or Fields("rig")
+    if kind not in RIGS:
+        fields.fail("kind", "must be one of %s, got %r" % (list(RIGS), kind))
+    overrides = dict(overrides or {})
+    table = _table(kind)
+    unknown = set(overrides) - set(table)
+    if unknown:
+        raise fields.error("%s: unknown field %r (allowed: %s)" % (fields.where, prefix + sorted(unknown)[0],
+                                                                  sorted(table)))
+    p = {}
+    for name, (default, (lo, hi), doc) in table.items():
+        p[name] = fields.number(prefix + name, overrides.get(name, default), lo, hi,
+                                integer=name in _INTEGER_PARAMETERS, allowed="[%g, %g] (%s)" % (lo, hi, doc))
+    problem = RIGS[kind].check(p) if RIGS[kind].check is not None else None
+    if problem is not None:
+        fields.fail(prefix + problem[0], problem[1])
+    return p
+
+
+def rig_parameters(kind, d_max_m, overrides=None, where="rig"):
+    """check_parameters with errors naming ``where``, plus d_max_m: what a builder takes."""
+    fields = Fields(where)
+    p = check_parameters(kind, overrides, fields)
+    p["d_max_m"] = fields.number("d_max_m", d_max_m, 0.0, None, lo_open=True)
+    return p
+
+
+def build(kind, d_max_m, wall_material, parameters):
+    """The rig of checked parameters (check_parameters) for particles up to d_max_m."""
+    return RIGS[kind].build(dict(parameters, d_max_m=float(d_max_m)), wall_material)
+
+
+def build_rig(kind, d_max_m, wall_material, overrides=None, where="rig"):
+    """Check the overrides (errors name ``where`` and the field) and build the rig of `kind`."""
+    p = rig_parameters(kind, d_max_m, overrides, where)
+    return RIGS[kind].build(p, wall_material)
+
+
+def measure_angle(rig, centres, radii, settings, d_mean_m):
+    """Angle of the slope the rig left, with the test's [measure] settings: (summary, [(file suffix,
+    title note, AngleResult), ...]); ValueError when there is no slope to measure."""
+    return RIGS[rig.kind].measure(rig, centres, radii, settings, d_mean_m)
+

@@ -1,0 +1,239 @@
+"""Small helpers every layer uses, in one place: atomic writes, TOML reading, number checks, JSON
+cleaning, the progress line. Standard library only (the YADE side imports it inside YADE's
+interpreter, where neither NumPy nor the engine may be assumed).
+
+    from yadeext.util import Fields, read_toml, write_json_atomic
+    f = Fields("studies/repose/t.toml", TestFileError)       # errors name the file ...
+    f.number("run.threads", 0, 1, 1024, integer=True)       # ... and the field and its range:
+    # TestFileError: studies/repose/t.toml: field 'run.threads': must be in [1, 1024], got 0
+    cfg = read_toml(path, "test file", TestFileError)       # missing / malformed file: the same error
+    write_json_atomic("out/result.json", result, indent=2)  # strict JSON (NaN -> null), temp + rename
+"""
+import contextlib
+import copy
+import hashlib
+import json
+import math
+import numbers
+import os
+import sys
+import time
+import tomllib
+import uuid
+
+__all__ = ["interval_text", "or_list", "Fields", "Checked", "read_toml", "temporary_path", "atomic_path", "write_text_atomic",
+           "write_bytes_atomic", "write_json_atomic", "plain", "ProgressLine"]
+
+
+# ------------------------------------------------------------------------------------ number checks
+
+def _fmt(x):
+    return "inf" if x == math.inf else "-inf" if x == -math.inf else "%g" % x
+
+
+def interval_text(lo=None, hi=None, lo_open=False, hi_open=False):
+    """'(0, 1]', '[1, 1024]', '[0, inf)': the allowed range as the errors print it."""
+    lo_open = lo_open or lo is None or lo == -math.inf
+    hi_open = hi_open or hi is None or hi == math.inf
+    return "%s%s, %s%s" % ("(" if lo_open else "[", _fmt(-math.inf if lo is None else lo),
+                           _fmt(math.inf if hi is None else hi), ")" if hi_open else "]")
+
+
+def or_list(names):
+    """"'a', 'b' or 'c'": choices as an error names them."""
+    q = ["%r" % n for n in names]
+    return q[0] if len(q) == 1 else "%s or %s" % (", ".join(q[:-1]), q[-1])
+
+
+def _is_number(v):
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
+class Fields:
+    """Checks of one input's fields, raising ``error`` with the input's name (a file, a scene, an
+    argument's owner), the field and what is allowed:
+
+        <where>: field '<field>': must be in (0, 1], got 1.5
+        <where>: field '<field>': must be a finite real number in (0, 1], got '1.5'
+
+    With ``arguments=True`` (a Python API) the field is named as an argument:
+    ``<where>: <field> must be in (0, 1], got 1.5``."""
+
+    def __init__(self, where, error=ValueError, arguments=False):
+        self.where = where
+        self.error = error
+        self.arguments = arguments
+
+    def message(self, field, what):
+        if self.arguments:
+            return "%s: %s %s" % (self.where, field, what) if self.where else "%s %s" % (field, what)
+        return "%s: field %r: %s" % (self.where, field, what)
+
+    def fail(self, field, what):
+        raise self.error(self.message(field, what))
+
+    def number(self, field, value, lo=None, hi=None, *, lo_open=False, hi_open=False, integer=False,
+               allowed=None):
+        """A finite real number (an int with integer=True) in the range; NumPy scalars pass, bool does
+        not. ``allowed`` replaces the printed range (e.g. with its unit and meaning)."""
+        rng = allowed or interval_text(lo, hi, lo_open, hi_open)
+        if hasattr(value, "tolist") and not isinstance(value, (list, tuple)):
+            value = value.tolist()  # NumPy scalar (a 0-d array too)
+        if not _is_number(value) or not math.isfinite(float(value)):
+            self.fail(field, "must be a finite real number in %s, got %r" % (rng, value))
+        v = float(value)
+        if integer and not v.is_integer():
+            self.fail(field, "must be an integer in %s, got %r" % (rng, value))
+        ok = True
+        if lo is not None:
+            ok = v > lo if lo_open else v >= lo
+        if hi is not None:
+            ok = ok and (v < hi if hi_open else v <= hi)
+        if not ok:
+            self.fail(field, "must be in %s, got %r" % (rng, value))
+        return int(v) if integer else v
+
+    def integer(self, field, value, lo=None, hi=None, **kw):
+        return self.number(field, value, lo, hi, integer=True, **kw)
+
+    def choice(self, field, value, allowed):
+        """One of ``allowed`` (printed as given)."""
+        if isinstance(value, (list, dict)) or value not in allowed:
+            self.fail(field, "= %r; allowed: %s" % (value, list(allowed)))
+        return value
+
+
+# ------------------------------------------------------------------------------------ checked inputs
+
+class Checked(dict):
+    """A dict that one validation pass made: the layers below take it as it is, as long as its content
+    is what was checked (``intact``). An edited one -- a field set on it, or on a table inside it --
+    is no longer intact and is validated again where it is used; a copy (copy.deepcopy) is a plain
+    dict, made to be edited."""
+
+    def seal(self):
+        self._fingerprint = _fingerprint(self)
+        return self
+
+    def intact(self):
+        return getattr(self, "_fingerprint", None) == _fingerprint(self)
+
+    def __deepcopy__(self, memo):
+        return copy.deepcopy(dict(self), memo)
+
+
+def _fingerprint(d):
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"), default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+# ------------------------------------------------------------------------------------ files
+
+def read_toml(path, what="file", error=ValueError):
+    """The TOML file at ``path`` as a dict; ``error`` naming the file if it is missing or malformed."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise error("%s: no such %s (the file is missing)" % (path, what)) from None
+    except tomllib.TOMLDecodeError as e:
+        raise error("%s: not valid TOML: %s" % (path, e)) from None
+
+
+def temporary_path(path, suffix=""):
+    """A unique name in ``path``'s folder for writing it first (same file system: the rename is atomic)."""
+    folder, base = os.path.split(os.path.abspath(os.fspath(path)))
+    return os.path.join(folder, ".%s.%d.%s.tmp%s" % (base, os.getpid(), uuid.uuid4().hex[:12], suffix))
+
+
+@contextlib.contextmanager
+def atomic_path(path, suffix=""):
+    """``with atomic_path(p) as tmp:`` write tmp (any writer: VTK, matplotlib, NumPy); on success it
+    replaces p at once, on an error it is removed and p is left as it was. ``suffix`` keeps an
+    extension a writer reads the format from (".png")."""
+    tmp = temporary_path(path, suffix)
+    try:
+        yield tmp
+        if not os.path.isfile(tmp):
+            raise OSError("nothing was written to %s for %s" % (tmp, path))
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        raise
+
+
+def write_bytes_atomic(path, data):
+    """``data`` written to a temporary file in the same folder, fsynced, then renamed onto ``path``."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "xb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+    return path
+
+
+def write_text_atomic(path, text):
+    """UTF-8 text with "\\n" line ends, written atomically (see write_bytes_atomic)."""
+    return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_json_atomic(path, obj, strict=True, **dump_options):
+    """JSON written atomically. strict (default): plain(obj) and no NaN (strict JSON has none);
+    strict=False dumps obj as json.dumps would. dump_options go to json.dumps (indent, sort_keys)."""
+    text = json.dumps(plain(obj), allow_nan=False, **dump_options) if strict else json.dumps(obj, **dump_options)
+    return write_text_atomic(path, text)
+
+
+# ------------------------------------------------------------------------------------ JSON
+
+def plain(obj):
+    """A JSON-able copy: NumPy scalars and arrays to Python numbers and lists, tuples to lists, paths
+    to str, NaN and infinities to None (strict JSON has none), other objects to their str."""
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, int):
+        return int(obj)
+    if isinstance(obj, float):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    tolist = getattr(obj, "tolist", None)  # NumPy scalars and arrays
+    if tolist is not None:
+        return plain(tolist())
+    return str(obj)
+
+
+# ------------------------------------------------------------------------------------ progress
+
+class ProgressLine:
+    """A periodic progress line with rate and ETA for long runs (stderr, one line every few seconds)."""
+
+    def __init__(self, total, label="run", unit="s", interval_s=2.0, stream=None, particles=0):
+        self.total = float(total)
+        self.label = label
+        self.unit = unit
+        self.interval_s = interval_s
+        self.stream = stream if stream is not None else sys.stderr
+        self.particles = particles
+        self.start = time.perf_counter()
+        self.last = self.start
+        self.steps = 0
+
+    def update(self, done, steps_done, force=False):
+        now = time.perf_counter()
+        if not force and now - self.last < self.interval_s:
+            return
+        self.last = now
+        elapsed = now - self.start
+        frac = min(max(done / self.total, 0.0), 1.0) if self.total > 0 else 1.0
+        eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("inf")
+        rate = self.particles * steps_done / elapsed if elapsed > 0 else 0.0
+        self.stream.write(
+            f"[{self.label}] {100 * frac:5.1f}%  {done:.4g}/{self.total:.4g} {self.unit}  "
+            f"{steps_done} steps  {rate:.3g} particle-steps/s  elapsed {elapsed:.1f} s  ETA {eta:.1f} s\n")
+        self.stream.flush()
