@@ -10,6 +10,10 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 # -O3 without -ffast-math: results must stay IEEE-reproducible between runs and thread counts.
 # -fno-math-errno changes no result (sqrt stays IEEE sqrt); it only drops the errno call path after each sqrt.
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG -fno-semantic-interposition -fno-math-errno")
+# -ffp-contract=off everywhere: the vectorised contact pass (Highway) compiles code for AVX2/AVX-512 targets,
+# which have FMA; GCC's default -ffp-contract=fast would fuse a*b + c there and the lanes would no longer give
+# the scalar kernels' bits. On the baseline x86-64 target (no FMA) the flag changes nothing.
+add_compile_options(-ffp-contract=off)
 set(CMAKE_CXX_VISIBILITY_PRESET hidden)
 option(YADEEXT_NATIVE_ARCH "Tune for the build machine (-march=native)" OFF)
 if(YADEEXT_NATIVE_ARCH)
@@ -17,6 +21,8 @@ if(YADEEXT_NATIVE_ARCH)
 endif()
 
 find_package(OpenMP REQUIRED)
+# Google Highway (Debian libhwy-dev): SIMD with runtime dispatch for the vectorised contact pass
+find_package(hwy 1.0 REQUIRED)
 find_package(Python3 3.9 REQUIRED COMPONENTS Interpreter Development NumPy)
 find_package(Boost 1.74 REQUIRED COMPONENTS python${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR} numpy${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR})
 
@@ -24,8 +30,12 @@ find_package(Boost 1.74 REQUIRED COMPONENTS python${Python3_VERSION_MAJOR}${Pyth
 add_library(yadeext_contact INTERFACE)
 target_include_directories(yadeext_contact INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/yade-ext/include)
 
-add_library(yadeext_engine STATIC yade-ext/src/engine.cpp)
-target_link_libraries(yadeext_engine PUBLIC yadeext_contact OpenMP::OpenMP_CXX)
+# simd_contacts.cpp is compiled once per Highway target (AVX3, AVX2, SSE4, EMU128; SSSE3 left out: SSE4 covers
+# the same machines but for a few 2008-era CPUs) and dispatched at run time.
+add_library(yadeext_engine STATIC yade-ext/src/engine.cpp yade-ext/src/simd_contacts.cpp)
+target_link_libraries(yadeext_engine PUBLIC yadeext_contact OpenMP::OpenMP_CXX hwy::hwy)
+target_include_directories(yadeext_engine PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/yade-ext/src)  # HWY_TARGET_INCLUDE
+set_source_files_properties(yade-ext/src/simd_contacts.cpp PROPERTIES COMPILE_DEFINITIONS "HWY_DISABLED_TARGETS=HWY_SSSE3")
 target_compile_options(yadeext_engine PRIVATE -Wall -Wextra)
 
 # Boost.Python module, written next to the pure-Python package (git-ignored).

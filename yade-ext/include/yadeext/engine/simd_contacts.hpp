@@ -1,0 +1,130 @@
+// Vectorised contact pass (Google Highway, runtime dispatch: one binary, the best SIMD target of the CPU).
+//
+// The contact law of contact_law.hpp evaluated on SIMD lanes, one contact per lane, with the scalar kernels'
+// operations in the scalar kernels' order (no fused multiply-add: the build uses -ffp-contract=off; only
+// + - * / and sqrt, each IEEE-rounded), so every lane gives the bits the scalar kernel gives, on every target
+// (AVX-512, AVX2, SSE4, the portable EMU128). Branches of the scalar kernels become masks: both sides are
+// computed and the lane takes the side the scalar code would have taken. Where a lane needs what the lanes
+// cannot do cheaply (a cold JKR solve, a model the vector kernels do not cover) the lane is finished by the
+// scalar kernel itself.
+//
+// Two entry points:
+//   * evaluate_soa: contact states in structure-of-arrays form (walls, tests) -> law outputs. Used by the
+//     engine's wall contacts and by the GoogleTest that compares the lanes with evaluate_contact bit for bit.
+//   * PairPass: the engine's sphere-sphere pass over a block of neighbour-list entries: the cut-off test
+//     (narrow phase) and the law with its inputs gathered from the engine's arrays, outputs written in
+//     "slot" order (the evaluated entries of a block, compacted), histories double-buffered by slot.
+//
+// No engine dependency: plain pointers in, plain pointers out.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "../contact/contact_law.hpp"
+#include "../contact/vec3.hpp"
+
+namespace yadeext::engine::simd {
+
+// How a material pair's law is evaluated on the lanes.
+enum class LawKind : int {
+    Hertz = 0,     // plain Hertz-Mindlin (evaluate_hertz_contact)
+    Jkr = 1,       // JKR with cached per-contact constants (evaluate_adhesive_contact, jkr_normal_cached)
+    Dmt = 2,       // DMT (evaluate_adhesive_contact, dmt_normal)
+    Distance = 3,  // adhesive distance, touching (evaluate_distance_contact) / across the gap (attraction only)
+    Scalar = 4,    // not on the lanes: each contact through evaluate_contact (JKR without constants, w <= 0)
+};
+LawKind law_kind(const contact::PairParams& pp, bool jkr_constants);
+
+// Per batch (one material pair): the pair's parameters and the pass's scalars.
+struct LawUniform {
+    const contact::PairParams* pp = nullptr;
+    double dt = 0.0;
+    double gravity_magnitude = 9.81;
+    bool want_energy = true;
+};
+
+// Contact histories in structure-of-arrays form (ContactHistory field by field; flags widened to 64 bits and
+// the float JKR root held in a double, exactly).
+struct HistSoA {
+    double *tx = nullptr, *ty = nullptr, *tz = nullptr;  // tangential_force
+    double *rx = nullptr, *ry = nullptr, *rz = nullptr;  // rolling_torque
+    uint64_t* flags = nullptr;
+    double* root = nullptr;  // jkr_root (a float value)
+};
+
+// Contact states (ContactState field by field), for evaluate_soa.
+struct StateSoA {
+    const double *nx, *ny, *nz, *overlap, *vx, *vy, *vz, *wix, *wiy, *wiz, *wjx, *wjy, *wjz;
+    const double *lever_i, *lever_j, *radius, *mass, *inv_inertia_i, *inv_inertia_j, *rolling_inertia, *mean_radius,
+        *reference_mass;
+    const contact::JkrConstants* jkr;  // per contact (LawKind::Jkr), else null
+};
+
+// Law outputs (ContactOutput field by field).
+struct OutSoA {
+    double *fx, *fy, *fz, *tix, *tiy, *tiz, *tjx, *tjy, *tjz, *fn;
+    double *el, *dd, *fd, *rd, *ad;  // elastic (0 unless want_energy), damping, friction, rolling, adhesion
+};
+
+// evaluate_contact for n contacts (any n; the kind from law_kind(*u.pp, s.jkr != null)); hin -> hout may alias.
+void evaluate_soa(const LawUniform& u, size_t n, const StateSoA& s, const HistSoA& hin, const HistSoA& hout,
+                  const OutSoA& o);
+
+// ------------------------------------------------------------------------------------------------------
+// The engine's sphere-sphere pass.
+
+// Per-sphere constants (the engine's SphereHot, read as doubles: radius, mass, inv_mass, inv_inertia, roll2).
+constexpr int kHotStride = 6;  // sizeof(SphereHot) / sizeof(double)
+constexpr int kHotRadius = 0, kHotInvInertia = 3, kHotRoll2 = 4;
+// Per-entry constants (the engine's PairConst: radius, mass, cut2, reference_mass).
+constexpr int kPcStride = 4;
+constexpr int kPcRadius = 0, kPcMass = 1, kPcRefMass = 3;
+
+struct PairPass {
+    // spheres
+    const Vec3 *pos, *vel, *angvel;
+    const double* hot;  // SphereHot array as doubles (kHotStride per sphere)
+    // neighbour-list entries
+    const uint64_t* ij;     // per entry: i | (uint64_t)j << 32
+    const double* cut2;     // per entry: squared interaction cut-off
+    const double* pc;       // PairConst array as doubles (kPcStride per entry)
+    const contact::JkrConstants* jkr;  // per entry (JKR scenes), else null
+    // histories by slot: last pass (read) and this pass (written); slot 0 is all-zero and never written
+    const int32_t* slot_prev;  // per entry: its slot in the last pass (0: not evaluated)
+    HistSoA hist_prev, hist_cur;
+    int32_t* slot_cur;         // per entry: its slot in this pass (written by the engine from the lists)
+    // outputs by slot (read by the gather through slot_cur)
+    Vec3 *f, *ti, *tj;
+    Vec3* normal;
+    double *overlap, *fn;
+};
+
+// Narrow phase of entries [k0, k1): the entries to evaluate (the scalar loop's test: !(dist2 >= cut2), or a
+// JKR neck still attached) as keys k | (uint64_t)slot_prev[k] << 32, in k order, into eval; returns their
+// count. with_attached: also test the attached flag (JKR). split_gap (adhesive-distance scenes with one
+// material pair): the evaluated entries are also split by !(overlap > 0) into gap and touch (both k order),
+// *n_gap receives the gap count (the touch count is the rest). The output arrays need k1 - k0 + lanes().
+size_t narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint64_t* eval, bool split_gap,
+              uint64_t* touch, uint64_t* gap, size_t* n_gap);
+
+// The law for n evaluated keys (one material pair), slots slot0 .. slot0 + n - 1 in key order: outputs and
+// histories written by slot, energies into e_*[b] (b = 0 .. n-1; el only with want_energy, ad only for JKR).
+// kind Distance with gap = true: the attraction across the gap only (the engine's near_gap_pair).
+// Returns the lowest entry k whose overlap exceeds overlap_limit x the smaller radius, or -1.
+struct BlockEnergy { double *el, *dd, *fd, *rd, *ad; };
+long law_pairs(const LawUniform& u, LawKind kind, bool gap, const PairPass& p, const uint64_t* keys, size_t n,
+               int32_t slot0, const BlockEnergy& e, double overlap_limit);
+
+// ------------------------------------------------------------------------------------------------------
+// Targets (runtime dispatch).
+
+size_t lanes();                         // doubles per vector on the chosen target
+std::string target();                   // the chosen target's name (e.g. "AVX3", "AVX2", "SSE4", "EMU128")
+std::vector<std::string> targets();     // targets compiled in and supported by this CPU, best first
+// Restrict the dispatch to one target by name ("" or "best": the best supported); false if unknown or not
+// supported here. Global (all engines of the process); not thread-safe against a running pass.
+bool set_target(const std::string& name);
+
+}  // namespace yadeext::engine::simd

@@ -1,0 +1,1110 @@
+// Vectorised contact law and sphere-sphere pass (yadeext/engine/simd_contacts.hpp), compiled once per
+// Highway target (foreach_target.h re-includes this file for AVX3, AVX2, SSE4 and EMU128) and dispatched at
+// run time.
+//
+// Bitwise rule: every lane repeats the scalar kernel's operations (contact_law.hpp and the sub-model headers,
+// the engine's ContactState construction in engine.cpp) in the same order. The comments "// scalar: ..."
+// quote the expression mirrored where the order is not obvious. Branches become masks; a lane takes the
+// value the scalar branch would have produced, never "x + 0" where the scalar code does not add (that would
+// turn -0 into +0). The build has -ffp-contract=off: the AVX2/AVX3 targets enable FMA instructions, and GCC
+// would otherwise fuse a*b + c.
+
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "simd_contacts.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include <cstring>
+
+#include "yadeext/contact/contact_law.hpp"
+#include "yadeext/engine/simd_contacts.hpp"
+
+#ifndef YADEEXT_SIMD_ONCE
+#define YADEEXT_SIMD_ONCE
+namespace yadeext::engine::simd {
+// Scalar pieces called from the lanes, compiled once with the baseline flags (not per target).
+double jkr_cold_solve(double e);
+void scalar_contact(const LawUniform& u, const contact::ContactState& cs, contact::ContactHistory& h,
+                    contact::ContactOutput& o, bool distance_fast);
+}  // namespace yadeext::engine::simd
+#endif
+
+HWY_BEFORE_NAMESPACE();
+namespace yadeext::engine::simd {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+using DD = hn::ScalableTag<double>;
+using V = hn::Vec<DD>;
+using M = hn::Mask<DD>;
+using DU = hn::RebindToUnsigned<DD>;
+using VU = hn::Vec<DU>;
+using DI = hn::RebindToSigned<DD>;
+using VI = hn::Vec<DI>;
+using DF = hn::Rebind<float, DD>;
+
+constexpr unsigned kSliding = contact::kSliding, kRolling = contact::kRollingAtLimit,
+                   kAttached = contact::kAdhesionAttached;
+
+// ---------------------------------------------------------------------------------------------- V3 algebra
+// The operators of vec3.hpp, lane-wise, in the same order.
+struct V3 {
+    V x, y, z;
+};
+HWY_INLINE V3 operator+(const V3& a, const V3& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+HWY_INLINE V3 operator-(const V3& a, const V3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+HWY_INLINE V3 neg(const V3& a) { return {hn::Neg(a.x), hn::Neg(a.y), hn::Neg(a.z)}; }
+HWY_INLINE V3 operator*(const V& s, const V3& a) { return {s * a.x, s * a.y, s * a.z}; }
+HWY_INLINE V dot(const V3& a, const V3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+HWY_INLINE V3 cross(const V3& a, const V3& b) {
+    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+HWY_INLINE V norm2(const V3& a) { return dot(a, a); }
+HWY_INLINE V3 sel(const M& m, const V3& a, const V3& b) {
+    return {hn::IfThenElse(m, a.x, b.x), hn::IfThenElse(m, a.y, b.y), hn::IfThenElse(m, a.z, b.z)};
+}
+HWY_INLINE V3 zero3() {
+    const DD d;
+    return {hn::Zero(d), hn::Zero(d), hn::Zero(d)};
+}
+HWY_INLINE V set(double x) { return hn::Set(DD(), x); }
+HWY_INLINE V zero() { return hn::Zero(DD()); }
+HWY_INLINE M flag(const VU& flags, unsigned bit) {
+    return hn::RebindMask(DD(), hn::TestBit(flags, hn::Set(DU(), uint64_t{bit})));
+}
+HWY_INLINE VU set_flag(const M& m, const VU& flags, unsigned bit) {
+    const DU du;
+    const VU b = hn::Set(du, uint64_t{bit});
+    return hn::IfThenElse(hn::RebindMask(du, m), hn::Or(flags, b), hn::AndNot(b, flags));
+}
+
+// ---------------------------------------------------------------------------------------------- lane state
+struct In {  // ContactState
+    V3 n;
+    V ov;
+    V3 rv, wi, wj;
+    V li, lj, R, m, iii, iij, Ir, Rm, mref;
+    // JKR constants (LawKind::Jkr)
+    V jc_radius, jc_overlap, jc_force, jc_dc, jc_break, jc_loop, jc_pulloff;
+};
+struct Hist {  // ContactHistory
+    V3 tf, rt;
+    VU flags;
+    V root;
+};
+struct Out {  // ContactOutput
+    V3 f, ti, tj;
+    V fn, el, dd, fd, rd, ad;
+};
+
+// The pair's constants, broadcast once per batch.
+struct Uni {
+    const contact::PairParams* p;
+    V dt, twoE, dfac, tratio, tdratio, mus, mud, rcoef, rdamp2, rstiff, krdt;
+    V da, frac, g, e43, w;
+    bool want_energy, clip, yade_style, tdamp, roll_on, rdamp_on;
+    contact::RollingModel roll;
+    contact::AdhesionModel adh;
+    contact::JkrBreak jkr_break;
+    double energy_poly_c;  // jkr_energy_poly(cbrt(4) - 1), as jkr_normal_cached computes it
+};
+
+HWY_INLINE Uni make_uni(const LawUniform& u) {
+    const contact::PairParams& p = *u.pp;
+    Uni q;
+    q.p = &p;
+    q.dt = set(u.dt);
+    q.twoE = set(2.0 * p.hertz.effective_modulus);  // scalar: 2.0 * p.effective_modulus * root
+    q.dfac = set(p.normal_damping.factor);
+    q.tratio = set(p.tangential_stiffness_ratio);
+    q.tdratio = set(p.tangential_damping_ratio);
+    q.mus = set(p.friction.static_coefficient);
+    q.mud = set(p.friction.dynamic_coefficient);
+    q.rcoef = set(p.rolling.coefficient);
+    q.rdamp2 = set(p.rolling.damping * 2.0);  // scalar: p.damping * 2.0 * std::sqrt(...)
+    q.rstiff = set(p.rolling.stiffness);
+    q.krdt = set(p.rolling.stiffness * u.dt);  // model yade: (kr * in.dt)
+    q.da = set(p.adhesion.adhesive_distance);
+    q.frac = set(p.adhesion.model == contact::AdhesionModel::Constant ? p.adhesion.force_fraction
+                                                                       : p.adhesion.stiffness_fraction);
+    q.g = set(u.gravity_magnitude);
+    q.e43 = set((4.0 / 3.0) * p.hertz.effective_modulus);  // scalar: (4.0 / 3.0) * E * std::sqrt(R * d_a)
+    q.w = set(p.adhesion.work_of_adhesion);
+    q.want_energy = u.want_energy;
+    q.clip = p.normal_damping.clip_attraction;
+    q.yade_style = p.normal_damping.yade_style;
+    q.tdamp = p.tangential_damping.factor > 0.0;
+    q.roll = p.rolling.model;
+    q.roll_on = !(p.rolling.model == contact::RollingModel::None ||
+                  (p.rolling.coefficient <= 0.0 && p.rolling.model != contact::RollingModel::Yade));
+    q.rdamp_on = p.rolling.damping > 0.0;
+    q.adh = p.adhesion.model;
+    q.jkr_break = p.adhesion.break_control;
+    q.energy_poly_c = contact::jkr_energy_poly(std::cbrt(4.0) - 1.0);
+    return q;
+}
+
+// ---------------------------------------------------------------------------------------------- sub-models
+struct HertzV {
+    V force, stiffness, energy;
+};
+// hertz.hpp hertz_normal
+HWY_INLINE HertzV hertz(const Uni& u, const V& R, const V& ov) {
+    const M pos = hn::Not(ov <= zero());  // scalar: if (overlap <= 0.0) return r;
+    const V root = hn::Sqrt(R * ov);
+    const V stiff = u.twoE * root;
+    const V force = set(2.0 / 3.0) * stiff * ov;
+    HertzV r;
+    r.stiffness = hn::IfThenElseZero(pos, stiff);
+    r.force = hn::IfThenElseZero(pos, force);
+    r.energy = hn::IfThenElseZero(pos, set(0.4) * force * ov);
+    return r;
+}
+
+// damping.hpp damping_coefficient
+HWY_INLINE V damping_coefficient(const Uni& u, const V& stiffness, const V& m) { return u.dfac * hn::Sqrt(stiffness * m); }
+
+// tangential.hpp rotate_into_tangent_plane
+HWY_INLINE V3 rotate_into_tangent_plane(const V3& h, const V3& n) {
+    const V len2 = norm2(h);
+    const V3 t = h - dot(h, n) * n;
+    const V t2 = norm2(t);
+    const V3 r = hn::Sqrt(len2 / t2) * t;
+    return sel(len2 == zero(), h, sel(t2 == zero(), zero3(), r));
+}
+
+// contact_law.hpp tangential_and_rolling (with friction.hpp coulomb_limit and rolling.hpp rolling_resistance)
+HWY_INLINE void tangential_and_rolling(const Uni& u, const In& s, Hist& h, const V& vn, const V& nstiff, const V& cn,
+                                       const V& load, const V& fn, const V& secant, Out& o) {
+    const V3& n = s.n;
+    const V3 vt = s.rv - vn * n;
+    const V kt = u.tratio * nstiff;
+    const V3 old = rotate_into_tangent_plane(h.tf, n);
+    const V3 trial = old - (kt * u.dt) * vt;
+    // coulomb_limit
+    const V fnl = hn::IfThenElseZero(load > zero(), load);
+    const M was = flag(h.flags, kSliding);
+    const V limit = hn::IfThenElse(was, u.mud, u.mus) * fnl;
+    const V t2 = norm2(trial);
+    const M stick = t2 <= limit * limit;
+    const V t = hn::Sqrt(t2);
+    const V slide = u.mud * fnl;
+    const V3 el_slide = (slide / t) * trial;
+    const V3 mid = set(0.5) * (old + el_slide);
+    const V dis = (dot(mid, trial - old) - set(0.5) * (slide * slide - norm2(old))) / kt;
+    const V3 elastic = sel(stick, trial, el_slide);
+    const V fr_dis = hn::IfThenElseZero(hn::AndNot(stick, kt > zero()), dis);
+    h.tf = elastic;
+    h.flags = set_flag(hn::Not(stick), h.flags, kSliding);
+    V3 ft = elastic;
+    if (u.tdamp) {
+        const V ct = cn * u.tdratio;
+        V3 ftd = elastic - ct * vt;
+        if (!u.yade_style) {
+            const V cap = u.mus * fnl;  // scalar: static_coefficient * (coulomb_load > 0.0 ? coulomb_load : 0.0)
+            const V f2 = norm2(ftd);
+            ftd = sel(f2 > cap * cap, (cap / hn::Sqrt(f2)) * ftd, ftd);
+        }
+        const V dd2 = o.dd - dot(ftd - elastic, vt) * u.dt;
+        ft = sel(stick, ftd, ft);
+        o.dd = hn::IfThenElse(stick, dd2, o.dd);
+    }
+    o.fd = fr_dis;
+    o.f = fn * n + ft;
+    const V3 nxft = cross(n, ft);
+    o.ti = hn::Neg(s.li) * nxft;
+    o.tj = hn::Neg(s.lj) * nxft;
+    if (u.roll != contact::RollingModel::None) {
+        // rolling_resistance; r = {} unless a branch below sets it
+        V3 rti = zero3(), rtj = zero3();
+        V rdis = zero(), rst = zero();
+        if (u.roll_on) {
+            const V nf = u.roll == contact::RollingModel::Yade ? hn::Abs(fn) : fnl;
+            const V3 rel = s.wi - s.wj;
+            const V3 w = rel - dot(rel, n) * n;
+            if (u.roll == contact::RollingModel::Yade) {
+                if (!(u.p->rolling.stiffness > 0.0)) {
+                    h.rt = zero3();
+                } else {
+                    const V3 rold = rotate_into_tangent_plane(h.rt, n);
+                    const V3 spring = rold - u.krdt * w;
+                    const V rlimit = (u.rcoef * s.Rm) * nf;
+                    const V s2 = norm2(spring);
+                    const M cap = hn::And(rlimit > zero(), s2 > rlimit * rlimit);
+                    const V3 capped = (rlimit / hn::Sqrt(s2)) * spring;
+                    const V cdis = (set(0.5) * dot(rold + capped, spring - rold) - set(0.5) * (norm2(capped) - norm2(rold))) /
+                                   u.rstiff;
+                    const V3 sp = sel(cap, capped, spring);
+                    rdis = hn::IfThenElseZero(cap, cdis);
+                    h.flags = set_flag(cap, h.flags, kRolling);
+                    h.rt = sp;
+                    rti = sp;
+                    rtj = neg(sp);
+                    rst = norm2(sp) / (set(2.0) * u.rstiff);
+                }
+            } else if (u.roll == contact::RollingModel::ModelA) {
+                const V3 pred = rel + (u.dt * s.iii) * o.ti - (u.dt * s.iij) * o.tj;
+                const V3 wp = pred - dot(pred, n) * n;
+                const V wn = hn::Sqrt(norm2(wp));
+                const M act = hn::Not(hn::Or(wn == zero(), nf <= zero()));  // scalar: if (wn == 0.0 || nf <= 0.0) return r;
+                const V3 dir = (set(1.0) / wn) * wp;
+                const V dw = u.rcoef * nf * (s.li * s.iii + s.lj * s.iij) * u.dt;
+                const V scale = hn::IfThenElse(dw > wn, wn / dw, set(1.0));
+                const V mm = scale * u.rcoef * nf;
+                const V3 ti = (hn::Neg(mm) * s.li) * dir;
+                const V3 tj = (mm * s.lj) * dir;
+                const V dis_a = hn::Neg(dot(ti, s.wi) + dot(tj, s.wj)) * u.dt;
+                rti = sel(act, ti, zero3());
+                rtj = sel(act, tj, zero3());
+                rdis = hn::IfThenElseZero(act, dis_a);
+                h.flags = hn::IfThenElse(hn::RebindMask(DU(), act), hn::Or(h.flags, hn::Set(DU(), uint64_t{kRolling})), h.flags);
+            } else {  // model C
+                const V kr = set(2.25) * secant * u.rcoef * u.rcoef * s.R * s.R;
+                const M act = hn::Not(kr <= zero());  // scalar: if (kr <= 0.0) { spring_history = {}; return r; }
+                const V3 spring = rotate_into_tangent_plane(h.rt, n) - (kr * u.dt) * w;
+                const V climit = u.rcoef * s.R * nf;
+                const V s2 = norm2(spring);
+                const M cap = s2 > climit * climit;
+                const V3 capped = (climit / hn::Sqrt(s2)) * spring;
+                const V cdis = (s2 - climit * climit) / (set(2.0) * kr);
+                V3 damp = zero3();
+                V ddis = zero();
+                if (u.rdamp_on) {
+                    const V cr = u.rdamp2 * hn::Sqrt(s.Ir * kr);
+                    damp = sel(cap, zero3(), hn::Neg(cr) * w);
+                    ddis = cr * norm2(w) * u.dt;
+                }
+                const V3 sp = sel(cap, capped, spring);
+                const V dis_c = hn::IfThenElse(cap, cdis, u.rdamp_on ? ddis : zero());
+                const V3 mtot = sp + damp;
+                const M act_cap = hn::And(act, cap);
+                const M act_free = hn::AndNot(cap, act);
+                const DU du;
+                const VU rb = hn::Set(du, uint64_t{kRolling});
+                h.flags = hn::IfThenElse(hn::RebindMask(du, act_cap), hn::Or(h.flags, rb),
+                                         hn::IfThenElse(hn::RebindMask(du, act_free), hn::AndNot(rb, h.flags), h.flags));
+                h.rt = sel(act, sp, zero3());
+                rti = sel(act, mtot, zero3());
+                rtj = sel(act, neg(mtot), zero3());
+                rdis = hn::IfThenElseZero(act, dis_c);
+                rst = hn::IfThenElseZero(act, norm2(sp) / (set(2.0) * kr));
+            }
+        }
+        o.ti = o.ti + rti;
+        o.tj = o.tj + rtj;
+        o.rd = rdis;
+        o.el = o.el + rst;
+    }
+    if (u.want_energy) o.el = hn::IfThenElse(kt > zero(), o.el + norm2(h.tf) / (set(2.0) * kt), o.el);
+}
+
+// ---------------------------------------------------------------------------------------------- the laws
+HWY_INLINE Out zero_out() {
+    Out o;
+    o.f = o.ti = o.tj = zero3();
+    o.fn = o.el = o.dd = o.fd = o.rd = o.ad = zero();
+    return o;
+}
+
+// evaluate_hertz_contact
+HWY_INLINE Out law_hertz(const Uni& u, const In& s, Hist& h) {
+    Out o = zero_out();
+    const HertzV el = hertz(u, s.R, s.ov);
+    const V vn = dot(s.rv, s.n);
+    const V orate = hn::Neg(vn);
+    const V cn = damping_coefficient(u, el.stiffness, s.m);
+    V fn = el.force + cn * orate;
+    if (u.clip) fn = hn::IfThenZeroElse(fn < zero(), fn);
+    const V fdamp = fn - el.force;
+    o.dd = fdamp * orate * u.dt;
+    o.fn = fn;
+    const V secant = hn::IfThenElseZero(s.ov > zero(), el.force / s.ov);
+    tangential_and_rolling(u, s, h, vn, el.stiffness, cn, fn, fn, secant, o);
+    if (u.want_energy) o.el = o.el + el.energy;
+    return o;
+}
+
+// evaluate_distance_contact (adhesive-distance model, touching pair)
+HWY_INLINE Out law_distance(const Uni& u, const In& s, Hist& h) {
+    Out o = zero_out();
+    const HertzV el = hertz(u, s.R, s.ov);
+    const M in_range = hn::Neg(s.ov) < u.da;  // scalar: if (!(-overlap < p.adhesive_distance)) return 0.0;
+    V fa, ua;
+    if (u.adh == contact::AdhesionModel::Constant) {
+        fa = hn::IfThenElseZero(in_range, u.frac * s.mref * u.g);
+        ua = hn::Neg(fa) * (u.da + s.ov);
+    } else {
+        const V kref = u.e43 * hn::Sqrt(s.R * u.da);
+        const V kc = u.frac * kref;
+        fa = hn::IfThenElseZero(in_range, hn::IfThenElse(s.ov >= zero(), kc * u.da, kc * (u.da + s.ov)));
+        const V sg = u.da + s.ov;
+        const V ein = set(-0.5) * kc * u.da * u.da - kc * u.da * s.ov;
+        const V egap = set(-0.5) * kc * sg * sg;
+        ua = hn::IfThenElseZero(in_range, hn::IfThenElse(s.ov >= zero(), ein, egap));
+    }
+    const V force = el.force - fa;
+    h.flags = hn::AndNot(hn::Set(DU(), uint64_t{kAttached}), h.flags);
+    const V vn = dot(s.rv, s.n);
+    const V orate = hn::Neg(vn);
+    const V cn = damping_coefficient(u, el.stiffness, s.m);
+    V fn = force + cn * orate;
+    const V floor = hn::IfThenElseZero(force < zero(), force);
+    fn = hn::IfThenElse(fn < floor, floor, fn);
+    o.dd = (fn - force) * orate * u.dt;
+    o.fn = fn;
+    const V load = hn::IfThenElseZero(el.force > zero(), el.force);  // distance_coulomb_load
+    tangential_and_rolling(u, s, h, vn, el.stiffness, cn, load, fn, set(2.0 / 3.0) * el.stiffness, o);
+    if (u.want_energy) o.el = o.el + (el.energy + ua);
+    return o;
+}
+
+// evaluate_contact for an adhesive-distance pair at any overlap: evaluate_distance_contact while touching
+// (plain_hertz_normal's test: !(overlap <= 0)), else evaluate_adhesive_contact across the gap: the attraction
+// alone within the adhesive distance (springs reset), nothing beyond it (history reset).
+HWY_INLINE Out law_distance_any(const Uni& u, const In& s, Hist& h) {
+    const M touching = hn::Not(s.ov <= zero());
+    const Hist h0 = h;
+    Out o = law_distance(u, s, h);
+    if (hn::AllTrue(DD(), touching)) return o;
+    const M in_range = hn::Neg(s.ov) < u.da;
+    V fa, ua;
+    if (u.adh == contact::AdhesionModel::Constant) {
+        fa = hn::IfThenElseZero(in_range, u.frac * s.mref * u.g);
+        ua = hn::Neg(fa) * (u.da + s.ov);
+    } else {
+        const V kref = u.e43 * hn::Sqrt(s.R * u.da);
+        const V kc = u.frac * kref;
+        fa = hn::IfThenElseZero(in_range, hn::IfThenElse(s.ov >= zero(), kc * u.da, kc * (u.da + s.ov)));
+        const V sg = u.da + s.ov;
+        ua = hn::IfThenElseZero(in_range, hn::IfThenElse(s.ov >= zero(), set(-0.5) * kc * u.da * u.da - kc * u.da * s.ov,
+                                                         set(-0.5) * kc * sg * sg));
+    }
+    const V fn = zero() - fa;  // r.force = r.repulsive_force (0) - fa
+    const M gap_in = hn::AndNot(touching, in_range);  // interacting across the gap
+    const M gap_out = hn::AndNot(touching, hn::Not(in_range));  // inert
+    const DU du;
+    const VU keep = hn::Set(du, uint64_t{~(kSliding | kRolling | kAttached)});
+    o.f = sel(touching, o.f, sel(gap_in, fn * s.n, zero3()));
+    o.ti = sel(touching, o.ti, zero3());
+    o.tj = sel(touching, o.tj, zero3());
+    o.fn = hn::IfThenElse(touching, o.fn, hn::IfThenElseZero(gap_in, fn));
+    o.dd = hn::IfThenElseZero(touching, o.dd);
+    o.fd = hn::IfThenElseZero(touching, o.fd);
+    o.rd = hn::IfThenElseZero(touching, o.rd);
+    const V eg = u.want_energy ? zero() + (zero() + ua) : zero();  // 0 + an.energy, an.energy = 0 + ua
+    o.el = hn::IfThenElse(touching, o.el, hn::IfThenElseZero(gap_in, eg));
+    const hn::Mask<DU> tu = hn::RebindMask(du, touching), gi = hn::RebindMask(du, gap_in);
+    h.tf = sel(touching, h.tf, zero3());
+    h.rt = sel(touching, h.rt, zero3());
+    h.flags = hn::IfThenElse(tu, h.flags, hn::IfThenElseZero(gi, hn::And(h0.flags, keep)));
+    h.root = hn::IfThenElse(touching, h.root, hn::IfThenElseZero(gap_in, h0.root));
+    (void)gap_out;
+    return o;
+}
+
+// evaluate_adhesive_contact with dmt_normal
+HWY_INLINE Out law_dmt(const Uni& u, const In& s, Hist& h) {
+    Out o = zero_out();
+    const M inter = s.ov >= zero();  // dmt_normal: if (!(overlap >= 0.0)) return r;
+    h.flags = hn::AndNot(hn::Set(DU(), uint64_t{kAttached}), h.flags);
+    const HertzV el = hertz(u, s.R, s.ov);
+    const V fad = set(2.0 * M_PI) * u.w * s.R;  // scalar: 2.0 * M_PI * w * R
+    const V aforce = el.force - fad;
+    const V energy = el.energy - fad * s.ov;
+    const V vn = dot(s.rv, s.n);
+    const V orate = hn::Neg(vn);
+    const V cn = damping_coefficient(u, el.stiffness, s.m);
+    const V viscous = cn * orate;
+    V fn;
+    if (u.yade_style) {  // dmt_damped_normal_yade
+        const M capv = hn::And(aforce + viscous < zero(), hn::Abs(viscous) > fad);
+        const V vcap = hn::IfThenElse(viscous > zero(), fad, hn::Neg(fad));
+        fn = aforce + hn::IfThenElse(capv, vcap, viscous);
+    } else {
+        fn = aforce + viscous;
+        const V floor = hn::IfThenElseZero(aforce < zero(), aforce);
+        fn = hn::IfThenElse(fn < floor, floor, fn);
+    }
+    o.dd = (fn - aforce) * orate * u.dt;
+    o.fn = fn;
+    const V load = fad + hn::Abs(fn);  // dmt_coulomb_load_yade
+    tangential_and_rolling(u, s, h, vn, el.stiffness, cn, load, fn, set(2.0 / 3.0) * el.stiffness, o);
+    if (u.want_energy) o.el = o.el + energy;
+    // not interacting: the history reset, no output
+    const Out z = zero_out();
+    o.f = sel(inter, o.f, z.f);
+    o.ti = sel(inter, o.ti, z.ti);
+    o.tj = sel(inter, o.tj, z.tj);
+    o.fn = hn::IfThenElseZero(inter, o.fn);
+    o.el = hn::IfThenElseZero(inter, o.el);
+    o.dd = hn::IfThenElseZero(inter, o.dd);
+    o.fd = hn::IfThenElseZero(inter, o.fd);
+    o.rd = hn::IfThenElseZero(inter, o.rd);
+    h.tf = sel(inter, h.tf, zero3());
+    h.rt = sel(inter, h.rt, zero3());
+    h.flags = hn::IfThenElseZero(hn::RebindMask(DU(), inter), h.flags);
+    h.root = hn::IfThenElseZero(inter, h.root);
+    return o;
+}
+
+// jkr_energy_poly
+HWY_INLINE V jkr_energy_poly(const V& v) {
+    const V lo = v * v *
+                 (set(-5.0) +
+                  v * (set(-34.0 / 3.0) +
+                       v * (set(-25.0 / 3.0) +
+                            v * (set(14.0 / 5.0) +
+                                 v * (set(28.0 / 3.0) +
+                                      v * (set(22.0 / 3.0) + v * (set(3.0) + v * (set(2.0 / 3.0) + v / set(15.0)))))))));
+    const V uu = set(1.0) + v, u3 = uu * uu * uu, u4 = u3 * uu;
+    const V hi = u4 * (set(1.0) + u3 * (set(-2.0 / 3.0) + u3 / set(15.0))) - set(0.4);
+    return hn::IfThenElse(v <= set(0.5), lo, hi);
+}
+
+// jkr_solve_excess_warm on the lanes of `todo`; lanes that need the cold solve (jkr_solve_excess) get it
+// from the scalar code, one at a time.
+HWY_INLINE V jkr_solve_warm(const V& e, const V& v0, const M& todo) {
+    const DD d;
+    // scalar: if (!(e > 0.0) || !(e < 1e300) || !(v0 > 0.0) || !(v0 < 1e75)) return jkr_solve_excess(e);
+    const M warm_ok = hn::And(hn::And(e > zero(), e < set(1e300)), hn::And(v0 > zero(), v0 < set(1e75)));
+    M active = hn::And(todo, warm_ok);
+    M cold = hn::AndNot(warm_ok, todo);
+    V v = v0;
+    for (int it = 1; it <= 3 && !hn::AllFalse(d, active); ++it) {
+        const V g = v * v * (set(6.0) + v * (set(4.0) + v)) - e;
+        const M done_g = hn::And(active, g == zero());
+        const V d1 = v * (set(12.0) + v * (set(12.0) + set(4.0) * v));
+        const V d2 = set(12.0) + v * (set(24.0) + set(12.0) * v);
+        const V inv = set(1.0) / d1;
+        const V q = g * inv;
+        const V step = q / (set(1.0) - set(0.5) * q * d2 * inv);
+        const V vn = v - step;
+        const M live = hn::AndNot(done_g, active);
+        const M inrange = hn::And(vn > zero(), vn < set(1e75));
+        cold = hn::Or(cold, hn::AndNot(inrange, live));  // the warm loop breaks: cold solve
+        const M ok = hn::And(live, inrange);
+        v = hn::IfThenElse(ok, vn, v);
+        const M conv = hn::And(ok, hn::Abs(q) <= set(1e-6) * v);
+        active = hn::AndNot(conv, ok);
+    }
+    cold = hn::Or(cold, active);  // not converged in 3 steps
+    if (!hn::AllFalse(d, cold)) {
+        HWY_ALIGN double ev[hn::MaxLanes(d)], vv[hn::MaxLanes(d)], cm[hn::MaxLanes(d)];
+        hn::Store(e, d, ev);
+        hn::Store(v, d, vv);
+        hn::Store(hn::IfThenElseZero(cold, set(1.0)), d, cm);
+        for (size_t l = 0; l < hn::Lanes(d); ++l)
+            if (cm[l] != 0.0) vv[l] = jkr_cold_solve(ev[l]);
+        v = hn::Load(d, vv);
+    }
+    return v;
+}
+
+// evaluate_adhesive_contact with jkr_normal_cached (w > 0)
+HWY_INLINE Out law_jkr(const Uni& u, const In& s, Hist& h) {
+    const DD d;
+    Out o = zero_out();
+    const M was_att = flag(h.flags, kAttached);
+    // not attached and not touching: nothing (root = 0); the history is reset below (not interacting)
+    const M inert = hn::AndNot(was_att, hn::Not(s.ov >= zero()));
+    const V y = s.jc_overlap;
+    const V e0 = (s.ov + set(3.0) * y) / y;
+    const V e = hn::IfThenElse(hn::Not(e0 < set(1.0)), e0, (s.ov - s.jc_dc) / y);
+    const M broken_c = u.jkr_break == contact::JkrBreak::Displacement ? (e < zero()) : (s.ov < s.jc_break);
+    const M broken = hn::AndNot(inert, hn::And(was_att, broken_c));
+    const M inter = hn::Not(hn::Or(inert, broken));
+    const V v = jkr_solve_warm(hn::IfThenZeroElse(e < zero(), e), h.root, inter);
+    const V root = hn::PromoteTo(d, hn::DemoteTo(DF(), v));  // stored as float
+    const V uu = set(1.0) + v;
+    const V a = s.jc_radius * uu * uu;
+    const V u3 = uu * uu * uu;
+    const V aforce = s.jc_force * u3 * (u3 / set(6.0) - set(1.0));
+    const V dstiff = u.twoE * a;  // jkr_damping_stiffness: 2.0 * E * contact_radius
+    // the branch (attached): damping only while touching (always, on the branch)
+    const V vn = dot(s.rv, s.n);
+    const V orate = hn::Neg(vn);
+    const V cn = damping_coefficient(u, dstiff, s.m);
+    const V viscous = cn * orate;
+    V fn = aforce + viscous;
+    const V floor = hn::IfThenElseZero(aforce < zero(), aforce);
+    fn = hn::IfThenElse(fn < floor, floor, fn);
+    o.dd = (fn - aforce) * orate * u.dt;
+    o.fn = fn;
+    const V load = hn::Abs(aforce + set(2.0) * s.jc_pulloff);  // jkr_coulomb_load
+    h.flags = set_flag(inter, h.flags, kAttached);
+    tangential_and_rolling(u, s, h, vn, dstiff, cn, load, fn, set(2.0 / 3.0) * dstiff, o);
+    if (u.want_energy) {
+        const V energy = s.jc_force * y * (jkr_energy_poly(v) - set(u.energy_poly_c));
+        o.el = o.el + energy;
+    }
+    // broken or inert: history reset, no force; a broken neck releases the loop energy
+    const Out z = zero_out();
+    o.f = sel(inter, o.f, z.f);
+    o.ti = sel(inter, o.ti, z.ti);
+    o.tj = sel(inter, o.tj, z.tj);
+    o.fn = hn::IfThenElseZero(inter, o.fn);
+    o.el = hn::IfThenElseZero(inter, o.el);
+    o.dd = hn::IfThenElseZero(inter, o.dd);
+    o.fd = hn::IfThenElseZero(inter, o.fd);
+    o.rd = hn::IfThenElseZero(inter, o.rd);
+    o.ad = hn::IfThenElseZero(broken, s.jc_loop);
+    h.tf = sel(inter, h.tf, zero3());
+    h.rt = sel(inter, h.rt, zero3());
+    h.flags = hn::IfThenElseZero(hn::RebindMask(DU(), inter), h.flags);
+    h.root = hn::IfThenElseZero(inter, root);
+    return o;
+}
+
+template <LawKind K>
+HWY_INLINE Out law(const Uni& u, const In& s, Hist& h) {
+    if constexpr (K == LawKind::Hertz) return law_hertz(u, s, h);
+    else if constexpr (K == LawKind::Jkr) return law_jkr(u, s, h);
+    else if constexpr (K == LawKind::Dmt) return law_dmt(u, s, h);
+    else return law_distance(u, s, h);
+}
+template <LawKind K>
+HWY_INLINE Out law_soa(const Uni& u, const In& s, Hist& h) {
+    if constexpr (K == LawKind::Distance) return law_distance_any(u, s, h);
+    else return law<K>(u, s, h);
+}
+
+// ---------------------------------------------------------------------------------------------- SoA entry
+HWY_INLINE V ld(const double* p, size_t i) { return hn::LoadU(DD(), p + i); }
+
+template <LawKind K>
+void soa_kind(const LawUniform& lu, size_t n, const StateSoA& S, const HistSoA& hin, const HistSoA& hout, const OutSoA& O) {
+    const DD d;
+    const size_t L = hn::Lanes(d);
+    const Uni u = make_uni(lu);
+    for (size_t i = 0; i < n; i += L) {
+        const size_t nv = n - i < L ? n - i : L;
+        // tails: copy the inputs into padded lane buffers (the last contact repeated), outputs back likewise
+        HWY_ALIGN double buf[40][hn::MaxLanes(d)];
+        const double* src[22] = {S.nx, S.ny, S.nz, S.overlap, S.vx, S.vy, S.vz, S.wix, S.wiy, S.wiz, S.wjx,
+                                 S.wjy, S.wjz, S.lever_i, S.lever_j, S.radius, S.mass, S.inv_inertia_i,
+                                 S.inv_inertia_j, S.rolling_inertia, S.mean_radius, S.reference_mass};
+        const double* hsrc[8] = {hin.tx, hin.ty, hin.tz, hin.rx, hin.ry, hin.rz,
+                                 reinterpret_cast<const double*>(hin.flags), hin.root};
+        const double* a[22];
+        const double* hh[8];
+        for (int f = 0; f < 30; ++f) {
+            const double* p = f < 22 ? src[f] : hsrc[f - 22];
+            const double* q = p + i;
+            if (nv != L) {
+                for (size_t l = 0; l < L; ++l) buf[f][l] = p[i + (l < nv ? l : nv - 1)];
+                q = buf[f];
+            }
+            (f < 22 ? a[f] : hh[f - 22]) = q;
+        }
+        In s;
+        s.n = {hn::LoadU(d, a[0]), hn::LoadU(d, a[1]), hn::LoadU(d, a[2])};
+        s.ov = hn::LoadU(d, a[3]);
+        s.rv = {hn::LoadU(d, a[4]), hn::LoadU(d, a[5]), hn::LoadU(d, a[6])};
+        s.wi = {hn::LoadU(d, a[7]), hn::LoadU(d, a[8]), hn::LoadU(d, a[9])};
+        s.wj = {hn::LoadU(d, a[10]), hn::LoadU(d, a[11]), hn::LoadU(d, a[12])};
+        s.li = hn::LoadU(d, a[13]);
+        s.lj = hn::LoadU(d, a[14]);
+        s.R = hn::LoadU(d, a[15]);
+        s.m = hn::LoadU(d, a[16]);
+        s.iii = hn::LoadU(d, a[17]);
+        s.iij = hn::LoadU(d, a[18]);
+        s.Ir = hn::LoadU(d, a[19]);
+        s.Rm = hn::LoadU(d, a[20]);
+        s.mref = hn::LoadU(d, a[21]);
+        if constexpr (K == LawKind::Jkr) {
+            HWY_ALIGN double jc[7][hn::MaxLanes(d)];
+            for (size_t l = 0; l < L; ++l) {
+                const contact::JkrConstants& c = S.jkr[i + (l < nv ? l : nv - 1)];
+                jc[0][l] = c.scales.contact_radius;
+                jc[1][l] = c.scales.overlap;
+                jc[2][l] = c.scales.force;
+                jc[3][l] = c.delta_c;
+                jc[4][l] = c.break_overlap;
+                jc[5][l] = c.loop_energy;
+                jc[6][l] = c.pulloff_force;
+            }
+            s.jc_radius = hn::Load(d, jc[0]);
+            s.jc_overlap = hn::Load(d, jc[1]);
+            s.jc_force = hn::Load(d, jc[2]);
+            s.jc_dc = hn::Load(d, jc[3]);
+            s.jc_break = hn::Load(d, jc[4]);
+            s.jc_loop = hn::Load(d, jc[5]);
+            s.jc_pulloff = hn::Load(d, jc[6]);
+        }
+        Hist h;
+        h.tf = {hn::LoadU(d, hh[0]), hn::LoadU(d, hh[1]), hn::LoadU(d, hh[2])};
+        h.rt = {hn::LoadU(d, hh[3]), hn::LoadU(d, hh[4]), hn::LoadU(d, hh[5])};
+        h.flags = hn::BitCast(DU(), hn::LoadU(d, hh[6]));
+        h.root = hn::LoadU(d, hh[7]);
+        const Out o = law_soa<K>(u, s, h);
+        double* dst[15] = {O.fx, O.fy, O.fz, O.tix, O.tiy, O.tiz, O.tjx, O.tjy, O.tjz, O.fn, O.el, O.dd, O.fd, O.rd, O.ad};
+        const V vals[15] = {o.f.x, o.f.y, o.f.z, o.ti.x, o.ti.y, o.ti.z, o.tj.x, o.tj.y, o.tj.z, o.fn, o.el, o.dd, o.fd, o.rd, o.ad};
+        double* hdst[8] = {hout.tx, hout.ty, hout.tz, hout.rx, hout.ry, hout.rz, reinterpret_cast<double*>(hout.flags), hout.root};
+        const V hvals[8] = {h.tf.x, h.tf.y, h.tf.z, h.rt.x, h.rt.y, h.rt.z, hn::BitCast(d, h.flags), h.root};
+        const M first = hn::FirstN(d, nv);
+        for (int f = 0; f < 15; ++f) hn::BlendedStore(vals[f], first, d, dst[f] + i);
+        for (int f = 0; f < 8; ++f) hn::BlendedStore(hvals[f], first, d, hdst[f] + i);
+    }
+}
+
+void EvaluateSoa(const LawUniform& lu, size_t n, const StateSoA& S, const HistSoA& hin, const HistSoA& hout,
+                 const OutSoA& O) {
+    switch (law_kind(*lu.pp, S.jkr != nullptr)) {
+        case LawKind::Hertz: soa_kind<LawKind::Hertz>(lu, n, S, hin, hout, O); return;
+        case LawKind::Jkr: soa_kind<LawKind::Jkr>(lu, n, S, hin, hout, O); return;
+        case LawKind::Dmt: soa_kind<LawKind::Dmt>(lu, n, S, hin, hout, O); return;
+        case LawKind::Distance: soa_kind<LawKind::Distance>(lu, n, S, hin, hout, O); return;
+        case LawKind::Scalar: break;
+    }
+    // not on the lanes: the scalar law, contact by contact
+    for (size_t i = 0; i < n; ++i) {
+        contact::ContactState cs;
+        cs.normal = Vec3{S.nx[i], S.ny[i], S.nz[i]};
+        cs.overlap = S.overlap[i];
+        cs.rel_velocity = Vec3{S.vx[i], S.vy[i], S.vz[i]};
+        cs.omega_i = Vec3{S.wix[i], S.wiy[i], S.wiz[i]};
+        cs.omega_j = Vec3{S.wjx[i], S.wjy[i], S.wjz[i]};
+        cs.lever_i = S.lever_i[i];
+        cs.lever_j = S.lever_j[i];
+        cs.effective_radius = S.radius[i];
+        cs.effective_mass = S.mass[i];
+        cs.inv_inertia_i = S.inv_inertia_i[i];
+        cs.inv_inertia_j = S.inv_inertia_j[i];
+        cs.rolling_inertia = S.rolling_inertia[i];
+        cs.mean_radius = S.mean_radius[i];
+        cs.dt = lu.dt;
+        cs.reference_mass = S.reference_mass[i];
+        cs.gravity_magnitude = lu.gravity_magnitude;
+        cs.jkr = S.jkr ? S.jkr + i : nullptr;
+        cs.want_energy = lu.want_energy;
+        contact::ContactHistory h;
+        h.tangential_force = Vec3{hin.tx[i], hin.ty[i], hin.tz[i]};
+        h.rolling_torque = Vec3{hin.rx[i], hin.ry[i], hin.rz[i]};
+        h.flags = static_cast<unsigned>(hin.flags[i]);
+        h.jkr_root = static_cast<float>(hin.root[i]);
+        contact::ContactOutput o;
+        scalar_contact(lu, cs, h, o, false);
+        O.fx[i] = o.force_i.x; O.fy[i] = o.force_i.y; O.fz[i] = o.force_i.z;
+        O.tix[i] = o.torque_i.x; O.tiy[i] = o.torque_i.y; O.tiz[i] = o.torque_i.z;
+        O.tjx[i] = o.torque_j.x; O.tjy[i] = o.torque_j.y; O.tjz[i] = o.torque_j.z;
+        O.fn[i] = o.normal_force;
+        O.el[i] = o.elastic_energy; O.dd[i] = o.damping_dissipated; O.fd[i] = o.friction_dissipated;
+        O.rd[i] = o.rolling_dissipated; O.ad[i] = o.adhesion_dissipated;
+        hout.tx[i] = h.tangential_force.x; hout.ty[i] = h.tangential_force.y; hout.tz[i] = h.tangential_force.z;
+        hout.rx[i] = h.rolling_torque.x; hout.ry[i] = h.rolling_torque.y; hout.rz[i] = h.rolling_torque.z;
+        hout.flags[i] = h.flags;
+        hout.root[i] = static_cast<double>(h.jkr_root);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------- the pass
+// Gathers. Sphere index vectors are int64 lanes; Vec3 arrays are gathered at 3 i (+0, +1, +2).
+HWY_INLINE VI times3(const VI& i) { return hn::ShiftLeft<1>(i) + i; }
+HWY_INLINE V3 gather3(const Vec3* base, const VI& i3) {
+    const DD d;
+    const double* b = reinterpret_cast<const double*>(base);
+    return {hn::GatherIndex(d, b, i3), hn::GatherIndex(d, b + 1, i3), hn::GatherIndex(d, b + 2, i3)};
+}
+HWY_INLINE void split_key(const VU& key, VI& k, VI& hi) {
+    const DI di;
+    k = hn::BitCast(di, hn::And(key, hn::Set(DU(), uint64_t{0xffffffffu})));
+    hi = hn::BitCast(di, hn::ShiftRight<32>(key));
+}
+
+size_t Narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint64_t* eval, bool split_gap,
+              uint64_t* touch, uint64_t* gap, size_t* n_gap) {
+    const DD d;
+    const DU du;
+    const DI di;
+    const size_t L = hn::Lanes(d);
+    size_t ne = 0, nt = 0, ng = 0;
+    const hn::Rebind<int32_t, DD> d32;
+    for (size_t k = k0; k < k1; k += L) {
+        const size_t nv = k1 - k < L ? k1 - k : L;
+        const M first = hn::FirstN(d, nv);
+        VU ij, cut;
+        VI prev;
+        if (nv == L) {
+            ij = hn::LoadU(du, p.ij + k);
+            cut = hn::BitCast(du, hn::LoadU(d, p.cut2 + k));
+            prev = hn::PromoteTo(di, hn::LoadU(d32, p.slot_prev + k));
+        } else {
+            HWY_ALIGN uint64_t bij[hn::MaxLanes(du)];
+            HWY_ALIGN double bc[hn::MaxLanes(d)];
+            HWY_ALIGN int64_t bp[hn::MaxLanes(di)];
+            for (size_t l = 0; l < L; ++l) {
+                const size_t q = k + (l < nv ? l : 0);
+                bij[l] = p.ij[q];
+                bc[l] = p.cut2[q];
+                bp[l] = p.slot_prev[q];
+            }
+            ij = hn::Load(du, bij);
+            cut = hn::BitCast(du, hn::Load(d, bc));
+            prev = hn::Load(di, bp);
+        }
+        VI vi, vj;
+        split_key(ij, vi, vj);
+        const V3 xi = gather3(p.pos, times3(vi));
+        const V3 xj = gather3(p.pos, times3(vj));
+        const V3 dv = xi - xj;
+        const V dist2 = norm2(dv);
+        M ev = hn::Not(dist2 >= hn::BitCast(d, cut));
+        if (with_attached) {
+            const VU fl = hn::GatherIndex(du, p.hist_prev.flags, prev);
+            ev = hn::Or(ev, flag(fl, kAttached));
+        }
+        ev = hn::And(ev, first);
+        const VU key = hn::Or(hn::BitCast(du, hn::Iota(di, static_cast<int64_t>(k))), hn::ShiftLeft<32>(hn::BitCast(du, prev)));
+        const hn::Mask<DU> evu = hn::RebindMask(du, ev);
+        ne += hn::CompressStore(key, evu, du, eval + ne);
+        if (split_gap) {
+            const double* hot = p.hot;
+            const VI hi6 = hn::ShiftLeft<2>(vi) + hn::ShiftLeft<1>(vi);
+            const VI hj6 = hn::ShiftLeft<2>(vj) + hn::ShiftLeft<1>(vj);
+            const V rs = hn::GatherIndex(d, hot + kHotRadius, hi6) + hn::GatherIndex(d, hot + kHotRadius, hj6);
+            const M g = hn::And(ev, hn::Not(rs - hn::Sqrt(dist2) > zero()));  // scalar: !(rs - dist > 0.0)
+            ng += hn::CompressStore(key, hn::RebindMask(du, g), du, gap + ng);
+            nt += hn::CompressStore(key, hn::RebindMask(du, hn::AndNot(g, ev)), du, touch + nt);
+        }
+    }
+    if (n_gap) *n_gap = ng;
+    return ne;
+}
+
+// One lane vector of keys: gather the contact state as the engine's scalar loop builds it.
+template <LawKind K>
+HWY_INLINE void gather_state(const PairPass& p, const Uni& u, const VI& vk, const VI& vprev, In& s, Hist& h, V& ri, V& rj,
+                             V& dist, V3& dv) {
+    const DD d;
+    const DU du;
+    const VU ij = hn::GatherIndex(du, p.ij, vk);
+    VI vi, vj;
+    split_key(ij, vi, vj);
+    const VI i3 = times3(vi), j3 = times3(vj);
+    const V3 xi = gather3(p.pos, i3), xj = gather3(p.pos, j3);
+    dv = xi - xj;
+    const V dist2 = norm2(dv);
+    const VI hi6 = hn::ShiftLeft<2>(vi) + hn::ShiftLeft<1>(vi);
+    const VI hj6 = hn::ShiftLeft<2>(vj) + hn::ShiftLeft<1>(vj);
+    ri = hn::GatherIndex(d, p.hot + kHotRadius, hi6);
+    rj = hn::GatherIndex(d, p.hot + kHotRadius, hj6);
+    const V rs = ri + rj;
+    dist = hn::Sqrt(dist2);
+    const V inv = set(1.0) / dist;
+    s.n = inv * dv;
+    s.ov = rs - dist;
+    s.li = ri - set(0.5) * s.ov;
+    s.lj = rj - set(0.5) * s.ov;
+    const V3 vi3 = gather3(p.vel, i3), vj3 = gather3(p.vel, j3);
+    s.wi = gather3(p.angvel, i3);
+    s.wj = gather3(p.angvel, j3);
+    const V3 ci = vi3 + cross(s.wi, hn::Neg(s.li) * s.n);
+    const V3 cj = vj3 + cross(s.wj, s.lj * s.n);
+    s.rv = ci - cj;
+    const VI k4 = hn::ShiftLeft<2>(vk);
+    s.R = hn::GatherIndex(d, p.pc + kPcRadius, k4);
+    s.m = hn::GatherIndex(d, p.pc + kPcMass, k4);
+    s.iii = hn::GatherIndex(d, p.hot + kHotInvInertia, hi6);
+    s.iij = hn::GatherIndex(d, p.hot + kHotInvInertia, hj6);
+    if (u.roll != contact::RollingModel::None) {
+        const V a = hn::GatherIndex(d, p.hot + kHotRoll2, hi6), b = hn::GatherIndex(d, p.hot + kHotRoll2, hj6);
+        s.Ir = a * b / (a + b);
+    } else {
+        s.Ir = zero();
+    }
+    s.Rm = set(0.5) * (ri + rj);
+    if constexpr (K == LawKind::Distance) s.mref = hn::GatherIndex(d, p.pc + kPcRefMass, k4);
+    else s.mref = zero();
+    if constexpr (K == LawKind::Jkr) {
+        const VI k7 = hn::ShiftLeft<3>(vk) - vk;
+        const double* jb = reinterpret_cast<const double*>(p.jkr);
+        s.jc_radius = hn::GatherIndex(d, jb + 0, k7);
+        s.jc_overlap = hn::GatherIndex(d, jb + 1, k7);
+        s.jc_force = hn::GatherIndex(d, jb + 2, k7);
+        s.jc_dc = hn::GatherIndex(d, jb + 3, k7);
+        s.jc_break = hn::GatherIndex(d, jb + 4, k7);
+        s.jc_loop = hn::GatherIndex(d, jb + 5, k7);
+        s.jc_pulloff = hn::GatherIndex(d, jb + 6, k7);
+    }
+    const HistSoA& hp = p.hist_prev;
+    h.tf = {hn::GatherIndex(d, hp.tx, vprev), hn::GatherIndex(d, hp.ty, vprev), hn::GatherIndex(d, hp.tz, vprev)};
+    // every field is carried (a field the law does not touch keeps its value, as in the scalar history)
+    h.rt = {hn::GatherIndex(d, hp.rx, vprev), hn::GatherIndex(d, hp.ry, vprev), hn::GatherIndex(d, hp.rz, vprev)};
+    h.flags = hn::GatherIndex(du, hp.flags, vprev);
+    h.root = hn::GatherIndex(d, hp.root, vprev);
+}
+
+// store nv lanes of v at p (all lanes when nv == lanes)
+HWY_INLINE void store_n(const V& v, double* p, size_t nv) {
+    const DD d;
+    if (nv == hn::Lanes(d)) hn::StoreU(v, d, p);
+    else hn::BlendedStore(v, hn::FirstN(d, nv), d, p);
+}
+HWY_INLINE void store3(const V3& v, Vec3* p, size_t nv) {
+    const DD d;
+    if (nv == hn::Lanes(d)) {
+        hn::StoreInterleaved3(v.x, v.y, v.z, d, reinterpret_cast<double*>(p));
+    } else {
+        HWY_ALIGN double b[3 * hn::MaxLanes(d)];
+        hn::StoreInterleaved3(v.x, v.y, v.z, d, b);
+        std::memcpy(p, b, nv * sizeof(Vec3));
+    }
+}
+
+template <LawKind K, bool kEnergy>
+long law_pairs_kind(const LawUniform& lu, const PairPass& p, const uint64_t* keys, size_t n, int32_t slot0,
+                    const BlockEnergy& e, double lim) {
+    const DD d;
+    const DU du;
+    const DI di;
+    const size_t L = hn::Lanes(d);
+    Uni u = make_uni(lu);
+    u.want_energy = kEnergy;
+    long bad = -1;
+    const HistSoA& hc = p.hist_cur;
+    for (size_t b = 0; b < n; b += L) {
+        const size_t nv = n - b < L ? n - b : L;
+        VU key;
+        if (nv == L) {
+            key = hn::LoadU(du, keys + b);
+        } else {
+            HWY_ALIGN uint64_t kb[hn::MaxLanes(du)];
+            for (size_t l = 0; l < L; ++l) kb[l] = keys[b + (l < nv ? l : 0)];
+            key = hn::Load(du, kb);
+        }
+        VI vk, vprev;
+        split_key(key, vk, vprev);
+        In s;
+        Hist h;
+        V ri, rj, dist;
+        V3 dv;
+        gather_state<K>(p, u, vk, vprev, s, h, ri, rj, dist, dv);
+        const Out o = law<K>(u, s, h);
+        // overlap guard: cs.overlap > lim * std::min(hi.radius, hj.radius)
+        const M over = hn::And(s.ov > set(lim) * hn::IfThenElse(rj < ri, rj, ri), hn::FirstN(d, nv));
+        if (HWY_UNLIKELY(!hn::AllFalse(d, over))) {
+            HWY_ALIGN int64_t kk[hn::MaxLanes(di)];
+            hn::Store(vk, di, kk);
+            HWY_ALIGN double om[hn::MaxLanes(d)];
+            hn::Store(hn::IfThenElseZero(over, set(1.0)), d, om);
+            for (size_t l = 0; l < nv; ++l)
+                if (om[l] != 0.0 && (bad < 0 || kk[l] < bad)) bad = kk[l];
+        }
+        const size_t s0 = static_cast<size_t>(slot0) + b;
+        store3(o.f, p.f + s0, nv);
+        store3(o.ti, p.ti + s0, nv);
+        store3(o.tj, p.tj + s0, nv);
+        store3(s.n, p.normal + s0, nv);
+        store_n(s.ov, p.overlap + s0, nv);
+        store_n(o.fn, p.fn + s0, nv);
+        store_n(h.tf.x, hc.tx + s0, nv);
+        store_n(h.tf.y, hc.ty + s0, nv);
+        store_n(h.tf.z, hc.tz + s0, nv);
+        store_n(h.rt.x, hc.rx + s0, nv);
+        store_n(h.rt.y, hc.ry + s0, nv);
+        store_n(h.rt.z, hc.rz + s0, nv);
+        store_n(hn::BitCast(d, h.flags), reinterpret_cast<double*>(hc.flags) + s0, nv);
+        store_n(h.root, hc.root + s0, nv);
+        if (kEnergy) store_n(o.el, e.el + b, nv);
+        store_n(o.dd, e.dd + b, nv);
+        store_n(o.fd, e.fd + b, nv);
+        store_n(o.rd, e.rd + b, nv);
+        if constexpr (K == LawKind::Jkr) store_n(o.ad, e.ad + b, nv);
+    }
+    return bad;
+}
+
+// The attraction across the gap of near-list adhesive-distance pairs (the engine's near_gap_pair).
+template <bool kEnergy>
+void gap_pairs(const LawUniform& lu, const PairPass& p, const uint64_t* keys, size_t n, int32_t slot0,
+               const BlockEnergy& e) {
+    const DD d;
+    const DU du;
+    const size_t L = hn::Lanes(d);
+    const Uni u = make_uni(lu);
+    const HistSoA& hc = p.hist_cur;
+    for (size_t b = 0; b < n; b += L) {
+        const size_t nv = n - b < L ? n - b : L;
+        VU key;
+        if (nv == L) {
+            key = hn::LoadU(du, keys + b);
+        } else {
+            HWY_ALIGN uint64_t kb[hn::MaxLanes(du)];
+            for (size_t l = 0; l < L; ++l) kb[l] = keys[b + (l < nv ? l : 0)];
+            key = hn::Load(du, kb);
+        }
+        VI vk, vprev;
+        split_key(key, vk, vprev);
+        const VU ij = hn::GatherIndex(du, p.ij, vk);
+        VI vi, vj;
+        split_key(ij, vi, vj);
+        const V3 dv = gather3(p.pos, times3(vi)) - gather3(p.pos, times3(vj));
+        const V dist = hn::Sqrt(norm2(dv));
+        const VI hi6 = hn::ShiftLeft<2>(vi) + hn::ShiftLeft<1>(vi);
+        const VI hj6 = hn::ShiftLeft<2>(vj) + hn::ShiftLeft<1>(vj);
+        const V rs = hn::GatherIndex(d, p.hot + kHotRadius, hi6) + hn::GatherIndex(d, p.hot + kHotRadius, hj6);
+        const V ov = rs - dist;
+        const VI k4 = hn::ShiftLeft<2>(vk);
+        // distance_gap_attraction(p.adhesion, E, pc.radius, rs - dist, pc.reference_mass, g, &ua)
+        const M in_range = hn::Neg(ov) < u.da;
+        V fa, ua;
+        if (u.adh == contact::AdhesionModel::Constant) {
+            const V mref = hn::GatherIndex(d, p.pc + kPcRefMass, k4);
+            fa = hn::IfThenElseZero(in_range, u.frac * mref * u.g);
+            ua = hn::Neg(fa) * (u.da + ov);
+        } else {
+            const V R = hn::GatherIndex(d, p.pc + kPcRadius, k4);
+            const V kref = u.e43 * hn::Sqrt(R * u.da);
+            const V kc = u.frac * kref;
+            fa = hn::IfThenElseZero(in_range, hn::IfThenElse(ov >= zero(), kc * u.da, kc * (u.da + ov)));
+            const V sg = u.da + ov;
+            ua = hn::IfThenElseZero(in_range, hn::IfThenElse(ov >= zero(), set(-0.5) * kc * u.da * u.da - kc * u.da * ov,
+                                                             set(-0.5) * kc * sg * sg));
+        }
+        const V3 nrm = (set(1.0) / dist) * dv;
+        const V fn = zero() - fa;
+        const size_t s0 = static_cast<size_t>(slot0) + b;
+        store3(fn * nrm, p.f + s0, nv);
+        store3(zero3(), p.ti + s0, nv);
+        store3(zero3(), p.tj + s0, nv);
+        store3(nrm, p.normal + s0, nv);
+        store_n(ov, p.overlap + s0, nv);
+        store_n(fn, p.fn + s0, nv);
+        store_n(zero(), hc.tx + s0, nv);
+        store_n(zero(), hc.ty + s0, nv);
+        store_n(zero(), hc.tz + s0, nv);
+        store_n(zero(), hc.rx + s0, nv);
+        store_n(zero(), hc.ry + s0, nv);
+        store_n(zero(), hc.rz + s0, nv);
+        store_n(zero(), reinterpret_cast<double*>(hc.flags) + s0, nv);
+        store_n(zero(), hc.root + s0, nv);
+        if (kEnergy) store_n(ua, e.el + b, nv);
+        store_n(zero(), e.dd + b, nv);
+        store_n(zero(), e.fd + b, nv);
+        store_n(zero(), e.rd + b, nv);
+    }
+}
+
+long LawPairs(const LawUniform& lu, LawKind kind, bool gap, const PairPass& p, const uint64_t* keys, size_t n,
+              int32_t slot0, const BlockEnergy& e, double lim) {
+    if (n == 0) return -1;
+    const bool en = lu.want_energy;
+    if (gap) {
+        if (en) gap_pairs<true>(lu, p, keys, n, slot0, e);
+        else gap_pairs<false>(lu, p, keys, n, slot0, e);
+        return -1;
+    }
+    switch (kind) {
+        case LawKind::Hertz:
+            return en ? law_pairs_kind<LawKind::Hertz, true>(lu, p, keys, n, slot0, e, lim)
+                      : law_pairs_kind<LawKind::Hertz, false>(lu, p, keys, n, slot0, e, lim);
+        case LawKind::Jkr:
+            return en ? law_pairs_kind<LawKind::Jkr, true>(lu, p, keys, n, slot0, e, lim)
+                      : law_pairs_kind<LawKind::Jkr, false>(lu, p, keys, n, slot0, e, lim);
+        case LawKind::Dmt:
+            return en ? law_pairs_kind<LawKind::Dmt, true>(lu, p, keys, n, slot0, e, lim)
+                      : law_pairs_kind<LawKind::Dmt, false>(lu, p, keys, n, slot0, e, lim);
+        case LawKind::Distance:
+            return en ? law_pairs_kind<LawKind::Distance, true>(lu, p, keys, n, slot0, e, lim)
+                      : law_pairs_kind<LawKind::Distance, false>(lu, p, keys, n, slot0, e, lim);
+        case LawKind::Scalar: break;
+    }
+    return -2;  // the engine evaluates LawKind::Scalar itself
+}
+
+size_t Lanes() { return hn::Lanes(DD()); }
+
+}  // namespace HWY_NAMESPACE
+}  // namespace yadeext::engine::simd
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace yadeext::engine::simd {
+
+HWY_EXPORT(EvaluateSoa);
+HWY_EXPORT(Narrow);
+HWY_EXPORT(LawPairs);
+HWY_EXPORT(Lanes);
+
+double jkr_cold_solve(double e) { return contact::jkr_solve_excess(e); }
+
+void scalar_contact(const LawUniform& u, const contact::ContactState& cs, contact::ContactHistory& h,
+                    contact::ContactOutput& o, bool distance_fast) {
+    o = distance_fast ? contact::evaluate_contact_distance_fast(*u.pp, cs, h) : contact::evaluate_contact(*u.pp, cs, h);
+}
+
+LawKind law_kind(const contact::PairParams& pp, bool jkr_constants) {
+    switch (pp.adhesion.model) {
+        case contact::AdhesionModel::None: return LawKind::Hertz;
+        case contact::AdhesionModel::Jkr:
+            return jkr_constants && pp.adhesion.work_of_adhesion > 0.0 ? LawKind::Jkr : LawKind::Scalar;
+        case contact::AdhesionModel::Dmt: return LawKind::Dmt;
+        case contact::AdhesionModel::Constant:
+        case contact::AdhesionModel::Linear: return LawKind::Distance;
+    }
+    return LawKind::Scalar;
+}
+
+void evaluate_soa(const LawUniform& u, size_t n, const StateSoA& s, const HistSoA& hin, const HistSoA& hout,
+                  const OutSoA& o) {
+    HWY_DYNAMIC_DISPATCH(EvaluateSoa)(u, n, s, hin, hout, o);
+}
+
+size_t narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint64_t* eval, bool split_gap,
+              uint64_t* touch, uint64_t* gap, size_t* n_gap) {
+    return HWY_DYNAMIC_DISPATCH(Narrow)(p, k0, k1, with_attached, eval, split_gap, touch, gap, n_gap);
+}
+
+long law_pairs(const LawUniform& u, LawKind kind, bool gap, const PairPass& p, const uint64_t* keys, size_t n,
+               int32_t slot0, const BlockEnergy& e, double overlap_limit) {
+    return HWY_DYNAMIC_DISPATCH(LawPairs)(u, kind, gap, p, keys, n, slot0, e, overlap_limit);
+}
+
+size_t lanes() { return HWY_DYNAMIC_DISPATCH(Lanes)(); }
+
+namespace {
+int64_t best_of(int64_t targets) { return targets & -targets; }  // lower bit = better target
+int64_t g_disabled = 0;  // what set_target disabled
+// The targets the dispatch may use. Highway 1.0.3's SupportedTargets() re-detects the CPU and points the
+// dispatch at the best detected target (before DisableTargets' mask) as a side effect: the chosen target is
+// set again from the masked result after every call.
+int64_t supported() {
+    const int64_t t = hwy::SupportedTargets();
+    hwy::GetChosenTarget().Update(t);
+    return t;
+}
+void apply(int64_t disabled) {
+    hwy::DisableTargets(disabled);
+    supported();
+}
+}  // namespace
+
+std::string target() {
+    return hwy::TargetName(best_of(supported() & HWY_TARGETS));
+}
+
+std::vector<std::string> targets() {
+    apply(0);
+    std::vector<std::string> out;
+    for (int64_t t = supported() & HWY_TARGETS; t != 0; t &= t - 1) out.push_back(hwy::TargetName(best_of(t)));
+    apply(g_disabled);
+    return out;
+}
+
+bool set_target(const std::string& name) {
+    g_disabled = 0;
+    apply(0);
+    if (name.empty() || name == "best") return true;
+    for (int64_t all = supported() & HWY_TARGETS; all != 0; all &= all - 1) {
+        const int64_t t = best_of(all);
+        if (name != hwy::TargetName(t)) continue;
+        // every better target (lower bit) disabled: t becomes the best supported one
+        g_disabled = t - 1;
+        apply(g_disabled);
+        return target() == name;
+    }
+    return false;
+}
+
+}  // namespace yadeext::engine::simd
+#endif  // HWY_ONCE
