@@ -1,6 +1,7 @@
 #include "yadeext/engine/engine.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -13,7 +14,13 @@
 
 namespace yadeext::engine {
 
+#pragma omp declare reduction(+ : EnergyTally : omp_out += omp_in)
+
 namespace {
+
+inline double now_s() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 std::string fmt_step(long step, double time) {
     char buf[96];
@@ -288,61 +295,98 @@ bool Engine::needs_rebuild() const {
     return max_d + wall_d > build_skin_;
 }
 
-void Engine::rebuild() {
-    const int n = static_cast<int>(pos.size());
-    if (!pending_build_pos_.empty()) {
-        // replay a checkpoint's last build: spheres and walls as they were then, then back to now, with the
-        // displacement since that build as the drift would have tracked it (exact: a max of norm2)
-        std::vector<Vec3> x_build;
-        x_build.swap(pending_build_pos_);
-        if (static_cast<int>(x_build.size()) == n) {
-            const double t_now = time;
-            pos.swap(x_build);
-            time = pending_build_time_;
-            update_walls(time);
-            rebuild();
-            pos.swap(x_build);
-            time = t_now;
-            update_walls(time);
-            double max_d2 = 0.0;
-            for (int i = 0; i < n; ++i) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
-            max_displacement2_ = max_d2;
-            return;
-        }
-    }
-    ++neighbour_builds;
-    build_skin_ = skin;
-    build_time_ = time;
-    const double rmax = max_radius();
-    const double gap = max_gap_;  // adhesion acting across a gap: detection reaches that far too
-    const double cell = std::max(2.0 * rmax + skin + gap, 1e-12);
-    const double inv_cell = 1.0 / cell;
-    uint64_t tsize = 1;
-    while (tsize < 2ull * static_cast<uint64_t>(std::max(n, 1))) tsize <<= 1;
-    const uint64_t mask = tsize - 1;
-    std::vector<int64_t> cx(n), cy(n), cz(n);
-    std::vector<uint64_t> key(n);
-    std::vector<int> cell_start(tsize + 1, 0), sorted(n);
-    for (int i = 0; i < n; ++i) {
-        cx[i] = static_cast<int64_t>(std::floor(pos[i].x * inv_cell));
-        cy[i] = static_cast<int64_t>(std::floor(pos[i].y * inv_cell));
-        cz[i] = static_cast<int64_t>(std::floor(pos[i].z * inv_cell));
-        key[i] = cell_hash(cx[i], cy[i], cz[i], mask);
-        ++cell_start[key[i] + 1];
-    }
-    for (uint64_t k = 0; k < tsize; ++k) cell_start[k + 1] += cell_start[k];
-    {
-        std::vector<int> fill(cell_start.begin(), cell_start.end() - 1);
-        for (int i = 0; i < n; ++i) sorted[fill[key[i]]++] = i;
-    }
-    auto buckets_of = [&](int64_t ix, int64_t iy, int64_t iz, uint64_t* out) {
+// The hashed cell grid of a build: cell size 2 r_max + skin + gap, (ix, iy, iz) of every sphere, buckets
+// (cell_start, sorted: the spheres of bucket h are sorted[cell_start[h] .. cell_start[h + 1]) in index order).
+struct Engine::CellGrid {
+    double rmax = 0.0, gap = 0.0, cell = 0.0, inv_cell = 0.0;
+    uint64_t tsize = 1, mask = 0;
+    std::vector<int64_t> cx, cy, cz;
+    std::vector<int> cell_start, sorted;
+    // the de-duplicated buckets of the 27 cells around (ix, iy, iz), sorted; returns their count
+    int buckets_of(int64_t ix, int64_t iy, int64_t iz, uint64_t* out) const {
         int m = 0;
         for (int dx = -1; dx <= 1; ++dx)
             for (int dy = -1; dy <= 1; ++dy)
                 for (int dz = -1; dz <= 1; ++dz) out[m++] = cell_hash(ix + dx, iy + dy, iz + dz, mask);
         std::sort(out, out + 27);
         return static_cast<int>(std::unique(out, out + 27) - out);
-    };
+    }
+};
+
+// A checkpoint's last build replayed: spheres and walls as they were then, then back to now, with the
+// displacement since that build as the drift would have tracked it (exact: a max of norm2). False if there
+// is nothing (valid) to replay.
+bool Engine::replay_checkpoint_build() {
+    const int n = static_cast<int>(pos.size());
+    if (pending_build_pos_.empty()) return false;
+    std::vector<Vec3> x_build;
+    x_build.swap(pending_build_pos_);
+    if (static_cast<int>(x_build.size()) != n) return false;
+    const double t_now = time;
+    pos.swap(x_build);
+    time = pending_build_time_;
+    update_walls(time);
+    rebuild();
+    pos.swap(x_build);
+    time = t_now;
+    update_walls(time);
+    double max_d2 = 0.0;
+    for (int i = 0; i < n; ++i) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
+    max_displacement2_ = max_d2;
+    return true;
+}
+
+void Engine::build_cells(CellGrid& g) const {
+    const int n = static_cast<int>(pos.size());
+    g.rmax = max_radius();
+    g.gap = max_gap_;  // adhesion acting across a gap: detection reaches that far too
+    g.cell = std::max(2.0 * g.rmax + skin + g.gap, 1e-12);
+    g.inv_cell = 1.0 / g.cell;
+    g.tsize = 1;
+    while (g.tsize < 2ull * static_cast<uint64_t>(std::max(n, 1))) g.tsize <<= 1;
+    g.mask = g.tsize - 1;
+    g.cx.assign(n, 0);
+    g.cy.assign(n, 0);
+    g.cz.assign(n, 0);
+    std::vector<uint64_t> key(n);
+    g.cell_start.assign(g.tsize + 1, 0);
+    g.sorted.assign(n, 0);
+    for (int i = 0; i < n; ++i) {
+        g.cx[i] = static_cast<int64_t>(std::floor(pos[i].x * g.inv_cell));
+        g.cy[i] = static_cast<int64_t>(std::floor(pos[i].y * g.inv_cell));
+        g.cz[i] = static_cast<int64_t>(std::floor(pos[i].z * g.inv_cell));
+        key[i] = cell_hash(g.cx[i], g.cy[i], g.cz[i], g.mask);
+        ++g.cell_start[key[i] + 1];
+    }
+    for (uint64_t k = 0; k < g.tsize; ++k) g.cell_start[k + 1] += g.cell_start[k];
+    std::vector<int> fill(g.cell_start.begin(), g.cell_start.end() - 1);
+    for (int i = 0; i < n; ++i) g.sorted[fill[key[i]]++] = i;
+}
+
+void Engine::rebuild() {
+    if (replay_checkpoint_build()) return;
+    slot_state_ = false;  // new entries: every one "live" (pair_live_), the histories carried over below
+    ++neighbour_builds;
+    build_skin_ = skin;
+    build_time_ = time;
+    CellGrid grid;
+    build_cells(grid);
+    build_pair_lists(grid);
+    build_wall_candidates(grid);
+    pos_at_build_ = pos;
+    max_displacement2_ = 0.0;
+    need_rebuild_ = false;
+    pair_const_dirty_ = true;
+}
+
+// Near list (CSR by i, j > i, with its reverse index and the histories carried over) and far list.
+void Engine::build_pair_lists(const CellGrid& g) {
+    const int n = static_cast<int>(pos.size());
+    const std::vector<int64_t>& cx = g.cx;
+    const std::vector<int64_t>& cy = g.cy;
+    const std::vector<int64_t>& cz = g.cz;
+    const std::vector<int>& cell_start = g.cell_start;
+    const std::vector<int>& sorted = g.sorted;
 
     // pass 1: count, pass 2: fill (both per sphere, deterministic). A pair is listed within its own
     // material pair's reach (r_i + r_j + skin + its interaction gap). An adhesive-distance pair whose gap
@@ -360,7 +404,7 @@ void Engine::rebuild() {
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
         for (int i = 0; i < n; ++i) {
             uint64_t b[27];
-            const int nb = buckets_of(cx[i], cy[i], cz[i], b);
+            const int nb = g.buckets_of(cx[i], cy[i], cz[i], b);
             int c = 0, cf = 0;
             int* out = pass == 1 ? new_j.data() + new_offset[i] : nullptr;
             int* fout = pass == 1 ? new_far_j.data() + new_far_offset[i] : nullptr;
@@ -464,8 +508,19 @@ void Engine::rebuild() {
     pair_out_.assign(m, PairOut{});
     pair_aux_.assign(m, PairAux{});
     pair_live_.assign(m, 1);  // carried / restored histories of non-touching pairs are cleared on the next pass
+}
 
-    // wall candidates
+// Wall candidates (spheres within reach of a plane or a mesh triangle, sorted by sphere, wall, triangle) and
+// the wall contact slots, with the active slots' histories kept.
+void Engine::build_wall_candidates(const CellGrid& g) {
+    const int n = static_cast<int>(pos.size());
+    const double rmax = g.rmax, gap = g.gap, inv_cell = g.inv_cell;
+    const uint64_t mask = g.mask;
+    const std::vector<int64_t>& cx = g.cx;
+    const std::vector<int64_t>& cy = g.cy;
+    const std::vector<int64_t>& cz = g.cz;
+    const std::vector<int>& cell_start = g.cell_start;
+    const std::vector<int>& sorted = g.sorted;
     std::vector<WallCandidate> cand;
     for (int wi = 0; wi < static_cast<int>(walls.size()); ++wi) {
         Wall& w = walls[wi];
@@ -542,16 +597,11 @@ void Engine::rebuild() {
     pending_walls_.clear();
     ws_offset_.swap(new_ws_offset);
     ws_.swap(new_ws);
-    pos_at_build_ = pos;
-    max_displacement2_ = 0.0;
-    need_rebuild_ = false;
-    pair_const_dirty_ = true;
 }
 
 // ---------------------------------------------------------------- forces
 
-void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ad,
-                                  double& ww) {
+void Engine::sphere_wall_contacts(int i, bool want_energy, EnergyTally& t) {
     struct Found { int wall; Vec3 p, n; double overlap, dist; };
     // every touching feature is collected (a fine mesh can put dozens under one sphere) before the
     // shadow rule picks the real contacts; the buffer is reused per thread
@@ -667,8 +717,8 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
             const double fn = 0.0 - fa;
             const Vec3 f = fn * sl.normal;
             sl.history = ContactHistory{};
-            el += ua;
-            ww += dot(f, wall_velocity_at(w, sl.point)) * dt;
+            t.wall_elastic += ua;
+            t.wall_work += dot(f, wall_velocity_at(w, sl.point)) * dt;
             sl.normal_force = fn;
             sl.force_on_sphere = f;
             sl.torque_on_sphere = Vec3{};
@@ -696,12 +746,12 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         cs.gravity_magnitude = gravity_magnitude_;
         cs.jkr = wpc ? &wpc[wall_mat_index_[sl.wall]].jkr : nullptr;
         const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
-        el += o.elastic_energy;
-        dd += o.damping_dissipated;
-        ad += o.adhesion_dissipated;
-        fd += o.friction_dissipated;
-        rd += o.rolling_dissipated;
-        ww += dot(o.force_i, vw) * dt;
+        t.wall_elastic += o.elastic_energy;
+        t.wall_damping += o.damping_dissipated;
+        t.adhesion += o.adhesion_dissipated;
+        t.wall_friction += o.friction_dissipated;
+        t.wall_rolling += o.rolling_dissipated;
+        t.wall_work += dot(o.force_i, vw) * dt;
         sl.normal_force = o.normal_force;
         sl.force_on_sphere = o.force_i;
         sl.torque_on_sphere = o.torque_i;
@@ -841,6 +891,35 @@ void Engine::refresh_pair_const() {
             pair_const_[k].cut2 = cut * cut;
             pair_const_[k].reference_mass = contact::adhesion_reference_mass(hi.mass, hj.mass);
         }
+    // the vectorised pass: entry keys, contiguous cut-offs, material-pair types
+    const size_t m = nl_j_.size();
+    const int nm = pairs.size();
+    nl_ij_.resize(m);
+    nl_cut2_.resize(m);
+    nl_type_.resize(m);
+    std::vector<int> type_of(static_cast<size_t>(nm) * nm, -1);
+    type_pair_.clear();
+    type_kind_.clear();
+    for (int i = 0; i < n; ++i)
+        for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
+            const int j = nl_j_[k];
+            nl_ij_[k] = static_cast<uint64_t>(static_cast<uint32_t>(i)) | (static_cast<uint64_t>(static_cast<uint32_t>(j)) << 32);
+            nl_cut2_[k] = pair_const_[k].cut2;
+            const int a = std::min(material[i], material[j]), b = std::max(material[i], material[j]);
+            int& t = type_of[static_cast<size_t>(a) * nm + b];
+            if (t < 0) {
+                t = static_cast<int>(type_pair_.size());
+                type_pair_.push_back(a * nm + b);
+                type_kind_.push_back(simd::law_kind(pairs.get(a, b), JC != nullptr));
+            }
+            nl_type_[k] = static_cast<uint16_t>(t);
+        }
+    any_jkr_type_ = any_adhesive_type_ = false;
+    for (int tp : type_pair_) {
+        const contact::AdhesionModel am = pairs.get(tp / nm, tp % nm).adhesion.model;
+        if (am == contact::AdhesionModel::Jkr) any_jkr_type_ = true;
+        if (am != contact::AdhesionModel::None) any_adhesive_type_ = true;
+    }
     pair_const_dirty_ = false;
 }
 
@@ -1123,6 +1202,7 @@ __attribute__((noinline)) double Engine::near_gap_pair(const contact::PairParams
 // One parallel region: (1) sphere-sphere contacts per neighbour-list row and wall contacts per sphere,
 // (2) after a barrier, the fixed-order gather per sphere, fused with kick + drift when integrating.
 void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_energy) {
+    const double t_start = profile_stages ? now_s() : 0.0;
     if (needs_rebuild()) {
         const bool replay = !pending_build_pos_.empty();
         rebuild();
@@ -1132,8 +1212,22 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     if (pair_const_dirty_ || pair_const_.size() != nl_j_.size()) refresh_pair_const();
     if (wall_const_dirty_ || wall_const_factor_ != wall_radius_factor || wall_mat_index_.size() != walls.size())
         refresh_wall_const();
+    if (profile_stages) {
+        stage_times.rebuild += now_s() - t_start;
+        ++stage_times.passes;
+    }
+    struct TotalTimer {  // the whole pass, on every exit
+        Engine& e;
+        double t0;
+        ~TotalTimer() { if (e.profile_stages) e.stage_times.total += now_s() - t0; }
+    } total_timer{*this, t_start};
     // the pair loop with the adhesion fast paths (far list, gap path, cached JKR constants) only where a pair
     // needs them: without, the plain contact loop has not a test more than before they existed
+    if (vectorized) {
+        force_pass_vec(integrate, h_kick, diag, want_energy);
+        return;
+    }
+    materialize_outputs();  // after a vectorised pass: its outputs per entry
     if (any_far_) force_pass_impl<true, true>(integrate, h_kick, diag, want_energy);
     else if (!jkr_const_.empty()) force_pass_impl<true, false>(integrate, h_kick, diag, want_energy);
     else force_pass_impl<false, false>(integrate, h_kick, diag, want_energy);
@@ -1163,8 +1257,8 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
     unsigned char* const live = pair_live_.data();
     const double step_dt = dt, lim = max_overlap_fraction;
     const bool have_build = pos_at_build_.size() == pos.size();
-    double el = 0, dd = 0, fd = 0, rd = 0, ww = 0, ke = 0, pe = 0, cw = 0, max_d2 = 0.0;
-    double wel = 0, wdd = 0, wfd = 0, wrd = 0, ad = 0;  // wall-contact energies, summed apart as before the fusion
+    EnergyTally et;
+    double ke = 0, pe = 0, cw = 0, max_d2 = 0.0;
     gravity_magnitude_ = norm(gravity) > 0.0 ? norm(gravity) : 9.81;  // constant adhesion in a zero-g scene
     int bad = -1, bad_pair = -1;
     std::string wall_error;
@@ -1175,11 +1269,18 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
     const Vec3* const pf = far_pair_force_.data();
     long far_touch = 0;
     if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
-#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ad, ww, ke, pe, cw, wel, wdd, wfd, wrd, far_touch) reduction(max : max_d2, bad)
+    double t_pairs = 0.0, t_gather = 0.0;  // thread 0 (profile_stages)
+#pragma omp parallel num_threads(threads) reduction(+ : et, ke, pe, cw, far_touch) reduction(max : max_d2, bad)
     {
+#ifdef _OPENMP
+        const bool prof = profile_stages && omp_get_thread_num() == 0;
+#else
+        const bool prof = profile_stages;
+#endif
+        const double t0 = prof ? now_s() : 0.0;
         int my_bad = -1;
         long my_far_touch = 0;
-        if (has_far) my_far_touch = far_phase(want_energy, el);  // (orphaned worksharing loops, out of line)
+        if (has_far) my_far_touch = far_phase(want_energy, et.elastic);  // (orphaned worksharing loops, out of line)
 #pragma omp for schedule(static) nowait
         for (int i = 0; i < n; ++i) {
             const Vec3 xi = P[i], vi = V[i], wi = W[i];
@@ -1205,7 +1306,7 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
                 const double dist = std::sqrt(dist2);
                 if (gap_path && !(rs - dist > 0.0) && contact::is_distance_model(row[hj.material].adhesion.model)) {
                     // adhesive distance across a gap: the attraction alone (as evaluate_contact), no springs
-                    el += near_gap_pair(row[hj.material], k, d, dist, rs, want_energy);
+                    et.elastic += near_gap_pair(row[hj.material], k, d, dist, rs, want_energy);
                     continue;
                 }
                 contact::ContactState cs;
@@ -1240,16 +1341,16 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
                 aux[k].overlap = cs.overlap;
                 aux[k].fn = o.normal_force;
                 live[k] = 1;
-                el += o.elastic_energy;
-                dd += o.damping_dissipated;
-                fd += o.friction_dissipated;
-                rd += o.rolling_dissipated;
-                ad += o.adhesion_dissipated;
+                et.elastic += o.elastic_energy;
+                et.damping += o.damping_dissipated;
+                et.friction += o.friction_dissipated;
+                et.rolling += o.rolling_dissipated;
+                et.adhesion += o.adhesion_dissipated;
                 if (cs.overlap > lim * std::min(hi.radius, hj.radius) && my_bad < 0) my_bad = k;
             }
             if (wcoff[i] != wcoff[i + 1]) {
                 try {
-                    sphere_wall_contacts(i, want_energy, wel, wdd, wfd, wrd, ad, ww);
+                    sphere_wall_contacts(i, want_energy, et);
                 } catch (const std::exception& e) {
 #pragma omp critical
                     if (wall_error.empty()) wall_error = e.what();
@@ -1261,6 +1362,7 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
 #pragma omp critical
             if (bad_pair < 0 || my_bad < bad_pair) bad_pair = my_bad;
         }
+        const double t1 = prof ? now_s() : 0.0;
 #pragma omp barrier
         if (bad_pair < 0 && wall_error.empty()) {
             const WallContactSlot* const slots = ws_.data();
@@ -1295,7 +1397,21 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
                 drift_and_diagnose(i, true, diag, have_build, max_d2, ke, pe, bad);
             }
         }
+        if (prof) {
+            t_pairs = t1 - t0;
+            t_gather = now_s() - t1;
+        }
     }
+    const double t_serial = profile_stages ? now_s() : 0.0;
+    if (profile_stages) {
+        stage_times.pairs += t_pairs;
+        stage_times.gather_integrate += t_gather;
+    }
+    struct SerialTimer {
+        Engine& e;
+        double t0;
+        ~SerialTimer() { if (e.profile_stages) e.stage_times.serial += now_s() - t0; }
+    } serial_timer{*this, t_serial};
     if (bad_pair >= 0) {
         const int j = nl_j_[bad_pair];
         const int i = static_cast<int>(std::upper_bound(nl_offset_.begin(), nl_offset_.end(), bad_pair) - nl_offset_.begin()) - 1;
@@ -1305,6 +1421,12 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
                            ") at " + fmt_step(steps_done, time) + ": time step too large or impact too fast for this stiffness");
     }
     if (!wall_error.empty()) throw PhysicsError(wall_error);
+    finish_pass(et, far_touch, want_energy, integrate, diag, cw, max_d2, ke, pe, bad);
+}
+
+// The serial end of a force pass (scalar or vectorised): far-list renewal, wall resultants, the energy books.
+void Engine::finish_pass(const EnergyTally& et, long far_touch, bool want_energy, bool integrate, bool diag, double cw,
+                         double max_d2, double ke, double pe, int bad) {
     if (far_touch > 0) {  // a far pair touched (rounding at the skin bound): it goes to the near list
         far_touch_ += far_touch;
         need_rebuild_ = true;
@@ -1317,17 +1439,16 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
         w.force -= sl.force_on_sphere;
         w.torque -= cross(sl.point - (w.motion.center + w.displacement), sl.force_on_sphere);
     }
-    el += wel;
-    dd += wdd;
-    fd += wfd;
-    rd += wrd;
+    // pair and wall sums apart, then added (as the pass has always booked them)
+    const double el = et.elastic + et.wall_elastic, dd = et.damping + et.wall_damping;
+    const double fd = et.friction + et.wall_friction, rd = et.rolling + et.wall_rolling;
     if (want_energy) energy.elastic = el;
     energy.damping_dissipated += dd;
     energy.friction_dissipated += fd;
     energy.rolling_dissipated += rd;
-    energy.adhesion_dissipated += ad;
-    energy.wall_work += ww;
-    last_step_external_work_ = std::fabs(ww);
+    energy.adhesion_dissipated += et.adhesion;
+    energy.wall_work += et.wall_work;
+    last_step_external_work_ = std::fabs(et.wall_work);
     forces_valid_ = true;
     if (integrate) {
         energy.constraint_work += cw;
@@ -1339,6 +1460,429 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
             nonfinite_sphere_ = bad;
         }
     }
+}
+
+// ---------------------------------------------------------------- the vectorised pass
+// force_pass_impl with the sphere-sphere contacts on SIMD lanes (simd_contacts.hpp). Per thread the same
+// spheres as the scalar loop (its static schedule), in blocks of consecutive spheres: the block's entries
+// are tested on the lanes (narrow phase), the evaluated ones compacted into slots and their law evaluated
+// on the lanes, grouped by material pair; then, sphere by sphere in the scalar loop's order, the energies
+// of its pairs are booked and its wall contacts evaluated (so every energy sum has the scalar loop's order),
+// and after the barrier the same fixed-order gather reads the pair forces through the slots.
+
+// The last vectorised pass's outputs into the per-entry arrays of the scalar pass (before a scalar pass
+// after a vectorised one): out/aux by entry, "live" = evaluated. The histories are shared (nl_hist_).
+void Engine::materialize_outputs() {
+    if (!slot_state_) return;
+    const size_t m = nl_j_.size();
+    for (size_t k = 0; k < m; ++k) {
+        const int32_t s = slot_cur_[k];
+        pair_out_[k] = PairOut{slot_f_[s], slot_ti_[s], slot_tj_[s]};
+        pair_aux_[k] = PairAux{slot_normal_[s], slot_overlap_[s], slot_fn_[s]};
+        pair_live_[k] = s != 0 ? 1 : 0;
+    }
+    slot_state_ = false;
+}
+
+namespace {
+constexpr uint64_t kKeyMask = 0xffffffffu;
+inline int key_k(uint64_t key) { return static_cast<int>(key & kKeyMask); }
+}  // namespace
+
+void Engine::VecScratch::reserve(size_t n) {
+    if (keys.size() >= n) return;
+    for (std::vector<uint64_t>* v : {&keys, &touch, &gap, &grouped}) v->resize(n);
+    for (std::vector<double>* v : {&el, &dd, &fd, &rd, &ad}) v->resize(n);
+    group_of.resize(n);
+}
+
+// Evaluated entries that the lanes do not take, through the scalar law (evaluate_contact, or the engine's
+// distance fast path), exactly as force_pass_impl builds their state.
+void Engine::vec_scalar_group(VecScratch& sc, const uint64_t* keys, size_t n, int32_t slot0, int32_t first_slot,
+                              bool want_energy, bool distance_fast, long& bad) {
+    const contact::PairParams* const table = pairs.data();
+    const int nmat = pairs.size();
+    const SphereHot* const H = hot_.data();
+    const contact::JkrConstants* const JC = jkr_const_.empty() ? nullptr : jkr_const_.data();
+    for (size_t b = 0; b < n; ++b) {
+        const int k = key_k(keys[b]);
+        const int i = static_cast<int>(nl_ij_[k] & kKeyMask), j = static_cast<int>(nl_ij_[k] >> 32);
+        const Vec3 d = pos[i] - pos[j];
+        const double dist2 = norm2(d);
+        const SphereHot& hi = H[i];
+        const SphereHot& hj = H[j];
+        const double rs = hi.radius + hj.radius;
+        const double dist = std::sqrt(dist2);
+        const contact::PairParams& pp = table[hi.material * nmat + hj.material];
+        contact::ContactState cs;
+        cs.normal = (1.0 / dist) * d;
+        cs.overlap = rs - dist;
+        cs.lever_i = hi.radius - 0.5 * cs.overlap;
+        cs.lever_j = hj.radius - 0.5 * cs.overlap;
+        const Vec3 ci = vel[i] + cross(angvel[i], (-cs.lever_i) * cs.normal);
+        const Vec3 cj = vel[j] + cross(angvel[j], cs.lever_j * cs.normal);
+        cs.rel_velocity = ci - cj;
+        cs.omega_i = angvel[i];
+        cs.omega_j = angvel[j];
+        cs.effective_radius = pair_const_[k].radius;
+        cs.effective_mass = pair_const_[k].mass;
+        cs.inv_inertia_i = hi.inv_inertia;
+        cs.inv_inertia_j = hj.inv_inertia;
+        cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? hi.roll2 * hj.roll2 / (hi.roll2 + hj.roll2) : 0.0;
+        cs.mean_radius = 0.5 * (hi.radius + hj.radius);
+        cs.dt = dt;
+        cs.want_energy = want_energy;
+        cs.reference_mass = pair_const_[k].reference_mass;
+        cs.gravity_magnitude = gravity_magnitude_;
+        if (JC) cs.jkr = JC + k;
+        ContactHistory& h = nl_hist_[k];
+        const contact::ContactOutput o =
+            distance_fast ? contact::evaluate_contact_distance_fast(pp, cs, h) : contact::evaluate_contact(pp, cs, h);
+        const int32_t s = first_slot + static_cast<int32_t>(b);
+        slot_f_[s] = o.force_i;
+        slot_ti_[s] = o.torque_i;
+        slot_tj_[s] = o.torque_j;
+        slot_normal_[s] = cs.normal;
+        slot_overlap_[s] = cs.overlap;
+        slot_fn_[s] = o.normal_force;
+        const size_t e = static_cast<size_t>(s - slot0);
+        sc.el[e] = o.elastic_energy;
+        sc.dd[e] = o.damping_dissipated;
+        sc.fd[e] = o.friction_dissipated;
+        sc.rd[e] = o.rolling_dissipated;
+        sc.ad[e] = o.adhesion_dissipated;
+        if (cs.overlap > max_overlap_fraction * std::min(hi.radius, hj.radius) && (bad < 0 || k < bad)) bad = k;
+    }
+}
+
+// One block of spheres [i0, i1): narrow phase, law, then per sphere its pair energies and wall contacts.
+// Returns the lowest entry whose overlap exceeds the limit, or -1.
+long Engine::vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool with_attached, EnergyTally& t,
+                       std::string& wall_error, double* wall_time) {
+    const int* const off = nl_offset_.data();
+    const size_t k0 = static_cast<size_t>(off[i0]), k1 = static_cast<size_t>(off[i1]);
+    const int32_t slot0 = static_cast<int32_t>(k0 + 1);
+    const size_t L = simd::lanes();
+    sc.reserve(k1 - k0 + L + 1);
+    std::fill(slot_cur_.begin() + static_cast<long>(k0), slot_cur_.begin() + static_cast<long>(k1), 0);
+    long bad = -1;
+    size_t ne = 0;
+    const int T = static_cast<int>(type_pair_.size());
+    const bool kdist = any_far_;
+    const bool jkr = any_jkr_type_;
+    simd::LawUniform u;
+    u.dt = dt;
+    u.gravity_magnitude = gravity_magnitude_;
+    u.want_energy = want_energy;
+    const double lim = max_overlap_fraction;
+    const simd::BlockEnergy E{sc.el.data(), sc.dd.data(), sc.fd.data(), sc.rd.data(), sc.ad.data()};
+    const int nm = pairs.size();
+    bool contiguous = false;  // slot = slot0 + position in keys (one group in key order)
+    if (k1 > k0 && T > 0) {
+        const simd::LawKind k_0 = type_kind_[0];
+        const bool single = T == 1 && k_0 != simd::LawKind::Scalar && (k_0 != simd::LawKind::Distance || kdist);
+        const bool split = single && k_0 == simd::LawKind::Distance;
+        size_t ngap = 0;
+        ne = simd::narrow(pass_, k0, k1, with_attached, sc.keys.data(), split, sc.touch.data(), sc.gap.data(), &ngap);
+        if (jkr) std::fill(sc.ad.begin(), sc.ad.begin() + static_cast<long>(ne), 0.0);
+        if (single) {
+            u.pp = &pairs.get(type_pair_[0] / nm, type_pair_[0] % nm);
+            if (split) {
+                const size_t nt = ne - ngap;
+                const long b0 = simd::law_pairs(u, k_0, false, pass_, sc.touch.data(), nt, slot0, E, lim);
+                const simd::BlockEnergy Eg{E.el + nt, E.dd + nt, E.fd + nt, E.rd + nt, E.ad + nt};
+                simd::law_pairs(u, k_0, true, pass_, sc.gap.data(), ngap, slot0 + static_cast<int32_t>(nt), Eg, lim);
+                for (size_t b = 0; b < nt; ++b) slot_cur_[key_k(sc.touch[b])] = slot0 + static_cast<int32_t>(b);
+                for (size_t b = 0; b < ngap; ++b) slot_cur_[key_k(sc.gap[b])] = slot0 + static_cast<int32_t>(nt + b);
+                bad = b0;
+            } else {
+                bad = simd::law_pairs(u, k_0, false, pass_, sc.keys.data(), ne, slot0, E, lim);
+                for (size_t b = 0; b < ne; ++b) slot_cur_[key_k(sc.keys[b])] = slot0 + static_cast<int32_t>(b);
+                contiguous = true;
+            }
+        } else {
+            // groups 3 t + {0: the lanes, 1: distance across the gap (near_gap_pair), 2: the scalar law}
+            const int G = 3 * T;
+            sc.count.assign(G + 1, 0);
+            for (size_t b = 0; b < ne; ++b) {
+                const int k = key_k(sc.keys[b]);
+                const int ty = nl_type_[k];
+                const simd::LawKind kd = type_kind_[ty];
+                int g = 3 * ty + (kd == simd::LawKind::Scalar ? 2 : 0);
+                if (kd == simd::LawKind::Distance) {
+                    const int i = static_cast<int>(nl_ij_[k] & kKeyMask), j = static_cast<int>(nl_ij_[k] >> 32);
+                    const double dist = std::sqrt(norm2(pos[i] - pos[j]));
+                    const double rs = hot_[i].radius + hot_[j].radius;
+                    if (!(rs - dist > 0.0)) g = 3 * ty + (kdist ? 1 : 2);
+                }
+                sc.group_of[b] = g;
+                ++sc.count[g + 1];
+            }
+            for (int g = 0; g < G; ++g) sc.count[g + 1] += sc.count[g];
+            sc.fill.assign(sc.count.begin(), sc.count.end() - 1);
+            for (size_t b = 0; b < ne; ++b) sc.grouped[sc.fill[sc.group_of[b]]++] = sc.keys[b];
+            for (int g = 0; g < G; ++g) {
+                const size_t g0 = static_cast<size_t>(sc.count[g]), gn = static_cast<size_t>(sc.count[g + 1]) - g0;
+                if (gn == 0) continue;
+                const int ty = g / 3, part = g % 3;
+                u.pp = &pairs.get(type_pair_[ty] / nm, type_pair_[ty] % nm);
+                const int32_t s0 = slot0 + static_cast<int32_t>(g0);
+                const simd::BlockEnergy Eg{E.el + g0, E.dd + g0, E.fd + g0, E.rd + g0, E.ad + g0};
+                long gb = -1;
+                if (part == 2) vec_scalar_group(sc, sc.grouped.data() + g0, gn, slot0, s0, want_energy, kdist, gb);
+                else gb = simd::law_pairs(u, type_kind_[ty], part == 1, pass_, sc.grouped.data() + g0, gn, s0, Eg, lim);
+                if (gb >= 0 && (bad < 0 || gb < bad)) bad = gb;
+                for (size_t b = 0; b < gn; ++b) slot_cur_[key_k(sc.grouped[g0 + b])] = s0 + static_cast<int32_t>(b);
+            }
+        }
+    }
+    // the energies in the scalar loop's order: per sphere its pairs' (entry order), then its wall contacts'.
+    // Only the adhesion energy (JKR) is summed by pairs and walls into one total: without JKR pairs the pair
+    // sums come first and the walls after, which changes no sum.
+    const int* const wcoff = wc_offset_.data();
+    auto walls_of = [&](int i) {
+        if (wcoff[i] == wcoff[i + 1]) return;
+        try {
+            sphere_wall_contacts(i, want_energy, t);
+        } catch (const std::exception& ex) {
+            if (wall_error.empty()) wall_error = ex.what();
+        }
+    };
+    size_t b = 0;
+    // each sphere's evaluated row entries: a contiguous run of slots when the slots follow the keys
+    for (int i = i0, q = 0; i < i1; ++i) {
+        const int kend = off[i + 1], first = q;
+        while (q < static_cast<int>(ne) && key_k(sc.keys[q]) < kend) ++q;
+        row_first_[i] = slot0 + first;
+        row_count_[i] = contiguous ? q - first : -1;
+    }
+    if (jkr) {
+        for (int i = i0; i < i1; ++i) {
+            const int kend = off[i + 1];
+            for (; b < ne && key_k(sc.keys[b]) < kend; ++b) {
+                const size_t e = static_cast<size_t>(slot_cur_[key_k(sc.keys[b])] - slot0);
+                t.elastic += sc.el[e];
+                t.damping += sc.dd[e];
+                t.friction += sc.fd[e];
+                t.rolling += sc.rd[e];
+                t.adhesion += sc.ad[e];
+            }
+            walls_of(i);
+        }
+        return bad;
+    }
+    if (contiguous) {
+        for (; b < ne; ++b) {
+            t.elastic += sc.el[b];
+            t.damping += sc.dd[b];
+            t.friction += sc.fd[b];
+            t.rolling += sc.rd[b];
+        }
+    } else {
+        for (; b < ne; ++b) {
+            const size_t e = static_cast<size_t>(slot_cur_[key_k(sc.keys[b])] - slot0);
+            t.elastic += sc.el[e];
+            t.damping += sc.dd[e];
+            t.friction += sc.fd[e];
+            t.rolling += sc.rd[e];
+        }
+    }
+    const double tw = wall_time ? now_s() : 0.0;
+    for (int i = i0; i < i1; ++i) walls_of(i);
+    if (wall_time) *wall_time += now_s() - tw;
+    return bad;
+}
+
+void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_energy) {
+    const int n = static_cast<int>(pos.size());
+    const size_t m = nl_j_.size();
+    // the last pass's slots: which entries were evaluated (their histories are cleared when they leave)
+    if (slot_state_) {
+        slot_prev_.swap(slot_cur_);
+    } else {  // after a rebuild or a scalar pass: its "live" flags
+        slot_prev_.resize(m);
+        attached_in_list_ = false;
+        for (size_t k = 0; k < m; ++k) {
+            slot_prev_[k] = pair_live_[k] ? 1 : 0;
+            attached_in_list_ = attached_in_list_ || (nl_hist_[k].flags & contact::kAdhesionAttached) != 0u;
+        }
+    }
+    slot_cur_.resize(m);
+    sph_.resize(static_cast<size_t>(simd::kSphStride) * n + 4);
+    for (std::vector<Vec3>* v : {&slot_f_, &slot_ti_, &slot_tj_, &slot_normal_}) {
+        v->resize(m + 1);
+        (*v)[0] = Vec3{0.0, 0.0, 0.0};
+    }
+    for (std::vector<double>* v : {&slot_overlap_, &slot_fn_}) {
+        v->resize(m + 1);
+        (*v)[0] = 0.0;
+    }
+    gravity_magnitude_ = norm(gravity) > 0.0 ? norm(gravity) : 9.81;  // constant adhesion in a zero-g scene
+    pass_.sph = sph_.data();
+    pass_.ij = nl_ij_.data();
+    pass_.cut2 = any_adhesive_type_ ? nl_cut2_.data() : nullptr;
+    row_first_.resize(n);
+    row_count_.resize(n);
+    scratch_.resize(static_cast<size_t>(std::max(threads, 1)));
+    pass_.pc = reinterpret_cast<const double*>(pair_const_.data());
+    pass_.jkr = jkr_const_.empty() ? nullptr : jkr_const_.data();
+    pass_.hist = nl_hist_.data();
+    pass_.slot_prev = slot_prev_.data();
+    pass_.f = slot_f_.data();
+    pass_.ti = slot_ti_.data();
+    pass_.tj = slot_tj_.data();
+    pass_.normal = slot_normal_.data();
+    pass_.overlap = slot_overlap_.data();
+    pass_.fn = slot_fn_.data();
+    const int* const off = nl_offset_.data();
+    const int* const roff = rev_offset_.data();
+    const int* const rpair = rev_pair_.data();
+    const int* const wsoff = ws_offset_.data();
+    const int32_t* const sl = slot_cur_.data();
+    const Vec3* const SF = slot_f_.data();
+    const Vec3* const STI = slot_ti_.data();
+    const Vec3* const STJ = slot_tj_.data();
+    const bool have_build = pos_at_build_.size() == pos.size();
+    const bool with_attached = any_jkr_type_ || attached_in_list_;
+    EnergyTally et;
+    double ke = 0, pe = 0, cw = 0, max_d2 = 0.0;
+    int bad = -1;
+    long bad_pair = -1;
+    std::string wall_error;
+    const bool has_far = any_far_ && !far_j_.empty();
+    const Vec3* const ffar = far_force_.data();
+    const int* const froff = far_rev_offset_.data();
+    const Vec3* const pf = far_pair_force_.data();
+    long far_touch = 0;
+    if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
+    constexpr int kBlockSpheres = 64, kBlockEntries = 384;
+    double* const sph = sph_.data();
+    const SphereHot* const H = hot_.data();
+    double t_pairs = 0.0, t_walls = 0.0, t_gather = 0.0;  // thread 0 (profile_stages)
+#pragma omp parallel num_threads(threads) reduction(+ : et, ke, pe, cw, far_touch) reduction(max : max_d2, bad)
+    {
+#ifdef _OPENMP
+        const bool prof = profile_stages && omp_get_thread_num() == 0;
+#else
+        const bool prof = profile_stages;
+#endif
+        const double t0 = prof ? now_s() : 0.0;
+        // the packed sphere rows the lanes read (then the implicit barrier)
+#pragma omp for schedule(static)
+        for (int i = 0; i < n; ++i) {
+            double* r = sph + static_cast<size_t>(simd::kSphStride) * i;
+            r[0] = pos[i].x; r[1] = pos[i].y; r[2] = pos[i].z; r[3] = H[i].radius;
+            r[4] = vel[i].x; r[5] = vel[i].y; r[6] = vel[i].z; r[7] = H[i].inv_inertia;
+            r[8] = angvel[i].x; r[9] = angvel[i].y; r[10] = angvel[i].z; r[11] = H[i].roll2;
+        }
+        long my_far_touch = 0;
+        if (has_far) my_far_touch = far_phase(want_energy, et.elastic);  // (orphaned worksharing loops, out of line)
+        // this thread's spheres: those of the scalar loop's static schedule
+        int lo = n, hi = 0;
+#pragma omp for schedule(static) nowait
+        for (int i = 0; i < n; ++i) {
+            lo = std::min(lo, i);
+            hi = i + 1;
+        }
+        long my_bad = -1;
+        std::string my_wall_error;
+#ifdef _OPENMP
+        VecScratch& sc = scratch_[static_cast<size_t>(omp_get_thread_num())];
+#else
+        VecScratch& sc = scratch_[0];
+#endif
+        for (int i0 = lo; i0 < hi;) {
+            int i1 = i0 + 1;
+            while (i1 < hi && i1 - i0 < kBlockSpheres && off[i1 + 1] - off[i0] <= kBlockEntries) ++i1;
+            const long b = vec_block(sc, i0, i1, want_energy, with_attached, et, my_wall_error, prof ? &t_walls : nullptr);
+            if (b >= 0 && my_bad < 0) my_bad = b;
+            i0 = i1;
+        }
+        far_touch += my_far_touch;
+        if (my_bad >= 0) {
+#pragma omp critical
+            if (bad_pair < 0 || my_bad < bad_pair) bad_pair = my_bad;
+        }
+        if (!my_wall_error.empty()) {
+#pragma omp critical
+            if (wall_error.empty()) wall_error = my_wall_error;
+        }
+        const double t1 = prof ? now_s() : 0.0;
+#pragma omp barrier
+        if (bad_pair < 0 && wall_error.empty()) {
+            const WallContactSlot* const slots = ws_.data();
+#pragma omp for schedule(static) nowait
+            for (int i = 0; i < n; ++i) {
+                Vec3 f{}, t{};
+                // the row's pairs in entry order; entries not evaluated hold zero, and adding +0 to a sum that
+                // started at +0 changes no bit (such a sum is never -0), so only the evaluated ones are read
+                const int32_t rc = row_count_[i];
+                if (rc >= 0) {
+                    const int32_t r0 = row_first_[i], r1 = r0 + rc;
+                    for (int32_t s = r0; s < r1; ++s) {
+                        f += SF[s];
+                        t += STI[s];
+                    }
+                } else {
+                    const int k1 = off[i + 1];
+                    for (int k = off[i]; k < k1; ++k) {
+                        const int32_t s = sl[k];
+                        f += SF[s];
+                        t += STI[s];
+                    }
+                }
+                const int q1 = roff[i + 1];
+                for (int q = roff[i]; q < q1; ++q) {
+                    const int32_t s = sl[rpair[q]];
+                    f -= SF[s];
+                    t += STJ[s];
+                }
+                if (has_far) {  // far pairs: the row's sum (forces on i), then those where i is j
+                    f += ffar[i];
+                    const int r1 = froff[i + 1];
+                    for (int q = froff[i]; q < r1; ++q) f -= pf[q];  // in i order (the reverse list's)
+                }
+                const int s1 = wsoff[i + 1];
+                for (int s = wsoff[i]; s < s1 && slots[s].active; ++s) {  // active slots come first, in contact order
+                    f += slots[s].force_on_sphere;
+                    t += slots[s].torque_on_sphere;
+                }
+                force[i] = f;
+                torque[i] = t;
+                if (!integrate) continue;
+                kick_one(i, f, t, h_kick, cw);
+                drift_and_diagnose(i, true, diag, have_build, max_d2, ke, pe, bad);
+            }
+        }
+        if (prof) {
+            t_pairs = t1 - t0;
+            t_gather = now_s() - t1;
+        }
+    }
+    slot_state_ = true;
+    const double t_serial = profile_stages ? now_s() : 0.0;
+    if (profile_stages) {
+        stage_times.pairs += t_pairs - t_walls;
+        stage_times.walls += t_walls;
+        stage_times.gather_integrate += t_gather;
+    }
+    struct SerialTimer {
+        Engine& e;
+        double t0;
+        ~SerialTimer() { if (e.profile_stages) e.stage_times.serial += now_s() - t0; }
+    } serial_timer{*this, t_serial};
+    if (bad_pair >= 0) {
+        const int k = static_cast<int>(bad_pair);
+        const int j = nl_j_[k];
+        const int i = static_cast<int>(std::upper_bound(nl_offset_.begin(), nl_offset_.end(), k) - nl_offset_.begin()) - 1;
+        const double ov = hot_[i].radius + hot_[j].radius - std::sqrt(norm2(pos[i] - pos[j]));  // as the pass had it
+        throw PhysicsError("overlap of spheres " + std::to_string(i) + " and " + std::to_string(j) + " is " +
+                           std::to_string(ov / std::min(radius[i], radius[j])) +
+                           " of the smaller radius (limit max_overlap_fraction = " + std::to_string(max_overlap_fraction) +
+                           ") at " + fmt_step(steps_done, time) + ": time step too large or impact too fast for this stiffness");
+    }
+    if (!wall_error.empty()) throw PhysicsError(wall_error);
+    finish_pass(et, far_touch, want_energy, integrate, diag, cw, max_d2, ke, pe, bad);
 }
 
 // ---------------------------------------------------------------- integration
@@ -1464,9 +2008,22 @@ std::vector<Engine::PairView> Engine::sphere_contacts() const {
         };
         for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
             far_until(nl_j_[k]);
+            // the last pass's record: per entry (scalar pass) or by slot (vectorised pass)
+            PairAux a;
+            Vec3 f;
+            ContactHistory h;
+            if (slot_state_) {
+                const int32_t s = slot_cur_[k];
+                a = PairAux{slot_normal_[s], slot_overlap_[s], slot_fn_[s]};
+                f = slot_f_[s];
+            } else {
+                a = pair_aux_[k];
+                f = pair_out_[k].f;
+            }
+            h = nl_hist_[k];
             // touching, or an adhesive pair acting across a gap (JKR neck in tension, adhesive distance)
-            if (pair_aux_[k].overlap > 0.0 || norm2(pair_out_[k].f) > 0.0 || (nl_hist_[k].flags & contact::kAdhesionAttached))
-                out.push_back({i, nl_j_[k], pair_aux_[k].normal, pair_aux_[k].overlap, pair_aux_[k].fn, pair_out_[k].f, nl_hist_[k]});
+            if (a.overlap > 0.0 || norm2(f) > 0.0 || (h.flags & contact::kAdhesionAttached))
+                out.push_back({i, nl_j_[k], a.normal, a.overlap, a.fn, f, h});
         }
         far_until(n);
     }

@@ -337,6 +337,19 @@ double edem_factor(double e) { return yadeext::contact::edem_damping_factor(e); 
 double yade_factor(double e) { return yadeext::contact::yade_damping_factor(e); }
 double exact_factor(double e) { return yadeext::contact::exact_damping_factor(e); }
 double restitution_clipped(double f) { return yadeext::contact::hertz_restitution_clipped(f); }
+// vectorised contact pass: the SIMD target chosen at run time (engine/simd_contacts.hpp)
+std::string simd_target() { return yadeext::engine::simd::target(); }
+bp::list simd_targets() { bp::list l; for (const std::string& t : yadeext::engine::simd::targets()) l.append(t); return l; }
+bool set_simd_target(const std::string& t) { return yadeext::engine::simd::set_target(t); }
+// per-stage wall-clock accounting of the force passes (Engine::profile_stages)
+bp::dict stage_times(Engine& e, bool reset) {
+    const auto& t = e.stage_times;
+    bp::dict d;
+    d["rebuild"] = t.rebuild; d["pairs"] = t.pairs; d["walls"] = t.walls; d["gather_integrate"] = t.gather_integrate;
+    d["serial"] = t.serial; d["total"] = t.total; d["passes"] = t.passes;
+    if (reset) e.stage_times = Engine::StageTimes{};
+    return d;
+}
 
 }  // namespace
 
@@ -353,6 +366,9 @@ BOOST_PYTHON_MODULE(_yadeext) {
     bp::def("yade_damping_factor", &yade_factor);
     bp::def("exact_damping_factor", &exact_factor);
     bp::def("hertz_restitution_clipped", &restitution_clipped);
+    bp::def("simd_target", &simd_target);
+    bp::def("simd_targets", &simd_targets);
+    bp::def("set_simd_target", &set_simd_target);
 
     bp::class_<Engine, boost::noncopyable>("Engine")
         .def("add_material", &add_material)
@@ -410,6 +426,9 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .add_property("gravity", &get_gravity, &set_gravity)
         .add_property("integrator", &get_integrator, &set_integrator)
         .add_property("far_pair_list", &Engine::far_pair_list, &Engine::set_far_pair_list)
+        .def_readwrite("vectorized", &Engine::vectorized)
+        .def_readwrite("profile_stages", &Engine::profile_stages)
+        .def("stage_times", &stage_times)
         .def_readwrite("dt", &Engine::dt)
         .def_readwrite("skin", &Engine::skin)
         .def_readwrite("threads", &Engine::threads)

@@ -10,6 +10,7 @@
 // would otherwise fuse a*b + c.
 
 #undef HWY_TARGET_INCLUDE
+#undef YE_SIMD_256
 #define HWY_TARGET_INCLUDE "simd_contacts.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
@@ -383,7 +384,7 @@ HWY_INLINE Out law_distance_any(const Uni& u, const In& s, Hist& h) {
     const M gap_in = hn::AndNot(touching, in_range);  // interacting across the gap
     const M gap_out = hn::AndNot(touching, hn::Not(in_range));  // inert
     const DU du;
-    const VU keep = hn::Set(du, uint64_t{~(kSliding | kRolling | kAttached)});
+    const VU keep = hn::Set(du, ~uint64_t{kSliding | kRolling | kAttached});
     o.f = sel(touching, o.f, sel(gap_in, fn * s.n, zero3()));
     o.ti = sel(touching, o.ti, zero3());
     o.tj = sel(touching, o.tj, zero3());
@@ -698,71 +699,173 @@ void EvaluateSoa(const LawUniform& lu, size_t n, const StateSoA& S, const HistSo
 }
 
 // ---------------------------------------------------------------------------------------------- the pass
-// Gathers. Sphere index vectors are int64 lanes; Vec3 arrays are gathered at 3 i (+0, +1, +2).
-HWY_INLINE VI times3(const VI& i) { return hn::ShiftLeft<1>(i) + i; }
-HWY_INLINE V3 gather3(const Vec3* base, const VI& i3) {
+// No hardware gathers (a 4-lane vgatherqpd costs tens of cycles on CPUs with the gather-data-sampling
+// microcode fix): each lane's row of four doubles is loaded as one vector and the rows are transposed in
+// registers (4 x 4 blocks; two blocks combined for 8 lanes, 2 x 2 for 2 lanes).
+constexpr size_t kL = hn::MaxLanes(DD());
+#undef YE_SIMD_256
+#undef YE_SIMD_512
+#if HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+#define YE_SIMD_256 1  // 256-bit vectors exist (a row of four doubles is one vector)
+#else
+#define YE_SIMD_256 0
+#endif
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+#define YE_SIMD_512 1  // 8 lanes: two 4 x 4 blocks
+#else
+#define YE_SIMD_512 0
+#endif
+
+#if YE_SIMD_256
+// 4 x 4 transpose of rows r0..r3 (256-bit vectors): f[c] = column c
+template <class D4V>
+HWY_INLINE void transpose4(const hn::Full256<double> d, const D4V& r0, const D4V& r1, const D4V& r2, const D4V& r3,
+                           D4V& f0, D4V& f1, D4V& f2, D4V& f3) {
+    const D4V t0 = hn::InterleaveLower(d, r0, r1), t1 = hn::InterleaveUpper(d, r0, r1);
+    const D4V t2 = hn::InterleaveLower(d, r2, r3), t3 = hn::InterleaveUpper(d, r2, r3);
+    f0 = hn::ConcatLowerLower(d, t2, t0);
+    f1 = hn::ConcatLowerLower(d, t3, t1);
+    f2 = hn::ConcatUpperUpper(d, t2, t0);
+    f3 = hn::ConcatUpperUpper(d, t3, t1);
+}
+#endif
+
+// The four doubles at r[l] (l = 0 .. lanes-1) as four lane vectors: f0[l] = r[l][0], ...
+HWY_INLINE void load_rows(const double* const* r, V& f0, V& f1, V& f2, V& f3) {
     const DD d;
-    const double* b = reinterpret_cast<const double*>(base);
-    return {hn::GatherIndex(d, b, i3), hn::GatherIndex(d, b + 1, i3), hn::GatherIndex(d, b + 2, i3)};
+#if HWY_TARGET == HWY_SCALAR
+    f0 = hn::Set(d, r[0][0]);
+    f1 = hn::Set(d, r[0][1]);
+    f2 = hn::Set(d, r[0][2]);
+    f3 = hn::Set(d, r[0][3]);
+#elif YE_SIMD_512
+    const hn::Full256<double> d4;
+    using V4 = hn::Vec<hn::Full256<double>>;
+    V4 l0, l1, l2, l3, h0, h1, h2, h3;
+    transpose4(d4, hn::LoadU(d4, r[0]), hn::LoadU(d4, r[1]), hn::LoadU(d4, r[2]), hn::LoadU(d4, r[3]), l0, l1, l2, l3);
+    transpose4(d4, hn::LoadU(d4, r[4]), hn::LoadU(d4, r[5]), hn::LoadU(d4, r[6]), hn::LoadU(d4, r[7]), h0, h1, h2, h3);
+    f0 = hn::Combine(d, h0, l0);
+    f1 = hn::Combine(d, h1, l1);
+    f2 = hn::Combine(d, h2, l2);
+    f3 = hn::Combine(d, h3, l3);
+#elif YE_SIMD_256
+    transpose4(d, hn::LoadU(d, r[0]), hn::LoadU(d, r[1]), hn::LoadU(d, r[2]), hn::LoadU(d, r[3]), f0, f1, f2, f3);
+#else
+    static_assert(kL == 2, "128-bit target");
+    const V a0 = hn::LoadU(d, r[0]), a1 = hn::LoadU(d, r[1]);
+    const V b0 = hn::LoadU(d, r[0] + 2), b1 = hn::LoadU(d, r[1] + 2);
+    f0 = hn::InterleaveLower(d, a0, a1);
+    f1 = hn::InterleaveUpper(d, a0, a1);
+    f2 = hn::InterleaveLower(d, b0, b1);
+    f3 = hn::InterleaveUpper(d, b0, b1);
+#endif
 }
-HWY_INLINE void split_key(const VU& key, VI& k, VI& hi) {
-    const DI di;
-    k = hn::BitCast(di, hn::And(key, hn::Set(DU(), uint64_t{0xffffffffu})));
-    hi = hn::BitCast(di, hn::ShiftRight<32>(key));
+
+// The inverse: lane l of f0..f3 stored as the four doubles at r[l], for l < nv.
+HWY_INLINE void store_rows(const V& f0, const V& f1, const V& f2, const V& f3, double* const* r, size_t nv) {
+    const DD d;
+#if HWY_TARGET == HWY_SCALAR
+    (void)nv;
+    (void)d;
+    r[0][0] = hn::GetLane(f0);
+    r[0][1] = hn::GetLane(f1);
+    r[0][2] = hn::GetLane(f2);
+    r[0][3] = hn::GetLane(f3);
+#elif YE_SIMD_512
+    (void)d;
+    const hn::Full256<double> d4;
+    hn::Vec<hn::Full256<double>> a, b, c, e;
+    transpose4(d4, hn::LowerHalf(d4, f0), hn::LowerHalf(d4, f1), hn::LowerHalf(d4, f2), hn::LowerHalf(d4, f3), a, b, c, e);
+    hn::StoreU(a, d4, r[0]);
+    if (nv > 1) hn::StoreU(b, d4, r[1]);
+    if (nv > 2) hn::StoreU(c, d4, r[2]);
+    if (nv > 3) hn::StoreU(e, d4, r[3]);
+    if (nv > 4) {
+        transpose4(d4, hn::UpperHalf(d4, f0), hn::UpperHalf(d4, f1), hn::UpperHalf(d4, f2), hn::UpperHalf(d4, f3), a, b, c, e);
+        hn::StoreU(a, d4, r[4]);
+        if (nv > 5) hn::StoreU(b, d4, r[5]);
+        if (nv > 6) hn::StoreU(c, d4, r[6]);
+        if (nv > 7) hn::StoreU(e, d4, r[7]);
+    }
+#elif YE_SIMD_256
+    V a, b, c, e;
+    transpose4(d, f0, f1, f2, f3, a, b, c, e);
+    hn::StoreU(a, d, r[0]);
+    if (nv > 1) hn::StoreU(b, d, r[1]);
+    if (nv > 2) hn::StoreU(c, d, r[2]);
+    if (nv > 3) hn::StoreU(e, d, r[3]);
+#else
+    hn::StoreU(hn::InterleaveLower(d, f0, f1), d, r[0]);
+    hn::StoreU(hn::InterleaveLower(d, f2, f3), d, r[0] + 2);
+    if (nv > 1) {
+        hn::StoreU(hn::InterleaveUpper(d, f0, f1), d, r[1]);
+        hn::StoreU(hn::InterleaveUpper(d, f2, f3), d, r[1] + 2);
+    }
+#endif
 }
+
+constexpr uint64_t kLow32 = 0xffffffffu;
 
 size_t Narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint64_t* eval, bool split_gap,
               uint64_t* touch, uint64_t* gap, size_t* n_gap) {
+    const bool cut_from_radii = p.cut2 == nullptr;  // no adhesion: the cut-off is r_i + r_j
     const DD d;
     const DU du;
     const DI di;
-    const size_t L = hn::Lanes(d);
     size_t ne = 0, nt = 0, ng = 0;
     const hn::Rebind<int32_t, DD> d32;
-    for (size_t k = k0; k < k1; k += L) {
-        const size_t nv = k1 - k < L ? k1 - k : L;
-        const M first = hn::FirstN(d, nv);
-        VU ij, cut;
+    for (size_t k = k0; k < k1; k += kL) {
+        const size_t nv = k1 - k < kL ? k1 - k : kL;
+        const double* ri[kL];
+        const double* rj[kL];
+        HWY_ALIGN double cb[kL];
+        HWY_ALIGN int64_t pb[kL];
+        HWY_ALIGN uint64_t fb[kL];
+        for (size_t l = 0; l < kL; ++l) {
+            const size_t q = k + (l < nv ? l : 0);
+            const uint64_t e = p.ij[q];
+            ri[l] = p.sph + kSphStride * (e & kLow32);
+            rj[l] = p.sph + kSphStride * (e >> 32);
+            if (nv != kL) {
+                if (!cut_from_radii) cb[l] = p.cut2[q];
+                pb[l] = p.slot_prev[q];
+            }
+            if (with_attached) fb[l] = p.hist[q].flags;
+        }
+        V xi, yi, zi, radi, xj, yj, zj, radj;
+        load_rows(ri, xi, yi, zi, radi);
+        load_rows(rj, xj, yj, zj, radj);
+        const V3 dv = V3{xi, yi, zi} - V3{xj, yj, zj};
+        const V dist2 = norm2(dv);
+        V cut;
         VI prev;
-        if (nv == L) {
-            ij = hn::LoadU(du, p.ij + k);
-            cut = hn::BitCast(du, hn::LoadU(d, p.cut2 + k));
+        if (cut_from_radii) {
+            const V rs = radi + radj;
+            cut = rs * rs;  // PairConst::cut2 = cut * cut, cut = r_i + r_j
+        }
+        if (nv == kL) {
+            if (!cut_from_radii) cut = hn::LoadU(d, p.cut2 + k);
             prev = hn::PromoteTo(di, hn::LoadU(d32, p.slot_prev + k));
         } else {
-            HWY_ALIGN uint64_t bij[hn::MaxLanes(du)];
-            HWY_ALIGN double bc[hn::MaxLanes(d)];
-            HWY_ALIGN int64_t bp[hn::MaxLanes(di)];
-            for (size_t l = 0; l < L; ++l) {
-                const size_t q = k + (l < nv ? l : 0);
-                bij[l] = p.ij[q];
-                bc[l] = p.cut2[q];
-                bp[l] = p.slot_prev[q];
-            }
-            ij = hn::Load(du, bij);
-            cut = hn::BitCast(du, hn::Load(d, bc));
-            prev = hn::Load(di, bp);
+            if (!cut_from_radii) cut = hn::Load(d, cb);
+            prev = hn::Load(di, pb);
         }
-        VI vi, vj;
-        split_key(ij, vi, vj);
-        const V3 xi = gather3(p.pos, times3(vi));
-        const V3 xj = gather3(p.pos, times3(vj));
-        const V3 dv = xi - xj;
-        const V dist2 = norm2(dv);
-        M ev = hn::Not(dist2 >= hn::BitCast(d, cut));
-        if (with_attached) {
-            const VU fl = hn::GatherIndex(du, p.hist_prev.flags, prev);
-            ev = hn::Or(ev, flag(fl, kAttached));
+        M ev = hn::Not(dist2 >= cut);
+        if (with_attached) ev = hn::Or(ev, flag(hn::Load(du, fb), kAttached));
+        if (nv != kL) ev = hn::And(ev, hn::FirstN(d, nv));
+        // evaluated in the last pass, not now: left contact, its history is cleared once
+        M leaving = hn::AndNot(ev, hn::RebindMask(d, prev != hn::Zero(di)));
+        if (nv != kL) leaving = hn::And(leaving, hn::FirstN(d, nv));
+        if (HWY_UNLIKELY(!hn::AllFalse(d, leaving))) {
+            HWY_ALIGN double lv[kL];
+            hn::Store(hn::IfThenElseZero(leaving, set(1.0)), d, lv);
+            for (size_t l = 0; l < nv; ++l)
+                if (lv[l] != 0.0) p.hist[k + l] = contact::ContactHistory{};
         }
-        ev = hn::And(ev, first);
-        const VU key = hn::Or(hn::BitCast(du, hn::Iota(di, static_cast<int64_t>(k))), hn::ShiftLeft<32>(hn::BitCast(du, prev)));
-        const hn::Mask<DU> evu = hn::RebindMask(du, ev);
-        ne += hn::CompressStore(key, evu, du, eval + ne);
+        const VU key = hn::BitCast(du, hn::Iota(di, static_cast<int64_t>(k)));
+        ne += hn::CompressStore(key, hn::RebindMask(du, ev), du, eval + ne);
         if (split_gap) {
-            const double* hot = p.hot;
-            const VI hi6 = hn::ShiftLeft<2>(vi) + hn::ShiftLeft<1>(vi);
-            const VI hj6 = hn::ShiftLeft<2>(vj) + hn::ShiftLeft<1>(vj);
-            const V rs = hn::GatherIndex(d, hot + kHotRadius, hi6) + hn::GatherIndex(d, hot + kHotRadius, hj6);
-            const M g = hn::And(ev, hn::Not(rs - hn::Sqrt(dist2) > zero()));  // scalar: !(rs - dist > 0.0)
+            const M g = hn::And(ev, hn::Not((radi + radj) - hn::Sqrt(dist2) > zero()));  // scalar: !(rs - dist > 0.0)
             ng += hn::CompressStore(key, hn::RebindMask(du, g), du, gap + ng);
             nt += hn::CompressStore(key, hn::RebindMask(du, hn::AndNot(g, ev)), du, touch + nt);
         }
@@ -771,81 +874,135 @@ size_t Narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint6
     return ne;
 }
 
-// One lane vector of keys: gather the contact state as the engine's scalar loop builds it.
-template <LawKind K>
-HWY_INLINE void gather_state(const PairPass& p, const Uni& u, const VI& vk, const VI& vprev, In& s, Hist& h, V& ri, V& rj,
-                             V& dist, V3& dv) {
+// Row pointers of one lane vector of keys.
+struct LaneRows {
+    const double *si[kL], *sj[kL];  // packed sphere rows
+    const double* pc[kL];           // PairConst rows
+    double* h[kL];                  // history rows (in place)
+    const double* jk[kL];           // JKR constants
+};
+
+HWY_INLINE void lane_rows(const PairPass& p, const uint64_t* keys, size_t nv, bool jkr, LaneRows& r) {
+    for (size_t l = 0; l < kL; ++l) {
+        const uint64_t k = keys[l < nv ? l : 0];
+        const uint64_t e = p.ij[k];
+        r.si[l] = p.sph + kSphStride * (e & kLow32);
+        r.sj[l] = p.sph + kSphStride * (e >> 32);
+        r.pc[l] = p.pc + kPcStride * k;
+        r.h[l] = reinterpret_cast<double*>(p.hist + k);
+        if (jkr) r.jk[l] = reinterpret_cast<const double*>(p.jkr + k);
+    }
+}
+
+// ContactHistory's 64-bit word at byte 48: flags (low 32 bits) | jkr_root's float bits (high 32 bits)
+HWY_INLINE V root_of(const VU& word) {
     const DD d;
+#if HWY_TARGET == HWY_SCALAR
+    const uint32_t b = static_cast<uint32_t>(hn::GetLane(word) >> 32);
+    float f;
+    std::memcpy(&f, &b, sizeof f);
+    return hn::Set(d, static_cast<double>(f));
+#else
+    const hn::Rebind<uint32_t, DD> du32;
+    return hn::PromoteTo(d, hn::BitCast(DF(), hn::TruncateTo(du32, hn::ShiftRight<32>(word))));
+#endif
+}
+HWY_INLINE VU with_root(const VU& word, const V& root) {
     const DU du;
-    const VU ij = hn::GatherIndex(du, p.ij, vk);
-    VI vi, vj;
-    split_key(ij, vi, vj);
-    const VI i3 = times3(vi), j3 = times3(vj);
-    const V3 xi = gather3(p.pos, i3), xj = gather3(p.pos, j3);
-    dv = xi - xj;
+    const VU low = hn::And(word, hn::Set(du, uint64_t{kLow32}));
+#if HWY_TARGET == HWY_SCALAR
+    const float f = static_cast<float>(hn::GetLane(root));
+    uint32_t b;
+    std::memcpy(&b, &f, sizeof b);
+    return hn::Or(low, hn::Set(du, static_cast<uint64_t>(b) << 32));
+#else
+    const hn::Rebind<uint32_t, DD> du32;
+    const VU bits = hn::PromoteTo(du, hn::BitCast(du32, hn::DemoteTo(DF(), root)));
+    return hn::Or(low, hn::ShiftLeft<32>(bits));
+#endif
+}
+
+// One lane vector of keys: the contact state as the engine's scalar loop builds it, and the histories.
+template <LawKind K>
+HWY_INLINE void load_state(const Uni& u, const LaneRows& r, In& s, Hist& h, V& ri, V& rj) {
+    V xi, yi, zi, xj, yj, zj, vix, viy, viz, vjx, vjy, vjz, roll_i, roll_j, R, m, cut2, mref;
+    load_rows(r.si, xi, yi, zi, ri);
+    load_rows(r.sj, xj, yj, zj, rj);
+    const V3 dv = V3{xi, yi, zi} - V3{xj, yj, zj};
     const V dist2 = norm2(dv);
-    const VI hi6 = hn::ShiftLeft<2>(vi) + hn::ShiftLeft<1>(vi);
-    const VI hj6 = hn::ShiftLeft<2>(vj) + hn::ShiftLeft<1>(vj);
-    ri = hn::GatherIndex(d, p.hot + kHotRadius, hi6);
-    rj = hn::GatherIndex(d, p.hot + kHotRadius, hj6);
     const V rs = ri + rj;
-    dist = hn::Sqrt(dist2);
+    const V dist = hn::Sqrt(dist2);
     const V inv = set(1.0) / dist;
     s.n = inv * dv;
     s.ov = rs - dist;
     s.li = ri - set(0.5) * s.ov;
     s.lj = rj - set(0.5) * s.ov;
-    const V3 vi3 = gather3(p.vel, i3), vj3 = gather3(p.vel, j3);
-    s.wi = gather3(p.angvel, i3);
-    s.wj = gather3(p.angvel, j3);
-    const V3 ci = vi3 + cross(s.wi, hn::Neg(s.li) * s.n);
-    const V3 cj = vj3 + cross(s.wj, s.lj * s.n);
+    const double* const* si4 = r.si;
+    const double* ri4[kL];
+    const double* rj4[kL];
+    const double* ri8[kL];
+    const double* rj8[kL];
+    for (size_t l = 0; l < kL; ++l) {
+        ri4[l] = si4[l] + 4;
+        rj4[l] = r.sj[l] + 4;
+        ri8[l] = si4[l] + 8;
+        rj8[l] = r.sj[l] + 8;
+    }
+    load_rows(ri4, vix, viy, viz, s.iii);
+    load_rows(rj4, vjx, vjy, vjz, s.iij);
+    load_rows(ri8, s.wi.x, s.wi.y, s.wi.z, roll_i);
+    load_rows(rj8, s.wj.x, s.wj.y, s.wj.z, roll_j);
+    const V3 ci = V3{vix, viy, viz} + cross(s.wi, hn::Neg(s.li) * s.n);
+    const V3 cj = V3{vjx, vjy, vjz} + cross(s.wj, s.lj * s.n);
     s.rv = ci - cj;
-    const VI k4 = hn::ShiftLeft<2>(vk);
-    s.R = hn::GatherIndex(d, p.pc + kPcRadius, k4);
-    s.m = hn::GatherIndex(d, p.pc + kPcMass, k4);
-    s.iii = hn::GatherIndex(d, p.hot + kHotInvInertia, hi6);
-    s.iij = hn::GatherIndex(d, p.hot + kHotInvInertia, hj6);
-    if (u.roll != contact::RollingModel::None) {
-        const V a = hn::GatherIndex(d, p.hot + kHotRoll2, hi6), b = hn::GatherIndex(d, p.hot + kHotRoll2, hj6);
-        s.Ir = a * b / (a + b);
-    } else {
-        s.Ir = zero();
-    }
+    load_rows(r.pc, R, m, cut2, mref);
+    s.R = R;
+    s.m = m;
+    s.mref = mref;
+    s.Ir = u.roll != contact::RollingModel::None ? roll_i * roll_j / (roll_i + roll_j) : zero();
     s.Rm = set(0.5) * (ri + rj);
-    if constexpr (K == LawKind::Distance) s.mref = hn::GatherIndex(d, p.pc + kPcRefMass, k4);
-    else s.mref = zero();
     if constexpr (K == LawKind::Jkr) {
-        const VI k7 = hn::ShiftLeft<3>(vk) - vk;
-        const double* jb = reinterpret_cast<const double*>(p.jkr);
-        s.jc_radius = hn::GatherIndex(d, jb + 0, k7);
-        s.jc_overlap = hn::GatherIndex(d, jb + 1, k7);
-        s.jc_force = hn::GatherIndex(d, jb + 2, k7);
-        s.jc_dc = hn::GatherIndex(d, jb + 3, k7);
-        s.jc_break = hn::GatherIndex(d, jb + 4, k7);
-        s.jc_loop = hn::GatherIndex(d, jb + 5, k7);
-        s.jc_pulloff = hn::GatherIndex(d, jb + 6, k7);
+        const double* j3[kL];
+        for (size_t l = 0; l < kL; ++l) j3[l] = r.jk[l] + 3;
+        V dc2;
+        load_rows(r.jk, s.jc_radius, s.jc_overlap, s.jc_force, s.jc_dc);
+        load_rows(j3, dc2, s.jc_break, s.jc_loop, s.jc_pulloff);
     }
-    const HistSoA& hp = p.hist_prev;
-    h.tf = {hn::GatherIndex(d, hp.tx, vprev), hn::GatherIndex(d, hp.ty, vprev), hn::GatherIndex(d, hp.tz, vprev)};
-    // every field is carried (a field the law does not touch keeps its value, as in the scalar history)
-    h.rt = {hn::GatherIndex(d, hp.rx, vprev), hn::GatherIndex(d, hp.ry, vprev), hn::GatherIndex(d, hp.rz, vprev)};
-    h.flags = hn::GatherIndex(du, hp.flags, vprev);
-    h.root = hn::GatherIndex(d, hp.root, vprev);
+    // every history field is carried (a field the law does not touch keeps its value, as in the scalar history);
+    // h.flags holds the whole word (flags | root bits), h.root the root as a double (JKR)
+    const double* h4[kL];
+    for (size_t l = 0; l < kL; ++l) h4[l] = r.h[l] + 4;
+    V word, spare;
+    load_rows(r.h, h.tf.x, h.tf.y, h.tf.z, h.rt.x);
+    load_rows(h4, h.rt.y, h.rt.z, word, spare);
+    h.flags = hn::BitCast(DU(), word);
+    if constexpr (K == LawKind::Jkr) h.root = root_of(h.flags);
+    else h.root = zero();
+}
+
+// the history back in place; JKR: the word's root bits from h.root (the other laws leave them as read)
+template <LawKind K>
+HWY_INLINE void store_hist(const Hist& h, const LaneRows& r, size_t nv) {
+    double* h4[kL];
+    for (size_t l = 0; l < kL; ++l) h4[l] = r.h[l] + 4;
+    VU word = h.flags;
+    if constexpr (K == LawKind::Jkr) word = with_root(h.flags, h.root);
+    store_rows(h.tf.x, h.tf.y, h.tf.z, h.rt.x, r.h, nv);
+    store_rows(h.rt.y, h.rt.z, hn::BitCast(DD(), word), zero(), h4, nv);
 }
 
 // store nv lanes of v at p (all lanes when nv == lanes)
 HWY_INLINE void store_n(const V& v, double* p, size_t nv) {
     const DD d;
-    if (nv == hn::Lanes(d)) hn::StoreU(v, d, p);
+    if (nv == kL) hn::StoreU(v, d, p);
     else hn::BlendedStore(v, hn::FirstN(d, nv), d, p);
 }
 HWY_INLINE void store3(const V3& v, Vec3* p, size_t nv) {
     const DD d;
-    if (nv == hn::Lanes(d)) {
+    if (nv == kL) {
         hn::StoreInterleaved3(v.x, v.y, v.z, d, reinterpret_cast<double*>(p));
     } else {
-        HWY_ALIGN double b[3 * hn::MaxLanes(d)];
+        HWY_ALIGN double b[3 * kL];
         hn::StoreInterleaved3(v.x, v.y, v.z, d, b);
         std::memcpy(p, b, nv * sizeof(Vec3));
     }
@@ -855,56 +1012,39 @@ template <LawKind K, bool kEnergy>
 long law_pairs_kind(const LawUniform& lu, const PairPass& p, const uint64_t* keys, size_t n, int32_t slot0,
                     const BlockEnergy& e, double lim) {
     const DD d;
-    const DU du;
-    const DI di;
-    const size_t L = hn::Lanes(d);
     Uni u = make_uni(lu);
     u.want_energy = kEnergy;
     long bad = -1;
-    const HistSoA& hc = p.hist_cur;
-    for (size_t b = 0; b < n; b += L) {
-        const size_t nv = n - b < L ? n - b : L;
-        VU key;
-        if (nv == L) {
-            key = hn::LoadU(du, keys + b);
-        } else {
-            HWY_ALIGN uint64_t kb[hn::MaxLanes(du)];
-            for (size_t l = 0; l < L; ++l) kb[l] = keys[b + (l < nv ? l : 0)];
-            key = hn::Load(du, kb);
-        }
-        VI vk, vprev;
-        split_key(key, vk, vprev);
+    for (size_t b = 0; b < n; b += kL) {
+        const size_t nv = n - b < kL ? n - b : kL;
+        const int32_t s0 = slot0 + static_cast<int32_t>(b);
+        LaneRows r;
+        lane_rows(p, keys + b, nv, K == LawKind::Jkr, r);
         In s;
         Hist h;
-        V ri, rj, dist;
-        V3 dv;
-        gather_state<K>(p, u, vk, vprev, s, h, ri, rj, dist, dv);
+        V ri, rj;
+        load_state<K>(u, r, s, h, ri, rj);
         const Out o = law<K>(u, s, h);
         // overlap guard: cs.overlap > lim * std::min(hi.radius, hj.radius)
-        const M over = hn::And(s.ov > set(lim) * hn::IfThenElse(rj < ri, rj, ri), hn::FirstN(d, nv));
+        M over = s.ov > set(lim) * hn::IfThenElse(rj < ri, rj, ri);
+        if (nv != kL) over = hn::And(over, hn::FirstN(d, nv));
         if (HWY_UNLIKELY(!hn::AllFalse(d, over))) {
-            HWY_ALIGN int64_t kk[hn::MaxLanes(di)];
-            hn::Store(vk, di, kk);
-            HWY_ALIGN double om[hn::MaxLanes(d)];
+            HWY_ALIGN double om[kL];
             hn::Store(hn::IfThenElseZero(over, set(1.0)), d, om);
-            for (size_t l = 0; l < nv; ++l)
-                if (om[l] != 0.0 && (bad < 0 || kk[l] < bad)) bad = kk[l];
+            for (size_t l = 0; l < nv; ++l) {
+                const long k = static_cast<long>(keys[b + l]);
+                if (om[l] != 0.0 && (bad < 0 || k < bad)) bad = k;
+            }
         }
-        const size_t s0 = static_cast<size_t>(slot0) + b;
         store3(o.f, p.f + s0, nv);
         store3(o.ti, p.ti + s0, nv);
         store3(o.tj, p.tj + s0, nv);
-        store3(s.n, p.normal + s0, nv);
-        store_n(s.ov, p.overlap + s0, nv);
-        store_n(o.fn, p.fn + s0, nv);
-        store_n(h.tf.x, hc.tx + s0, nv);
-        store_n(h.tf.y, hc.ty + s0, nv);
-        store_n(h.tf.z, hc.tz + s0, nv);
-        store_n(h.rt.x, hc.rx + s0, nv);
-        store_n(h.rt.y, hc.ry + s0, nv);
-        store_n(h.rt.z, hc.rz + s0, nv);
-        store_n(hn::BitCast(d, h.flags), reinterpret_cast<double*>(hc.flags) + s0, nv);
-        store_n(h.root, hc.root + s0, nv);
+        if (kEnergy) {  // the export records (normal, overlap, normal force): energy passes only
+            store3(s.n, p.normal + s0, nv);
+            store_n(s.ov, p.overlap + s0, nv);
+            store_n(o.fn, p.fn + s0, nv);
+        }
+        store_hist<K>(h, r, nv);
         if (kEnergy) store_n(o.el, e.el + b, nv);
         store_n(o.dd, e.dd + b, nv);
         store_n(o.fd, e.fd + b, nv);
@@ -918,42 +1058,26 @@ long law_pairs_kind(const LawUniform& lu, const PairPass& p, const uint64_t* key
 template <bool kEnergy>
 void gap_pairs(const LawUniform& lu, const PairPass& p, const uint64_t* keys, size_t n, int32_t slot0,
                const BlockEnergy& e) {
-    const DD d;
-    const DU du;
-    const size_t L = hn::Lanes(d);
     const Uni u = make_uni(lu);
-    const HistSoA& hc = p.hist_cur;
-    for (size_t b = 0; b < n; b += L) {
-        const size_t nv = n - b < L ? n - b : L;
-        VU key;
-        if (nv == L) {
-            key = hn::LoadU(du, keys + b);
-        } else {
-            HWY_ALIGN uint64_t kb[hn::MaxLanes(du)];
-            for (size_t l = 0; l < L; ++l) kb[l] = keys[b + (l < nv ? l : 0)];
-            key = hn::Load(du, kb);
-        }
-        VI vk, vprev;
-        split_key(key, vk, vprev);
-        const VU ij = hn::GatherIndex(du, p.ij, vk);
-        VI vi, vj;
-        split_key(ij, vi, vj);
-        const V3 dv = gather3(p.pos, times3(vi)) - gather3(p.pos, times3(vj));
+    for (size_t b = 0; b < n; b += kL) {
+        const size_t nv = n - b < kL ? n - b : kL;
+        const int32_t s0 = slot0 + static_cast<int32_t>(b);
+        LaneRows r;
+        lane_rows(p, keys + b, nv, false, r);
+        V xi, yi, zi, ri, xj, yj, zj, rj, R, m, cut2, mref;
+        load_rows(r.si, xi, yi, zi, ri);
+        load_rows(r.sj, xj, yj, zj, rj);
+        load_rows(r.pc, R, m, cut2, mref);
+        const V3 dv = V3{xi, yi, zi} - V3{xj, yj, zj};
         const V dist = hn::Sqrt(norm2(dv));
-        const VI hi6 = hn::ShiftLeft<2>(vi) + hn::ShiftLeft<1>(vi);
-        const VI hj6 = hn::ShiftLeft<2>(vj) + hn::ShiftLeft<1>(vj);
-        const V rs = hn::GatherIndex(d, p.hot + kHotRadius, hi6) + hn::GatherIndex(d, p.hot + kHotRadius, hj6);
-        const V ov = rs - dist;
-        const VI k4 = hn::ShiftLeft<2>(vk);
+        const V ov = (ri + rj) - dist;
         // distance_gap_attraction(p.adhesion, E, pc.radius, rs - dist, pc.reference_mass, g, &ua)
         const M in_range = hn::Neg(ov) < u.da;
         V fa, ua;
         if (u.adh == contact::AdhesionModel::Constant) {
-            const V mref = hn::GatherIndex(d, p.pc + kPcRefMass, k4);
             fa = hn::IfThenElseZero(in_range, u.frac * mref * u.g);
             ua = hn::Neg(fa) * (u.da + ov);
         } else {
-            const V R = hn::GatherIndex(d, p.pc + kPcRadius, k4);
             const V kref = u.e43 * hn::Sqrt(R * u.da);
             const V kc = u.frac * kref;
             fa = hn::IfThenElseZero(in_range, hn::IfThenElse(ov >= zero(), kc * u.da, kc * (u.da + ov)));
@@ -963,21 +1087,19 @@ void gap_pairs(const LawUniform& lu, const PairPass& p, const uint64_t* keys, si
         }
         const V3 nrm = (set(1.0) / dist) * dv;
         const V fn = zero() - fa;
-        const size_t s0 = static_cast<size_t>(slot0) + b;
         store3(fn * nrm, p.f + s0, nv);
         store3(zero3(), p.ti + s0, nv);
         store3(zero3(), p.tj + s0, nv);
-        store3(nrm, p.normal + s0, nv);
-        store_n(ov, p.overlap + s0, nv);
-        store_n(fn, p.fn + s0, nv);
-        store_n(zero(), hc.tx + s0, nv);
-        store_n(zero(), hc.ty + s0, nv);
-        store_n(zero(), hc.tz + s0, nv);
-        store_n(zero(), hc.rx + s0, nv);
-        store_n(zero(), hc.ry + s0, nv);
-        store_n(zero(), hc.rz + s0, nv);
-        store_n(zero(), reinterpret_cast<double*>(hc.flags) + s0, nv);
-        store_n(zero(), hc.root + s0, nv);
+        if (kEnergy) {
+            store3(nrm, p.normal + s0, nv);
+            store_n(ov, p.overlap + s0, nv);
+            store_n(fn, p.fn + s0, nv);
+        }
+        Hist h;  // near_gap_pair: the history cleared (ContactHistory{})
+        h.tf = h.rt = zero3();
+        h.flags = hn::Zero(DU());
+        h.root = zero();
+        store_hist<LawKind::Jkr>(h, r, nv);
         if (kEnergy) store_n(ua, e.el + b, nv);
         store_n(zero(), e.dd + b, nv);
         store_n(zero(), e.fd + b, nv);

@@ -31,12 +31,16 @@ struct PairParams {
 
 enum HistoryFlags : unsigned { kSliding = 1u, kRollingAtLimit = 2u };  // kAdhesionAttached = 4u (adhesion.hpp)
 
-struct ContactHistory {
+// One cache line (64 bytes, aligned): the vectorised pass (engine/simd_contacts.hpp) reads and writes it as
+// two rows of four doubles, (tangential_force, rolling_torque.x) and (rolling_torque.y, .z, flags|jkr_root, spare).
+struct alignas(64) ContactHistory {
     Vec3 tangential_force{};  // elastic tangential force on i, N
     Vec3 rolling_torque{};    // model C spring torque on i, N m
     unsigned flags = 0;
     float jkr_root = 0.0f;    // JKR: v = sqrt(a/a_c) - 1 of the last step, the start of the next solve (0: none)
+    double spare_ = 0.0;      // padding to the cache line (always 0)
 };
+static_assert(sizeof(ContactHistory) == 64, "ContactHistory is one cache line");
 
 struct ContactState {
     Vec3 normal{};

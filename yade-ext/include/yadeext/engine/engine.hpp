@@ -16,6 +16,7 @@
 #include "../contact/contact_law.hpp"
 #include "../contact/pair_table.hpp"
 #include "../contact/vec3.hpp"
+#include "simd_contacts.hpp"
 
 namespace yadeext::engine {
 
@@ -91,6 +92,21 @@ struct EnergyTotals {
         return kinetic + potential + elastic + damping_dissipated + friction_dissipated + rolling_dissipated +
                adhesion_dissipated -
                (initial_total + wall_work + constraint_work);
+    }
+};
+
+// Energies booked by one force pass (per thread, then reduced): sphere-sphere pairs (and far pairs) and
+// sphere-wall contacts apart, as the pass has always summed them; the adhesion energy freed by broken JKR
+// necks in contact order (pairs of a sphere, then its walls) and the work of the walls on the spheres.
+struct EnergyTally {
+    double elastic = 0.0, damping = 0.0, friction = 0.0, rolling = 0.0;                     // pairs
+    double wall_elastic = 0.0, wall_damping = 0.0, wall_friction = 0.0, wall_rolling = 0.0;  // wall contacts
+    double adhesion = 0.0, wall_work = 0.0;
+    EnergyTally& operator+=(const EnergyTally& o) {
+        elastic += o.elastic; damping += o.damping; friction += o.friction; rolling += o.rolling;
+        wall_elastic += o.wall_elastic; wall_damping += o.wall_damping; wall_friction += o.wall_friction;
+        wall_rolling += o.wall_rolling; adhesion += o.adhesion; wall_work += o.wall_work;
+        return *this;
     }
 };
 
@@ -175,18 +191,50 @@ public:
     // (adhesive force only, no history); off: every pair takes the full contact path (for tests)
     void set_far_pair_list(bool on) { far_pair_list_ = on; mark_dirty(); }
     bool far_pair_list() const { return far_pair_list_; }
+    // sphere-sphere contacts on SIMD lanes (simd_contacts.hpp; the default) or through the scalar kernels one
+    // at a time (the reference): the same bits either way. Can be switched between steps.
+    bool vectorized = true;
+    // Optional wall-clock accounting of the force passes by stage (thread 0's view, seconds, summed over
+    // passes): neighbour rebuilds (with the per-entry constants), the sphere-sphere pass (packing, far pairs,
+    // narrow phase, law, energy bookkeeping), the wall contacts, the gather with kick/drift/diagnostics (with
+    // thread 0's wait at the barrier before it), and the serial end (wall resultants, energy books). The
+    // scalar pass evaluates walls sphere by sphere inside its pair loop: there `walls` stays 0 and `pairs`
+    // holds both. Off by default (a few clock reads per block when on).
+    struct StageTimes {
+        double rebuild = 0.0, pairs = 0.0, walls = 0.0, gather_integrate = 0.0, serial = 0.0, total = 0.0;
+        long passes = 0;
+    };
+    bool profile_stages = false;
+    StageTimes stage_times;
 
 private:
     void validate();
     void update_walls(double t);
     bool needs_rebuild() const;
     void rebuild();
+    // rebuild() in its parts: a checkpoint's build replayed; the cell grid; the near/far pair lists (with the
+    // histories carried over); the wall candidates and contact slots
+    struct CellGrid;
+    bool replay_checkpoint_build();
+    void build_cells(CellGrid& g) const;
+    void build_pair_lists(const CellGrid& g);
+    void build_wall_candidates(const CellGrid& g);
     void compute_forces(bool want_energy = true) { force_pass(false, 0.0, false, want_energy); }
     // forces at the current state; with integrate, fused with kick (h_kick) + drift + diagnostics per sphere.
     // The stored elastic energy (energy.elastic) is only evaluated with want_energy.
     void force_pass(bool integrate, double h_kick, bool diag, bool want_energy);
     template <bool kAdh, bool kDist>
     void force_pass_impl(bool integrate, double h_kick, bool diag, bool want_energy);
+    // the vectorised pass (same results as force_pass_impl)
+    struct VecScratch;
+    void force_pass_vec(bool integrate, double h_kick, bool diag, bool want_energy);
+    long vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool with_attached, EnergyTally& t,
+                   std::string& wall_error, double* wall_time);
+    void vec_scalar_group(VecScratch& sc, const uint64_t* keys, size_t n, int32_t slot0, int32_t first_slot,
+                          bool want_energy, bool distance_fast, long& bad);
+    void finish_pass(const EnergyTally& et, long far_touch, bool want_energy, bool integrate, bool diag, double cw,
+                     double max_d2, double ke, double pe, int bad);
+    void materialize_outputs();
     void refresh_hot();
     long far_phase(bool want_energy, double& el);
     double near_gap_pair(const contact::PairParams& pg, int k, const Vec3& d, double dist, double rs, bool want_energy);
@@ -194,8 +242,7 @@ private:
     // their potential (entries j > i) into el and the export records; max_overlap: largest overlap seen
     void far_block(int i0, int i1, bool want_energy, double& el, double& max_overlap);
     void refresh_pair_const();
-    void sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ad,
-                              double& ww);
+    void sphere_wall_contacts(int i, bool want_energy, EnergyTally& t);
     void kick_drift(double h_kick, bool drift, bool diagnostics);
     void drift_and_diagnose(int i, bool drift, bool diag, bool have_build, double& max_d2, double& ke, double& pe,
                             int& bad);
@@ -222,6 +269,34 @@ private:
     // per neighbour-list entry constants: effective radius and mass (refreshed after rebuilds and hot_ refreshes)
     struct PairConst { double radius, mass, cut2, reference_mass; };
     std::vector<PairConst> pair_const_;
+    // the vectorised pass: per entry i | j << 32, the squared cut-off, the material-pair type; per type its
+    // material pair (a * n + b) and how its law runs on the lanes
+    std::vector<uint64_t> nl_ij_;
+    std::vector<double> nl_cut2_;
+    std::vector<uint16_t> nl_type_;
+    std::vector<int> type_pair_;
+    std::vector<simd::LawKind> type_kind_;
+    bool any_jkr_type_ = false;
+    bool any_adhesive_type_ = false;  // some listed pair has an adhesion model (cut-offs beyond r_i + r_j)
+    // outputs of the vectorised pass by slot (the evaluated entries of a block, compacted; slot 0 is all-zero);
+    // slot_cur_[k]: the slot of entry k in the last pass, slot_prev_ the pass before (its "live" flag)
+    std::vector<double> sph_;  // packed sphere rows of the vectorised pass (simd::kSphStride per sphere)
+    // per sphere: the slots of its row's evaluated entries, when contiguous (row_count_ < 0: look them up)
+    std::vector<int32_t> row_first_, row_count_;
+    // per-thread scratch of the vectorised pass (grows, never shrinks)
+    struct VecScratch {  // (declared above)
+        std::vector<uint64_t> keys, touch, gap, grouped;
+        std::vector<double> el, dd, fd, rd, ad;
+        std::vector<int> group_of, count, fill;
+        void reserve(size_t n);
+    };
+    std::vector<VecScratch> scratch_;
+    std::vector<int32_t> slot_prev_, slot_cur_;
+    std::vector<Vec3> slot_f_, slot_ti_, slot_tj_, slot_normal_;
+    std::vector<double> slot_overlap_, slot_fn_;
+    simd::PairPass pass_{};       // the engine's arrays as the vectorised pass reads them (set per pass)
+    bool slot_state_ = false;      // the last pass was vectorised: its outputs are in the slot arrays
+    bool attached_in_list_ = false;  // some entry of nl_hist_ carries the JKR attached flag
     std::vector<contact::JkrConstants> jkr_const_;  // per entry, when any pair is JKR (else empty)
     // per sphere and wall material (adhesive sphere-wall pairs only): interaction gap and JKR constants
     // for R* = r * wall_radius_factor (refreshed with the sphere constants or when the factor changes)

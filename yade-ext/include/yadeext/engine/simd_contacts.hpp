@@ -75,42 +75,40 @@ void evaluate_soa(const LawUniform& u, size_t n, const StateSoA& s, const HistSo
 // ------------------------------------------------------------------------------------------------------
 // The engine's sphere-sphere pass.
 
-// Per-sphere constants (the engine's SphereHot, read as doubles: radius, mass, inv_mass, inv_inertia, roll2).
-constexpr int kHotStride = 6;  // sizeof(SphereHot) / sizeof(double)
-constexpr int kHotRadius = 0, kHotInvInertia = 3, kHotRoll2 = 4;
-// Per-entry constants (the engine's PairConst: radius, mass, cut2, reference_mass).
+// The pass reads the spheres from a packed copy the engine refreshes each pass, three rows of four doubles
+// per sphere (row loads and in-register transposes: no hardware gathers, which are slow on many CPUs),
+//   x y z r | vx vy vz inv_inertia | wx wy wz roll2     (inv_inertia 0 when rotation is blocked; roll2 = 1.4 m r^2)
+constexpr int kSphStride = 12;
+// Per-entry constants (the engine's PairConst: radius, mass, cut2, reference_mass), a row of four doubles.
 constexpr int kPcStride = 4;
-constexpr int kPcRadius = 0, kPcMass = 1, kPcRefMass = 3;
 
 struct PairPass {
-    // spheres
-    const Vec3 *pos, *vel, *angvel;
-    const double* hot;  // SphereHot array as doubles (kHotStride per sphere)
-    // neighbour-list entries
+    const double* sph;      // packed sphere rows (kSphStride doubles per sphere)
     const uint64_t* ij;     // per entry: i | (uint64_t)j << 32
-    const double* cut2;     // per entry: squared interaction cut-off
-    const double* pc;       // PairConst array as doubles (kPcStride per entry)
+    const double* cut2;     // per entry: squared interaction cut-off; null: (r_i + r_j)^2 (no adhesive pair)
+    const double* pc;       // PairConst rows (kPcStride doubles per entry)
     const contact::JkrConstants* jkr;  // per entry (JKR scenes), else null
-    // histories by slot: last pass (read) and this pass (written); slot 0 is all-zero and never written
-    const int32_t* slot_prev;  // per entry: its slot in the last pass (0: not evaluated)
-    HistSoA hist_prev, hist_cur;
-    int32_t* slot_cur;         // per entry: its slot in this pass (written by the engine from the lists)
-    // outputs by slot (read by the gather through slot_cur)
+    contact::ContactHistory* hist;     // per entry, read and updated in place
+    const int32_t* slot_prev;  // per entry: its slot in the last pass (0: not evaluated, so its history is zero)
+    // outputs by slot (the evaluated entries of a block, compacted; slot 0 is all-zero and never written),
+    // read by the gather through the engine's slot of each entry; normal, overlap, fn (export records) are
+    // written on energy passes only (want_energy)
     Vec3 *f, *ti, *tj;
     Vec3* normal;
     double *overlap, *fn;
 };
 
 // Narrow phase of entries [k0, k1): the entries to evaluate (the scalar loop's test: !(dist2 >= cut2), or a
-// JKR neck still attached) as keys k | (uint64_t)slot_prev[k] << 32, in k order, into eval; returns their
-// count. with_attached: also test the attached flag (JKR). split_gap (adhesive-distance scenes with one
-// material pair): the evaluated entries are also split by !(overlap > 0) into gap and touch (both k order),
-// *n_gap receives the gap count (the touch count is the rest). The output arrays need k1 - k0 + lanes().
+// JKR neck still attached) as keys k, in k order, into eval; returns their count. An entry evaluated in the
+// last pass and not now gets its history cleared (the scalar loop's "left contact"). with_attached: also
+// test the attached flag (JKR). split_gap (adhesive-distance scenes with one material pair): the evaluated
+// entries are also split by !(overlap > 0) into gap and touch (both k order), *n_gap receives the gap count
+// (the touch count is the rest). The output arrays need k1 - k0 + lanes().
 size_t narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint64_t* eval, bool split_gap,
               uint64_t* touch, uint64_t* gap, size_t* n_gap);
 
-// The law for n evaluated keys (one material pair), slots slot0 .. slot0 + n - 1 in key order: outputs and
-// histories written by slot, energies into e_*[b] (b = 0 .. n-1; el only with want_energy, ad only for JKR).
+// The law for n evaluated keys (one material pair), slots slot0 .. slot0 + n - 1 in key order: outputs
+// written by slot, histories in place, energies into e_*[b] (b = 0 .. n-1; el only with want_energy, ad only for JKR).
 // kind Distance with gap = true: the attraction across the gap only (the engine's near_gap_pair).
 // Returns the lowest entry k whose overlap exceeds overlap_limit x the smaller radius, or -1.
 struct BlockEnergy { double *el, *dd, *fd, *rd, *ad; };
