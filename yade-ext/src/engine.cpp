@@ -802,6 +802,39 @@ static inline void rotate_quaternion(std::array<double, 4>& q, const Vec3& w, do
             else set_comp(angvel[i], k, comp(angvel[i], k) + comp(alpha, k) * (h));            \
         }                                                                                      \
     } while (0)
+// kick_one for the vectorised sweep: the same operations; the constraint work's terms recorded per sphere
+// (subtracted later in sphere order, as kick_one subtracts them).
+inline void Engine::kick_terms(int i, const Vec3& F, const Vec3& T, double h, std::vector<std::pair<int, double>>& cw_terms) {
+    const unsigned bm = blocked[i];
+    const Vec3 acc = inv_mass[i] * F + gravity;
+    const Vec3 alpha = inv_inertia[i] * T;
+    if (bm == 0u) {
+        vel[i] += h * acc;
+        angvel[i] += h * alpha;
+        return;
+    }
+    for (int k = 0; k < 3; ++k) {
+        if (bm & (1u << k)) cw_terms.emplace_back(i, mass[i] * comp(acc, k) * comp(vel[i], k) * h);
+        else set_comp(vel[i], k, comp(vel[i], k) + comp(acc, k) * h);
+        if (bm & (8u << k)) cw_terms.emplace_back(i, comp(T, k) * comp(angvel[i], k) * h);
+        else set_comp(angvel[i], k, comp(angvel[i], k) + comp(alpha, k) * h);
+    }
+}
+
+// drift_and_diagnose for the vectorised sweep: the kinetic and potential energy terms kept per sphere (summed
+// later in sphere order); the displacement maximum and the non-finite check do not depend on the order.
+inline void Engine::drift_terms(int i, bool diag, bool have_build, double& max_d2, int& bad) {
+    pos[i] += dt * vel[i];
+    rotate_quaternion(orientation[i], angvel[i], dt);
+    if (have_build) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
+    if (diag) {
+        ke_term_[i] = 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
+        pe_term_[i] = mass[i] * dot(gravity, pos[i]);
+        const double sum = pos[i].x + pos[i].y + pos[i].z + vel[i].x + vel[i].y + vel[i].z + angvel[i].x + angvel[i].y + angvel[i].z;
+        if (!std::isfinite(sum)) bad = std::max(bad, i);
+    }
+}
+
 void Engine::refresh_hot() {
     const size_t n = pos.size();
     hot_.resize(n);
@@ -914,6 +947,9 @@ void Engine::refresh_pair_const() {
             }
             nl_type_[k] = static_cast<uint16_t>(t);
         }
+    first_rev_owner_.assign(n, n);
+    for (int j = 0; j < n; ++j)
+        if (rev_offset_[j] < rev_offset_[j + 1]) first_rev_owner_[j] = static_cast<int>(nl_ij_[rev_pair_[rev_offset_[j]]] & 0xffffffffu);
     any_jkr_type_ = any_adhesive_type_ = false;
     for (int tp : type_pair_) {
         const contact::AdhesionModel am = pairs.get(tp / nm, tp % nm).adhesion.model;
@@ -1723,6 +1759,10 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
     pass_.cut2 = any_adhesive_type_ ? nl_cut2_.data() : nullptr;
     row_first_.resize(n);
     row_count_.resize(n);
+    if (diag) {
+        ke_term_.resize(n);
+        pe_term_.resize(n);
+    }
     scratch_.resize(static_cast<size_t>(std::max(threads, 1)));
     pass_.pc = reinterpret_cast<const double*>(pair_const_.data());
     pass_.jkr = jkr_const_.empty() ? nullptr : jkr_const_.data();
@@ -1776,7 +1816,11 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
             r[8] = angvel[i].x; r[9] = angvel[i].y; r[10] = angvel[i].z; r[11] = H[i].roll2;
         }
         long my_far_touch = 0;
-        if (has_far) my_far_touch = far_phase(want_energy, et.elastic);  // (orphaned worksharing loops, out of line)
+        if (has_far) {
+            my_far_touch = far_phase(want_energy, et.elastic);  // (orphaned worksharing loops, out of line)
+#pragma omp barrier
+            // (every row's far forces are in before any sphere is gathered in the sweep below)
+        }
         // this thread's spheres: those of the scalar loop's static schedule
         int lo = n, hi = 0;
 #pragma omp for schedule(static) nowait
@@ -1791,11 +1835,67 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
 #else
         VecScratch& sc = scratch_[0];
 #endif
+        // The sweep: block by block, the pairs and walls, then every sphere of the block whose contacts are now
+        // all evaluated is gathered and advanced at once (its reverse pairs come from rows i < it: done, on this
+        // thread, unless a row of an earlier thread's spheres refers to it; those wait for the barrier). The
+        // lanes read the packed rows (a snapshot), so advancing a sphere early changes no later pair.
+        std::vector<int>& deferred = sc.deferred;
+        deferred.clear();
+        sc.cw_terms.clear();
+        const WallContactSlot* const slots = ws_.data();
+        const int* const fro = first_rev_owner_.data();
+        auto gather_one = [&](int i) {
+            Vec3 f{}, t{};
+            // the row's pairs in entry order; entries not evaluated hold zero, and adding +0 to a sum that
+            // started at +0 changes no bit (such a sum is never -0), so only the evaluated ones are read
+            const int32_t rc = row_count_[i];
+            if (rc >= 0) {
+                const int32_t r0 = row_first_[i], r1 = r0 + rc;
+                for (int32_t s = r0; s < r1; ++s) {
+                    f += SF[s];
+                    t += STI[s];
+                }
+            } else {
+                const int k1 = off[i + 1];
+                for (int k = off[i]; k < k1; ++k) {
+                    const int32_t s = sl[k];
+                    f += SF[s];
+                    t += STI[s];
+                }
+            }
+            const int q1 = roff[i + 1];
+            for (int q = roff[i]; q < q1; ++q) {
+                const int32_t s = sl[rpair[q]];
+                f -= SF[s];
+                t += STJ[s];
+            }
+            if (has_far) {  // far pairs: the row's sum (forces on i), then those where i is j
+                f += ffar[i];
+                const int r1 = froff[i + 1];
+                for (int q = froff[i]; q < r1; ++q) f -= pf[q];  // in i order (the reverse list's)
+            }
+            const int s1 = wsoff[i + 1];
+            for (int s = wsoff[i]; s < s1 && slots[s].active; ++s) {  // active slots come first, in contact order
+                f += slots[s].force_on_sphere;
+                t += slots[s].torque_on_sphere;
+            }
+            force[i] = f;
+            torque[i] = t;
+            if (!integrate) return;
+            kick_terms(i, f, t, h_kick, sc.cw_terms);
+            drift_terms(i, diag, have_build, max_d2, bad);
+        };
         for (int i0 = lo; i0 < hi;) {
             int i1 = i0 + 1;
             while (i1 < hi && i1 - i0 < kBlockSpheres && off[i1 + 1] - off[i0] <= kBlockEntries) ++i1;
             const long b = vec_block(sc, i0, i1, want_energy, with_attached, et, my_wall_error, prof ? &t_walls : nullptr);
             if (b >= 0 && my_bad < 0) my_bad = b;
+            if (my_bad < 0 && my_wall_error.empty()) {
+                for (int i = i0; i < i1; ++i) {
+                    if (fro[i] >= lo) gather_one(i);
+                    else deferred.push_back(i);
+                }
+            }
             i0 = i1;
         }
         far_touch += my_far_touch;
@@ -1810,48 +1910,20 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
         const double t1 = prof ? now_s() : 0.0;
 #pragma omp barrier
         if (bad_pair < 0 && wall_error.empty()) {
-            const WallContactSlot* const slots = ws_.data();
-#pragma omp for schedule(static) nowait
-            for (int i = 0; i < n; ++i) {
-                Vec3 f{}, t{};
-                // the row's pairs in entry order; entries not evaluated hold zero, and adding +0 to a sum that
-                // started at +0 changes no bit (such a sum is never -0), so only the evaluated ones are read
-                const int32_t rc = row_count_[i];
-                if (rc >= 0) {
-                    const int32_t r0 = row_first_[i], r1 = r0 + rc;
-                    for (int32_t s = r0; s < r1; ++s) {
-                        f += SF[s];
-                        t += STI[s];
+            for (int i : deferred) gather_one(i);
+            if (integrate) {
+                // the sums of the scalar loop, in its order (its spheres in index order): the constraint work of
+                // the blocked spheres, then (diagnostic steps) kinetic and potential energy
+                if (!sc.cw_terms.empty()) {
+                    std::stable_sort(sc.cw_terms.begin(), sc.cw_terms.end(),
+                                     [](const std::pair<int, double>& x, const std::pair<int, double>& y) { return x.first < y.first; });
+                    for (const std::pair<int, double>& ct : sc.cw_terms) cw -= ct.second;
+                }
+                if (diag)
+                    for (int i = lo; i < hi; ++i) {
+                        ke += ke_term_[i];
+                        pe -= pe_term_[i];
                     }
-                } else {
-                    const int k1 = off[i + 1];
-                    for (int k = off[i]; k < k1; ++k) {
-                        const int32_t s = sl[k];
-                        f += SF[s];
-                        t += STI[s];
-                    }
-                }
-                const int q1 = roff[i + 1];
-                for (int q = roff[i]; q < q1; ++q) {
-                    const int32_t s = sl[rpair[q]];
-                    f -= SF[s];
-                    t += STJ[s];
-                }
-                if (has_far) {  // far pairs: the row's sum (forces on i), then those where i is j
-                    f += ffar[i];
-                    const int r1 = froff[i + 1];
-                    for (int q = froff[i]; q < r1; ++q) f -= pf[q];  // in i order (the reverse list's)
-                }
-                const int s1 = wsoff[i + 1];
-                for (int s = wsoff[i]; s < s1 && slots[s].active; ++s) {  // active slots come first, in contact order
-                    f += slots[s].force_on_sphere;
-                    t += slots[s].torque_on_sphere;
-                }
-                force[i] = f;
-                torque[i] = t;
-                if (!integrate) continue;
-                kick_one(i, f, t, h_kick, cw);
-                drift_and_diagnose(i, true, diag, have_build, max_d2, ke, pe, bad);
             }
         }
         if (prof) {

@@ -36,13 +36,77 @@ namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
 using DD = hn::ScalableTag<double>;
-using V = hn::Vec<DD>;
-using M = hn::Mask<DD>;
 using DU = hn::RebindToUnsigned<DD>;
-using VU = hn::Vec<DU>;
 using DI = hn::RebindToSigned<DD>;
 using VI = hn::Vec<DI>;
 using DF = hn::Rebind<float, DD>;
+using VR = hn::Vec<DD>;   // one hardware vector of doubles
+using MR = hn::Mask<DD>;
+using VUR = hn::Vec<DU>;
+using MUR = hn::Mask<DU>;
+
+// ---------------------------------------------------------------------------------------------- bundles
+// The law runs on bundles of kN independent hardware vectors: every operation is issued for each of them in
+// turn, so the law's long dependency chain (sqrt -> div -> sqrt ..., ~300 cycles a contact) of one vector
+// overlaps with the others' in the CPU's reorder window (one vector's law alone, ~450 instructions, fills it
+// and stalls). The bundle is lane-wise exactly the hardware vector: the same operations per lane.
+#if HWY_TARGET == HWY_SCALAR
+constexpr int kN = 4;
+#else
+constexpr int kN = 2;
+#endif
+struct V { VR p[kN]; };
+struct M { MR p[kN]; };
+struct VU { VUR p[kN]; };
+struct MU { MUR p[kN]; };
+#define YE_EACH(stmt) for (int q = 0; q < kN; ++q) { stmt; }
+HWY_INLINE V operator+(const V& a, const V& b) { V r; YE_EACH(r.p[q] = a.p[q] + b.p[q]) return r; }
+HWY_INLINE V operator-(const V& a, const V& b) { V r; YE_EACH(r.p[q] = a.p[q] - b.p[q]) return r; }
+HWY_INLINE V operator*(const V& a, const V& b) { V r; YE_EACH(r.p[q] = a.p[q] * b.p[q]) return r; }
+HWY_INLINE V operator/(const V& a, const V& b) { V r; YE_EACH(r.p[q] = a.p[q] / b.p[q]) return r; }
+HWY_INLINE M operator<(const V& a, const V& b) { M r; YE_EACH(r.p[q] = a.p[q] < b.p[q]) return r; }
+HWY_INLINE M operator<=(const V& a, const V& b) { M r; YE_EACH(r.p[q] = a.p[q] <= b.p[q]) return r; }
+HWY_INLINE M operator>(const V& a, const V& b) { M r; YE_EACH(r.p[q] = a.p[q] > b.p[q]) return r; }
+HWY_INLINE M operator>=(const V& a, const V& b) { M r; YE_EACH(r.p[q] = a.p[q] >= b.p[q]) return r; }
+HWY_INLINE M operator==(const V& a, const V& b) { M r; YE_EACH(r.p[q] = a.p[q] == b.p[q]) return r; }
+namespace lw {  // the hn:: operations the law uses, on bundles
+HWY_INLINE V Sqrt(const V& a) { V r; YE_EACH(r.p[q] = hn::Sqrt(a.p[q])) return r; }
+HWY_INLINE V Neg(const V& a) { V r; YE_EACH(r.p[q] = hn::Neg(a.p[q])) return r; }
+HWY_INLINE V Abs(const V& a) { V r; YE_EACH(r.p[q] = hn::Abs(a.p[q])) return r; }
+HWY_INLINE V IfThenElse(const M& m, const V& a, const V& b) { V r; YE_EACH(r.p[q] = hn::IfThenElse(m.p[q], a.p[q], b.p[q])) return r; }
+HWY_INLINE V IfThenElseZero(const M& m, const V& a) { V r; YE_EACH(r.p[q] = hn::IfThenElseZero(m.p[q], a.p[q])) return r; }
+HWY_INLINE V IfThenZeroElse(const M& m, const V& a) { V r; YE_EACH(r.p[q] = hn::IfThenZeroElse(m.p[q], a.p[q])) return r; }
+HWY_INLINE VU IfThenElse(const MU& m, const VU& a, const VU& b) { VU r; YE_EACH(r.p[q] = hn::IfThenElse(m.p[q], a.p[q], b.p[q])) return r; }
+HWY_INLINE VU IfThenElseZero(const MU& m, const VU& a) { VU r; YE_EACH(r.p[q] = hn::IfThenElseZero(m.p[q], a.p[q])) return r; }
+HWY_INLINE M And(const M& a, const M& b) { M r; YE_EACH(r.p[q] = hn::And(a.p[q], b.p[q])) return r; }
+HWY_INLINE M Or(const M& a, const M& b) { M r; YE_EACH(r.p[q] = hn::Or(a.p[q], b.p[q])) return r; }
+HWY_INLINE M AndNot(const M& a, const M& b) { M r; YE_EACH(r.p[q] = hn::AndNot(a.p[q], b.p[q])) return r; }
+HWY_INLINE M Not(const M& a) { M r; YE_EACH(r.p[q] = hn::Not(a.p[q])) return r; }
+HWY_INLINE VU And(const VU& a, const VU& b) { VU r; YE_EACH(r.p[q] = hn::And(a.p[q], b.p[q])) return r; }
+HWY_INLINE VU Or(const VU& a, const VU& b) { VU r; YE_EACH(r.p[q] = hn::Or(a.p[q], b.p[q])) return r; }
+HWY_INLINE VU AndNot(const VU& a, const VU& b) { VU r; YE_EACH(r.p[q] = hn::AndNot(a.p[q], b.p[q])) return r; }
+HWY_INLINE MU TestBit(const VU& a, const VU& b) { MU r; YE_EACH(r.p[q] = hn::TestBit(a.p[q], b.p[q])) return r; }
+HWY_INLINE M RebindMask(DD, const MU& m) { M r; YE_EACH(r.p[q] = hn::RebindMask(DD(), m.p[q])) return r; }
+HWY_INLINE MU RebindMask(DU, const M& m) { MU r; YE_EACH(r.p[q] = hn::RebindMask(DU(), m.p[q])) return r; }
+HWY_INLINE bool AllFalse(DD, const M& m) {
+    bool all = true;
+    YE_EACH(all = all && hn::AllFalse(DD(), m.p[q]))
+    return all;
+}
+HWY_INLINE bool AllTrue(DD, const M& m) {
+    bool all = true;
+    YE_EACH(all = all && hn::AllTrue(DD(), m.p[q]))
+    return all;
+}
+HWY_INLINE V Set(DD, double x) { V r; YE_EACH(r.p[q] = hn::Set(DD(), x)) return r; }
+HWY_INLINE VU Set(DU, uint64_t x) { VU r; YE_EACH(r.p[q] = hn::Set(DU(), x)) return r; }
+HWY_INLINE V Zero(DD) { V r; YE_EACH(r.p[q] = hn::Zero(DD())) return r; }
+HWY_INLINE VU Zero(DU) { VU r; YE_EACH(r.p[q] = hn::Zero(DU())) return r; }
+HWY_INLINE V BitCast(DD, const VU& a) { V r; YE_EACH(r.p[q] = hn::BitCast(DD(), a.p[q])) return r; }
+HWY_INLINE VU BitCast(DU, const V& a) { VU r; YE_EACH(r.p[q] = hn::BitCast(DU(), a.p[q])) return r; }
+}  // namespace lw
+constexpr size_t kL = hn::MaxLanes(DD());  // lanes of one hardware vector
+constexpr size_t kB = kL * kN;             // contacts of one bundle
 
 constexpr unsigned kSliding = contact::kSliding, kRolling = contact::kRollingAtLimit,
                    kAttached = contact::kAdhesionAttached;
@@ -54,7 +118,7 @@ struct V3 {
 };
 HWY_INLINE V3 operator+(const V3& a, const V3& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 HWY_INLINE V3 operator-(const V3& a, const V3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-HWY_INLINE V3 neg(const V3& a) { return {hn::Neg(a.x), hn::Neg(a.y), hn::Neg(a.z)}; }
+HWY_INLINE V3 neg(const V3& a) { return {lw::Neg(a.x), lw::Neg(a.y), lw::Neg(a.z)}; }
 HWY_INLINE V3 operator*(const V& s, const V3& a) { return {s * a.x, s * a.y, s * a.z}; }
 HWY_INLINE V dot(const V3& a, const V3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 HWY_INLINE V3 cross(const V3& a, const V3& b) {
@@ -62,21 +126,21 @@ HWY_INLINE V3 cross(const V3& a, const V3& b) {
 }
 HWY_INLINE V norm2(const V3& a) { return dot(a, a); }
 HWY_INLINE V3 sel(const M& m, const V3& a, const V3& b) {
-    return {hn::IfThenElse(m, a.x, b.x), hn::IfThenElse(m, a.y, b.y), hn::IfThenElse(m, a.z, b.z)};
+    return {lw::IfThenElse(m, a.x, b.x), lw::IfThenElse(m, a.y, b.y), lw::IfThenElse(m, a.z, b.z)};
 }
 HWY_INLINE V3 zero3() {
     const DD d;
-    return {hn::Zero(d), hn::Zero(d), hn::Zero(d)};
+    return {lw::Zero(d), lw::Zero(d), lw::Zero(d)};
 }
-HWY_INLINE V set(double x) { return hn::Set(DD(), x); }
-HWY_INLINE V zero() { return hn::Zero(DD()); }
+HWY_INLINE V set(double x) { return lw::Set(DD(), x); }
+HWY_INLINE V zero() { return lw::Zero(DD()); }
 HWY_INLINE M flag(const VU& flags, unsigned bit) {
-    return hn::RebindMask(DD(), hn::TestBit(flags, hn::Set(DU(), uint64_t{bit})));
+    return lw::RebindMask(DD(), lw::TestBit(flags, lw::Set(DU(), uint64_t{bit})));
 }
 HWY_INLINE VU set_flag(const M& m, const VU& flags, unsigned bit) {
     const DU du;
-    const VU b = hn::Set(du, uint64_t{bit});
-    return hn::IfThenElse(hn::RebindMask(du, m), hn::Or(flags, b), hn::AndNot(b, flags));
+    const VU b = lw::Set(du, uint64_t{bit});
+    return lw::IfThenElse(lw::RebindMask(du, m), lw::Or(flags, b), lw::AndNot(b, flags));
 }
 
 // ---------------------------------------------------------------------------------------------- lane state
@@ -151,26 +215,26 @@ struct HertzV {
 };
 // hertz.hpp hertz_normal
 HWY_INLINE HertzV hertz(const Uni& u, const V& R, const V& ov) {
-    const M pos = hn::Not(ov <= zero());  // scalar: if (overlap <= 0.0) return r;
-    const V root = hn::Sqrt(R * ov);
+    const M pos = lw::Not(ov <= zero());  // scalar: if (overlap <= 0.0) return r;
+    const V root = lw::Sqrt(R * ov);
     const V stiff = u.twoE * root;
     const V force = set(2.0 / 3.0) * stiff * ov;
     HertzV r;
-    r.stiffness = hn::IfThenElseZero(pos, stiff);
-    r.force = hn::IfThenElseZero(pos, force);
-    r.energy = hn::IfThenElseZero(pos, set(0.4) * force * ov);
+    r.stiffness = lw::IfThenElseZero(pos, stiff);
+    r.force = lw::IfThenElseZero(pos, force);
+    r.energy = lw::IfThenElseZero(pos, set(0.4) * force * ov);
     return r;
 }
 
 // damping.hpp damping_coefficient
-HWY_INLINE V damping_coefficient(const Uni& u, const V& stiffness, const V& m) { return u.dfac * hn::Sqrt(stiffness * m); }
+HWY_INLINE V damping_coefficient(const Uni& u, const V& stiffness, const V& m) { return u.dfac * lw::Sqrt(stiffness * m); }
 
 // tangential.hpp rotate_into_tangent_plane
 HWY_INLINE V3 rotate_into_tangent_plane(const V3& h, const V3& n) {
     const V len2 = norm2(h);
     const V3 t = h - dot(h, n) * n;
     const V t2 = norm2(t);
-    const V3 r = hn::Sqrt(len2 / t2) * t;
+    const V3 r = lw::Sqrt(len2 / t2) * t;
     return sel(len2 == zero(), h, sel(t2 == zero(), zero3(), r));
 }
 
@@ -183,20 +247,20 @@ HWY_INLINE void tangential_and_rolling(const Uni& u, const In& s, Hist& h, const
     const V3 old = rotate_into_tangent_plane(h.tf, n);
     const V3 trial = old - (kt * u.dt) * vt;
     // coulomb_limit
-    const V fnl = hn::IfThenElseZero(load > zero(), load);
+    const V fnl = lw::IfThenElseZero(load > zero(), load);
     const M was = flag(h.flags, kSliding);
-    const V limit = hn::IfThenElse(was, u.mud, u.mus) * fnl;
+    const V limit = lw::IfThenElse(was, u.mud, u.mus) * fnl;
     const V t2 = norm2(trial);
     const M stick = t2 <= limit * limit;
-    const V t = hn::Sqrt(t2);
+    const V t = lw::Sqrt(t2);
     const V slide = u.mud * fnl;
     const V3 el_slide = (slide / t) * trial;
     const V3 mid = set(0.5) * (old + el_slide);
     const V dis = (dot(mid, trial - old) - set(0.5) * (slide * slide - norm2(old))) / kt;
     const V3 elastic = sel(stick, trial, el_slide);
-    const V fr_dis = hn::IfThenElseZero(hn::AndNot(stick, kt > zero()), dis);
+    const V fr_dis = lw::IfThenElseZero(lw::AndNot(stick, kt > zero()), dis);
     h.tf = elastic;
-    h.flags = set_flag(hn::Not(stick), h.flags, kSliding);
+    h.flags = set_flag(lw::Not(stick), h.flags, kSliding);
     V3 ft = elastic;
     if (u.tdamp) {
         const V ct = cn * u.tdratio;
@@ -204,23 +268,23 @@ HWY_INLINE void tangential_and_rolling(const Uni& u, const In& s, Hist& h, const
         if (!u.yade_style) {
             const V cap = u.mus * fnl;  // scalar: static_coefficient * (coulomb_load > 0.0 ? coulomb_load : 0.0)
             const V f2 = norm2(ftd);
-            ftd = sel(f2 > cap * cap, (cap / hn::Sqrt(f2)) * ftd, ftd);
+            ftd = sel(f2 > cap * cap, (cap / lw::Sqrt(f2)) * ftd, ftd);
         }
         const V dd2 = o.dd - dot(ftd - elastic, vt) * u.dt;
         ft = sel(stick, ftd, ft);
-        o.dd = hn::IfThenElse(stick, dd2, o.dd);
+        o.dd = lw::IfThenElse(stick, dd2, o.dd);
     }
     o.fd = fr_dis;
     o.f = fn * n + ft;
     const V3 nxft = cross(n, ft);
-    o.ti = hn::Neg(s.li) * nxft;
-    o.tj = hn::Neg(s.lj) * nxft;
+    o.ti = lw::Neg(s.li) * nxft;
+    o.tj = lw::Neg(s.lj) * nxft;
     if (u.roll != contact::RollingModel::None) {
         // rolling_resistance; r = {} unless a branch below sets it
         V3 rti = zero3(), rtj = zero3();
         V rdis = zero(), rst = zero();
         if (u.roll_on) {
-            const V nf = u.roll == contact::RollingModel::Yade ? hn::Abs(fn) : fnl;
+            const V nf = u.roll == contact::RollingModel::Yade ? lw::Abs(fn) : fnl;
             const V3 rel = s.wi - s.wj;
             const V3 w = rel - dot(rel, n) * n;
             if (u.roll == contact::RollingModel::Yade) {
@@ -231,12 +295,12 @@ HWY_INLINE void tangential_and_rolling(const Uni& u, const In& s, Hist& h, const
                     const V3 spring = rold - u.krdt * w;
                     const V rlimit = (u.rcoef * s.Rm) * nf;
                     const V s2 = norm2(spring);
-                    const M cap = hn::And(rlimit > zero(), s2 > rlimit * rlimit);
-                    const V3 capped = (rlimit / hn::Sqrt(s2)) * spring;
+                    const M cap = lw::And(rlimit > zero(), s2 > rlimit * rlimit);
+                    const V3 capped = (rlimit / lw::Sqrt(s2)) * spring;
                     const V cdis = (set(0.5) * dot(rold + capped, spring - rold) - set(0.5) * (norm2(capped) - norm2(rold))) /
                                    u.rstiff;
                     const V3 sp = sel(cap, capped, spring);
-                    rdis = hn::IfThenElseZero(cap, cdis);
+                    rdis = lw::IfThenElseZero(cap, cdis);
                     h.flags = set_flag(cap, h.flags, kRolling);
                     h.rt = sp;
                     rti = sp;
@@ -246,49 +310,49 @@ HWY_INLINE void tangential_and_rolling(const Uni& u, const In& s, Hist& h, const
             } else if (u.roll == contact::RollingModel::ModelA) {
                 const V3 pred = rel + (u.dt * s.iii) * o.ti - (u.dt * s.iij) * o.tj;
                 const V3 wp = pred - dot(pred, n) * n;
-                const V wn = hn::Sqrt(norm2(wp));
-                const M act = hn::Not(hn::Or(wn == zero(), nf <= zero()));  // scalar: if (wn == 0.0 || nf <= 0.0) return r;
+                const V wn = lw::Sqrt(norm2(wp));
+                const M act = lw::Not(lw::Or(wn == zero(), nf <= zero()));  // scalar: if (wn == 0.0 || nf <= 0.0) return r;
                 const V3 dir = (set(1.0) / wn) * wp;
                 const V dw = u.rcoef * nf * (s.li * s.iii + s.lj * s.iij) * u.dt;
-                const V scale = hn::IfThenElse(dw > wn, wn / dw, set(1.0));
+                const V scale = lw::IfThenElse(dw > wn, wn / dw, set(1.0));
                 const V mm = scale * u.rcoef * nf;
-                const V3 ti = (hn::Neg(mm) * s.li) * dir;
+                const V3 ti = (lw::Neg(mm) * s.li) * dir;
                 const V3 tj = (mm * s.lj) * dir;
-                const V dis_a = hn::Neg(dot(ti, s.wi) + dot(tj, s.wj)) * u.dt;
+                const V dis_a = lw::Neg(dot(ti, s.wi) + dot(tj, s.wj)) * u.dt;
                 rti = sel(act, ti, zero3());
                 rtj = sel(act, tj, zero3());
-                rdis = hn::IfThenElseZero(act, dis_a);
-                h.flags = hn::IfThenElse(hn::RebindMask(DU(), act), hn::Or(h.flags, hn::Set(DU(), uint64_t{kRolling})), h.flags);
+                rdis = lw::IfThenElseZero(act, dis_a);
+                h.flags = lw::IfThenElse(lw::RebindMask(DU(), act), lw::Or(h.flags, lw::Set(DU(), uint64_t{kRolling})), h.flags);
             } else {  // model C
                 const V kr = set(2.25) * secant * u.rcoef * u.rcoef * s.R * s.R;
-                const M act = hn::Not(kr <= zero());  // scalar: if (kr <= 0.0) { spring_history = {}; return r; }
+                const M act = lw::Not(kr <= zero());  // scalar: if (kr <= 0.0) { spring_history = {}; return r; }
                 const V3 spring = rotate_into_tangent_plane(h.rt, n) - (kr * u.dt) * w;
                 const V climit = u.rcoef * s.R * nf;
                 const V s2 = norm2(spring);
                 const M cap = s2 > climit * climit;
-                const V3 capped = (climit / hn::Sqrt(s2)) * spring;
+                const V3 capped = (climit / lw::Sqrt(s2)) * spring;
                 const V cdis = (s2 - climit * climit) / (set(2.0) * kr);
                 V3 damp = zero3();
                 V ddis = zero();
                 if (u.rdamp_on) {
-                    const V cr = u.rdamp2 * hn::Sqrt(s.Ir * kr);
-                    damp = sel(cap, zero3(), hn::Neg(cr) * w);
+                    const V cr = u.rdamp2 * lw::Sqrt(s.Ir * kr);
+                    damp = sel(cap, zero3(), lw::Neg(cr) * w);
                     ddis = cr * norm2(w) * u.dt;
                 }
                 const V3 sp = sel(cap, capped, spring);
-                const V dis_c = hn::IfThenElse(cap, cdis, u.rdamp_on ? ddis : zero());
+                const V dis_c = lw::IfThenElse(cap, cdis, u.rdamp_on ? ddis : zero());
                 const V3 mtot = sp + damp;
-                const M act_cap = hn::And(act, cap);
-                const M act_free = hn::AndNot(cap, act);
+                const M act_cap = lw::And(act, cap);
+                const M act_free = lw::AndNot(cap, act);
                 const DU du;
-                const VU rb = hn::Set(du, uint64_t{kRolling});
-                h.flags = hn::IfThenElse(hn::RebindMask(du, act_cap), hn::Or(h.flags, rb),
-                                         hn::IfThenElse(hn::RebindMask(du, act_free), hn::AndNot(rb, h.flags), h.flags));
+                const VU rb = lw::Set(du, uint64_t{kRolling});
+                h.flags = lw::IfThenElse(lw::RebindMask(du, act_cap), lw::Or(h.flags, rb),
+                                         lw::IfThenElse(lw::RebindMask(du, act_free), lw::AndNot(rb, h.flags), h.flags));
                 h.rt = sel(act, sp, zero3());
                 rti = sel(act, mtot, zero3());
                 rtj = sel(act, neg(mtot), zero3());
-                rdis = hn::IfThenElseZero(act, dis_c);
-                rst = hn::IfThenElseZero(act, norm2(sp) / (set(2.0) * kr));
+                rdis = lw::IfThenElseZero(act, dis_c);
+                rst = lw::IfThenElseZero(act, norm2(sp) / (set(2.0) * kr));
             }
         }
         o.ti = o.ti + rti;
@@ -296,7 +360,7 @@ HWY_INLINE void tangential_and_rolling(const Uni& u, const In& s, Hist& h, const
         o.rd = rdis;
         o.el = o.el + rst;
     }
-    if (u.want_energy) o.el = hn::IfThenElse(kt > zero(), o.el + norm2(h.tf) / (set(2.0) * kt), o.el);
+    if (u.want_energy) o.el = lw::IfThenElse(kt > zero(), o.el + norm2(h.tf) / (set(2.0) * kt), o.el);
 }
 
 // ---------------------------------------------------------------------------------------------- the laws
@@ -312,14 +376,14 @@ HWY_INLINE Out law_hertz(const Uni& u, const In& s, Hist& h) {
     Out o = zero_out();
     const HertzV el = hertz(u, s.R, s.ov);
     const V vn = dot(s.rv, s.n);
-    const V orate = hn::Neg(vn);
+    const V orate = lw::Neg(vn);
     const V cn = damping_coefficient(u, el.stiffness, s.m);
     V fn = el.force + cn * orate;
-    if (u.clip) fn = hn::IfThenZeroElse(fn < zero(), fn);
+    if (u.clip) fn = lw::IfThenZeroElse(fn < zero(), fn);
     const V fdamp = fn - el.force;
     o.dd = fdamp * orate * u.dt;
     o.fn = fn;
-    const V secant = hn::IfThenElseZero(s.ov > zero(), el.force / s.ov);
+    const V secant = lw::IfThenElseZero(s.ov > zero(), el.force / s.ov);
     tangential_and_rolling(u, s, h, vn, el.stiffness, cn, fn, fn, secant, o);
     if (u.want_energy) o.el = o.el + el.energy;
     return o;
@@ -329,31 +393,31 @@ HWY_INLINE Out law_hertz(const Uni& u, const In& s, Hist& h) {
 HWY_INLINE Out law_distance(const Uni& u, const In& s, Hist& h) {
     Out o = zero_out();
     const HertzV el = hertz(u, s.R, s.ov);
-    const M in_range = hn::Neg(s.ov) < u.da;  // scalar: if (!(-overlap < p.adhesive_distance)) return 0.0;
+    const M in_range = lw::Neg(s.ov) < u.da;  // scalar: if (!(-overlap < p.adhesive_distance)) return 0.0;
     V fa, ua;
     if (u.adh == contact::AdhesionModel::Constant) {
-        fa = hn::IfThenElseZero(in_range, u.frac * s.mref * u.g);
-        ua = hn::Neg(fa) * (u.da + s.ov);
+        fa = lw::IfThenElseZero(in_range, u.frac * s.mref * u.g);
+        ua = lw::Neg(fa) * (u.da + s.ov);
     } else {
-        const V kref = u.e43 * hn::Sqrt(s.R * u.da);
+        const V kref = u.e43 * lw::Sqrt(s.R * u.da);
         const V kc = u.frac * kref;
-        fa = hn::IfThenElseZero(in_range, hn::IfThenElse(s.ov >= zero(), kc * u.da, kc * (u.da + s.ov)));
+        fa = lw::IfThenElseZero(in_range, lw::IfThenElse(s.ov >= zero(), kc * u.da, kc * (u.da + s.ov)));
         const V sg = u.da + s.ov;
         const V ein = set(-0.5) * kc * u.da * u.da - kc * u.da * s.ov;
         const V egap = set(-0.5) * kc * sg * sg;
-        ua = hn::IfThenElseZero(in_range, hn::IfThenElse(s.ov >= zero(), ein, egap));
+        ua = lw::IfThenElseZero(in_range, lw::IfThenElse(s.ov >= zero(), ein, egap));
     }
     const V force = el.force - fa;
-    h.flags = hn::AndNot(hn::Set(DU(), uint64_t{kAttached}), h.flags);
+    h.flags = lw::AndNot(lw::Set(DU(), uint64_t{kAttached}), h.flags);
     const V vn = dot(s.rv, s.n);
-    const V orate = hn::Neg(vn);
+    const V orate = lw::Neg(vn);
     const V cn = damping_coefficient(u, el.stiffness, s.m);
     V fn = force + cn * orate;
-    const V floor = hn::IfThenElseZero(force < zero(), force);
-    fn = hn::IfThenElse(fn < floor, floor, fn);
+    const V floor = lw::IfThenElseZero(force < zero(), force);
+    fn = lw::IfThenElse(fn < floor, floor, fn);
     o.dd = (fn - force) * orate * u.dt;
     o.fn = fn;
-    const V load = hn::IfThenElseZero(el.force > zero(), el.force);  // distance_coulomb_load
+    const V load = lw::IfThenElseZero(el.force > zero(), el.force);  // distance_coulomb_load
     tangential_and_rolling(u, s, h, vn, el.stiffness, cn, load, fn, set(2.0 / 3.0) * el.stiffness, o);
     if (u.want_energy) o.el = o.el + (el.energy + ua);
     return o;
@@ -363,42 +427,42 @@ HWY_INLINE Out law_distance(const Uni& u, const In& s, Hist& h) {
 // (plain_hertz_normal's test: !(overlap <= 0)), else evaluate_adhesive_contact across the gap: the attraction
 // alone within the adhesive distance (springs reset), nothing beyond it (history reset).
 HWY_INLINE Out law_distance_any(const Uni& u, const In& s, Hist& h) {
-    const M touching = hn::Not(s.ov <= zero());
+    const M touching = lw::Not(s.ov <= zero());
     const Hist h0 = h;
     Out o = law_distance(u, s, h);
-    if (hn::AllTrue(DD(), touching)) return o;
-    const M in_range = hn::Neg(s.ov) < u.da;
+    if (lw::AllTrue(DD(), touching)) return o;
+    const M in_range = lw::Neg(s.ov) < u.da;
     V fa, ua;
     if (u.adh == contact::AdhesionModel::Constant) {
-        fa = hn::IfThenElseZero(in_range, u.frac * s.mref * u.g);
-        ua = hn::Neg(fa) * (u.da + s.ov);
+        fa = lw::IfThenElseZero(in_range, u.frac * s.mref * u.g);
+        ua = lw::Neg(fa) * (u.da + s.ov);
     } else {
-        const V kref = u.e43 * hn::Sqrt(s.R * u.da);
+        const V kref = u.e43 * lw::Sqrt(s.R * u.da);
         const V kc = u.frac * kref;
-        fa = hn::IfThenElseZero(in_range, hn::IfThenElse(s.ov >= zero(), kc * u.da, kc * (u.da + s.ov)));
+        fa = lw::IfThenElseZero(in_range, lw::IfThenElse(s.ov >= zero(), kc * u.da, kc * (u.da + s.ov)));
         const V sg = u.da + s.ov;
-        ua = hn::IfThenElseZero(in_range, hn::IfThenElse(s.ov >= zero(), set(-0.5) * kc * u.da * u.da - kc * u.da * s.ov,
+        ua = lw::IfThenElseZero(in_range, lw::IfThenElse(s.ov >= zero(), set(-0.5) * kc * u.da * u.da - kc * u.da * s.ov,
                                                          set(-0.5) * kc * sg * sg));
     }
     const V fn = zero() - fa;  // r.force = r.repulsive_force (0) - fa
-    const M gap_in = hn::AndNot(touching, in_range);  // interacting across the gap
-    const M gap_out = hn::AndNot(touching, hn::Not(in_range));  // inert
+    const M gap_in = lw::AndNot(touching, in_range);  // interacting across the gap
+    const M gap_out = lw::AndNot(touching, lw::Not(in_range));  // inert
     const DU du;
-    const VU keep = hn::Set(du, ~uint64_t{kSliding | kRolling | kAttached});
+    const VU keep = lw::Set(du, ~uint64_t{kSliding | kRolling | kAttached});
     o.f = sel(touching, o.f, sel(gap_in, fn * s.n, zero3()));
     o.ti = sel(touching, o.ti, zero3());
     o.tj = sel(touching, o.tj, zero3());
-    o.fn = hn::IfThenElse(touching, o.fn, hn::IfThenElseZero(gap_in, fn));
-    o.dd = hn::IfThenElseZero(touching, o.dd);
-    o.fd = hn::IfThenElseZero(touching, o.fd);
-    o.rd = hn::IfThenElseZero(touching, o.rd);
+    o.fn = lw::IfThenElse(touching, o.fn, lw::IfThenElseZero(gap_in, fn));
+    o.dd = lw::IfThenElseZero(touching, o.dd);
+    o.fd = lw::IfThenElseZero(touching, o.fd);
+    o.rd = lw::IfThenElseZero(touching, o.rd);
     const V eg = u.want_energy ? zero() + (zero() + ua) : zero();  // 0 + an.energy, an.energy = 0 + ua
-    o.el = hn::IfThenElse(touching, o.el, hn::IfThenElseZero(gap_in, eg));
-    const hn::Mask<DU> tu = hn::RebindMask(du, touching), gi = hn::RebindMask(du, gap_in);
+    o.el = lw::IfThenElse(touching, o.el, lw::IfThenElseZero(gap_in, eg));
+    const MU tu = lw::RebindMask(du, touching), gi = lw::RebindMask(du, gap_in);
     h.tf = sel(touching, h.tf, zero3());
     h.rt = sel(touching, h.rt, zero3());
-    h.flags = hn::IfThenElse(tu, h.flags, hn::IfThenElseZero(gi, hn::And(h0.flags, keep)));
-    h.root = hn::IfThenElse(touching, h.root, hn::IfThenElseZero(gap_in, h0.root));
+    h.flags = lw::IfThenElse(tu, h.flags, lw::IfThenElseZero(gi, lw::And(h0.flags, keep)));
+    h.root = lw::IfThenElse(touching, h.root, lw::IfThenElseZero(gap_in, h0.root));
     (void)gap_out;
     return o;
 }
@@ -407,28 +471,28 @@ HWY_INLINE Out law_distance_any(const Uni& u, const In& s, Hist& h) {
 HWY_INLINE Out law_dmt(const Uni& u, const In& s, Hist& h) {
     Out o = zero_out();
     const M inter = s.ov >= zero();  // dmt_normal: if (!(overlap >= 0.0)) return r;
-    h.flags = hn::AndNot(hn::Set(DU(), uint64_t{kAttached}), h.flags);
+    h.flags = lw::AndNot(lw::Set(DU(), uint64_t{kAttached}), h.flags);
     const HertzV el = hertz(u, s.R, s.ov);
     const V fad = set(2.0 * M_PI) * u.w * s.R;  // scalar: 2.0 * M_PI * w * R
     const V aforce = el.force - fad;
     const V energy = el.energy - fad * s.ov;
     const V vn = dot(s.rv, s.n);
-    const V orate = hn::Neg(vn);
+    const V orate = lw::Neg(vn);
     const V cn = damping_coefficient(u, el.stiffness, s.m);
     const V viscous = cn * orate;
     V fn;
     if (u.yade_style) {  // dmt_damped_normal_yade
-        const M capv = hn::And(aforce + viscous < zero(), hn::Abs(viscous) > fad);
-        const V vcap = hn::IfThenElse(viscous > zero(), fad, hn::Neg(fad));
-        fn = aforce + hn::IfThenElse(capv, vcap, viscous);
+        const M capv = lw::And(aforce + viscous < zero(), lw::Abs(viscous) > fad);
+        const V vcap = lw::IfThenElse(viscous > zero(), fad, lw::Neg(fad));
+        fn = aforce + lw::IfThenElse(capv, vcap, viscous);
     } else {
         fn = aforce + viscous;
-        const V floor = hn::IfThenElseZero(aforce < zero(), aforce);
-        fn = hn::IfThenElse(fn < floor, floor, fn);
+        const V floor = lw::IfThenElseZero(aforce < zero(), aforce);
+        fn = lw::IfThenElse(fn < floor, floor, fn);
     }
     o.dd = (fn - aforce) * orate * u.dt;
     o.fn = fn;
-    const V load = fad + hn::Abs(fn);  // dmt_coulomb_load_yade
+    const V load = fad + lw::Abs(fn);  // dmt_coulomb_load_yade
     tangential_and_rolling(u, s, h, vn, el.stiffness, cn, load, fn, set(2.0 / 3.0) * el.stiffness, o);
     if (u.want_energy) o.el = o.el + energy;
     // not interacting: the history reset, no output
@@ -436,15 +500,15 @@ HWY_INLINE Out law_dmt(const Uni& u, const In& s, Hist& h) {
     o.f = sel(inter, o.f, z.f);
     o.ti = sel(inter, o.ti, z.ti);
     o.tj = sel(inter, o.tj, z.tj);
-    o.fn = hn::IfThenElseZero(inter, o.fn);
-    o.el = hn::IfThenElseZero(inter, o.el);
-    o.dd = hn::IfThenElseZero(inter, o.dd);
-    o.fd = hn::IfThenElseZero(inter, o.fd);
-    o.rd = hn::IfThenElseZero(inter, o.rd);
+    o.fn = lw::IfThenElseZero(inter, o.fn);
+    o.el = lw::IfThenElseZero(inter, o.el);
+    o.dd = lw::IfThenElseZero(inter, o.dd);
+    o.fd = lw::IfThenElseZero(inter, o.fd);
+    o.rd = lw::IfThenElseZero(inter, o.rd);
     h.tf = sel(inter, h.tf, zero3());
     h.rt = sel(inter, h.rt, zero3());
-    h.flags = hn::IfThenElseZero(hn::RebindMask(DU(), inter), h.flags);
-    h.root = hn::IfThenElseZero(inter, h.root);
+    h.flags = lw::IfThenElseZero(lw::RebindMask(DU(), inter), h.flags);
+    h.root = lw::IfThenElseZero(inter, h.root);
     return o;
 }
 
@@ -459,7 +523,7 @@ HWY_INLINE V jkr_energy_poly(const V& v) {
                                       v * (set(22.0 / 3.0) + v * (set(3.0) + v * (set(2.0 / 3.0) + v / set(15.0)))))))));
     const V uu = set(1.0) + v, u3 = uu * uu * uu, u4 = u3 * uu;
     const V hi = u4 * (set(1.0) + u3 * (set(-2.0 / 3.0) + u3 / set(15.0))) - set(0.4);
-    return hn::IfThenElse(v <= set(0.5), lo, hi);
+    return lw::IfThenElse(v <= set(0.5), lo, hi);
 }
 
 // jkr_solve_excess_warm on the lanes of `todo`; lanes that need the cold solve (jkr_solve_excess) get it
@@ -467,36 +531,39 @@ HWY_INLINE V jkr_energy_poly(const V& v) {
 HWY_INLINE V jkr_solve_warm(const V& e, const V& v0, const M& todo) {
     const DD d;
     // scalar: if (!(e > 0.0) || !(e < 1e300) || !(v0 > 0.0) || !(v0 < 1e75)) return jkr_solve_excess(e);
-    const M warm_ok = hn::And(hn::And(e > zero(), e < set(1e300)), hn::And(v0 > zero(), v0 < set(1e75)));
-    M active = hn::And(todo, warm_ok);
-    M cold = hn::AndNot(warm_ok, todo);
+    const M warm_ok = lw::And(lw::And(e > zero(), e < set(1e300)), lw::And(v0 > zero(), v0 < set(1e75)));
+    M active = lw::And(todo, warm_ok);
+    M cold = lw::AndNot(warm_ok, todo);
     V v = v0;
-    for (int it = 1; it <= 3 && !hn::AllFalse(d, active); ++it) {
+    for (int it = 1; it <= 3 && !lw::AllFalse(d, active); ++it) {
         const V g = v * v * (set(6.0) + v * (set(4.0) + v)) - e;
-        const M done_g = hn::And(active, g == zero());
+        const M done_g = lw::And(active, g == zero());
         const V d1 = v * (set(12.0) + v * (set(12.0) + set(4.0) * v));
         const V d2 = set(12.0) + v * (set(24.0) + set(12.0) * v);
         const V inv = set(1.0) / d1;
         const V q = g * inv;
         const V step = q / (set(1.0) - set(0.5) * q * d2 * inv);
         const V vn = v - step;
-        const M live = hn::AndNot(done_g, active);
-        const M inrange = hn::And(vn > zero(), vn < set(1e75));
-        cold = hn::Or(cold, hn::AndNot(inrange, live));  // the warm loop breaks: cold solve
-        const M ok = hn::And(live, inrange);
-        v = hn::IfThenElse(ok, vn, v);
-        const M conv = hn::And(ok, hn::Abs(q) <= set(1e-6) * v);
-        active = hn::AndNot(conv, ok);
+        const M live = lw::AndNot(done_g, active);
+        const M inrange = lw::And(vn > zero(), vn < set(1e75));
+        cold = lw::Or(cold, lw::AndNot(inrange, live));  // the warm loop breaks: cold solve
+        const M ok = lw::And(live, inrange);
+        v = lw::IfThenElse(ok, vn, v);
+        const M conv = lw::And(ok, lw::Abs(q) <= set(1e-6) * v);
+        active = lw::AndNot(conv, ok);
     }
-    cold = hn::Or(cold, active);  // not converged in 3 steps
-    if (!hn::AllFalse(d, cold)) {
-        HWY_ALIGN double ev[hn::MaxLanes(d)], vv[hn::MaxLanes(d)], cm[hn::MaxLanes(d)];
-        hn::Store(e, d, ev);
-        hn::Store(v, d, vv);
-        hn::Store(hn::IfThenElseZero(cold, set(1.0)), d, cm);
-        for (size_t l = 0; l < hn::Lanes(d); ++l)
+    cold = lw::Or(cold, active);  // not converged in 3 steps
+    if (!lw::AllFalse(d, cold)) {
+        HWY_ALIGN double ev[kB], vv[kB], cm[kB];
+        const V cmv = lw::IfThenElseZero(cold, set(1.0));
+        for (int q = 0; q < kN; ++q) {
+            hn::Store(e.p[q], d, ev + q * kL);
+            hn::Store(v.p[q], d, vv + q * kL);
+            hn::Store(cmv.p[q], d, cm + q * kL);
+        }
+        for (size_t l = 0; l < kB; ++l)
             if (cm[l] != 0.0) vv[l] = jkr_cold_solve(ev[l]);
-        v = hn::Load(d, vv);
+        for (int q = 0; q < kN; ++q) v.p[q] = hn::Load(d, vv + q * kL);
     }
     return v;
 }
@@ -507,15 +574,16 @@ HWY_INLINE Out law_jkr(const Uni& u, const In& s, Hist& h) {
     Out o = zero_out();
     const M was_att = flag(h.flags, kAttached);
     // not attached and not touching: nothing (root = 0); the history is reset below (not interacting)
-    const M inert = hn::AndNot(was_att, hn::Not(s.ov >= zero()));
+    const M inert = lw::AndNot(was_att, lw::Not(s.ov >= zero()));
     const V y = s.jc_overlap;
     const V e0 = (s.ov + set(3.0) * y) / y;
-    const V e = hn::IfThenElse(hn::Not(e0 < set(1.0)), e0, (s.ov - s.jc_dc) / y);
+    const V e = lw::IfThenElse(lw::Not(e0 < set(1.0)), e0, (s.ov - s.jc_dc) / y);
     const M broken_c = u.jkr_break == contact::JkrBreak::Displacement ? (e < zero()) : (s.ov < s.jc_break);
-    const M broken = hn::AndNot(inert, hn::And(was_att, broken_c));
-    const M inter = hn::Not(hn::Or(inert, broken));
-    const V v = jkr_solve_warm(hn::IfThenZeroElse(e < zero(), e), h.root, inter);
-    const V root = hn::PromoteTo(d, hn::DemoteTo(DF(), v));  // stored as float
+    const M broken = lw::AndNot(inert, lw::And(was_att, broken_c));
+    const M inter = lw::Not(lw::Or(inert, broken));
+    const V v = jkr_solve_warm(lw::IfThenZeroElse(e < zero(), e), h.root, inter);
+    V root;  // stored as float
+    YE_EACH(root.p[q] = hn::PromoteTo(d, hn::DemoteTo(DF(), v.p[q])))
     const V uu = set(1.0) + v;
     const V a = s.jc_radius * uu * uu;
     const V u3 = uu * uu * uu;
@@ -523,15 +591,15 @@ HWY_INLINE Out law_jkr(const Uni& u, const In& s, Hist& h) {
     const V dstiff = u.twoE * a;  // jkr_damping_stiffness: 2.0 * E * contact_radius
     // the branch (attached): damping only while touching (always, on the branch)
     const V vn = dot(s.rv, s.n);
-    const V orate = hn::Neg(vn);
+    const V orate = lw::Neg(vn);
     const V cn = damping_coefficient(u, dstiff, s.m);
     const V viscous = cn * orate;
     V fn = aforce + viscous;
-    const V floor = hn::IfThenElseZero(aforce < zero(), aforce);
-    fn = hn::IfThenElse(fn < floor, floor, fn);
+    const V floor = lw::IfThenElseZero(aforce < zero(), aforce);
+    fn = lw::IfThenElse(fn < floor, floor, fn);
     o.dd = (fn - aforce) * orate * u.dt;
     o.fn = fn;
-    const V load = hn::Abs(aforce + set(2.0) * s.jc_pulloff);  // jkr_coulomb_load
+    const V load = lw::Abs(aforce + set(2.0) * s.jc_pulloff);  // jkr_coulomb_load
     h.flags = set_flag(inter, h.flags, kAttached);
     tangential_and_rolling(u, s, h, vn, dstiff, cn, load, fn, set(2.0 / 3.0) * dstiff, o);
     if (u.want_energy) {
@@ -543,16 +611,16 @@ HWY_INLINE Out law_jkr(const Uni& u, const In& s, Hist& h) {
     o.f = sel(inter, o.f, z.f);
     o.ti = sel(inter, o.ti, z.ti);
     o.tj = sel(inter, o.tj, z.tj);
-    o.fn = hn::IfThenElseZero(inter, o.fn);
-    o.el = hn::IfThenElseZero(inter, o.el);
-    o.dd = hn::IfThenElseZero(inter, o.dd);
-    o.fd = hn::IfThenElseZero(inter, o.fd);
-    o.rd = hn::IfThenElseZero(inter, o.rd);
-    o.ad = hn::IfThenElseZero(broken, s.jc_loop);
+    o.fn = lw::IfThenElseZero(inter, o.fn);
+    o.el = lw::IfThenElseZero(inter, o.el);
+    o.dd = lw::IfThenElseZero(inter, o.dd);
+    o.fd = lw::IfThenElseZero(inter, o.fd);
+    o.rd = lw::IfThenElseZero(inter, o.rd);
+    o.ad = lw::IfThenElseZero(broken, s.jc_loop);
     h.tf = sel(inter, h.tf, zero3());
     h.rt = sel(inter, h.rt, zero3());
-    h.flags = hn::IfThenElseZero(hn::RebindMask(DU(), inter), h.flags);
-    h.root = hn::IfThenElseZero(inter, root);
+    h.flags = lw::IfThenElseZero(lw::RebindMask(DU(), inter), h.flags);
+    h.root = lw::IfThenElseZero(inter, root);
     return o;
 }
 
@@ -570,17 +638,24 @@ HWY_INLINE Out law_soa(const Uni& u, const In& s, Hist& h) {
 }
 
 // ---------------------------------------------------------------------------------------------- SoA entry
-HWY_INLINE V ld(const double* p, size_t i) { return hn::LoadU(DD(), p + i); }
+// a bundle from contiguous doubles (p[0 .. kB)), and the first nv lanes of a bundle back
+HWY_INLINE V load_b(const double* p) { V r; YE_EACH(r.p[q] = hn::LoadU(DD(), p + q * kL)) return r; }
+HWY_INLINE void store_b(const V& v, double* p, size_t nv) {
+    const DD d;
+    for (int q = 0; q < kN; ++q) {
+        const size_t base = static_cast<size_t>(q) * kL;
+        if (nv >= base + kL) hn::StoreU(v.p[q], d, p + base);
+        else if (nv > base) hn::BlendedStore(v.p[q], hn::FirstN(d, nv - base), d, p + base);
+    }
+}
 
 template <LawKind K>
 void soa_kind(const LawUniform& lu, size_t n, const StateSoA& S, const HistSoA& hin, const HistSoA& hout, const OutSoA& O) {
-    const DD d;
-    const size_t L = hn::Lanes(d);
     const Uni u = make_uni(lu);
-    for (size_t i = 0; i < n; i += L) {
-        const size_t nv = n - i < L ? n - i : L;
-        // tails: copy the inputs into padded lane buffers (the last contact repeated), outputs back likewise
-        HWY_ALIGN double buf[40][hn::MaxLanes(d)];
+    for (size_t i = 0; i < n; i += kB) {
+        const size_t nv = n - i < kB ? n - i : kB;
+        // tails: copy the inputs into padded lane buffers (the last contact repeated)
+        HWY_ALIGN double buf[37][kB];
         const double* src[22] = {S.nx, S.ny, S.nz, S.overlap, S.vx, S.vy, S.vz, S.wix, S.wiy, S.wiz, S.wjx,
                                  S.wjy, S.wjz, S.lever_i, S.lever_j, S.radius, S.mass, S.inv_inertia_i,
                                  S.inv_inertia_j, S.rolling_inertia, S.mean_radius, S.reference_mass};
@@ -591,60 +666,58 @@ void soa_kind(const LawUniform& lu, size_t n, const StateSoA& S, const HistSoA& 
         for (int f = 0; f < 30; ++f) {
             const double* p = f < 22 ? src[f] : hsrc[f - 22];
             const double* q = p + i;
-            if (nv != L) {
-                for (size_t l = 0; l < L; ++l) buf[f][l] = p[i + (l < nv ? l : nv - 1)];
+            if (nv != kB) {
+                for (size_t l = 0; l < kB; ++l) buf[f][l] = p[i + (l < nv ? l : nv - 1)];
                 q = buf[f];
             }
             (f < 22 ? a[f] : hh[f - 22]) = q;
         }
         In s;
-        s.n = {hn::LoadU(d, a[0]), hn::LoadU(d, a[1]), hn::LoadU(d, a[2])};
-        s.ov = hn::LoadU(d, a[3]);
-        s.rv = {hn::LoadU(d, a[4]), hn::LoadU(d, a[5]), hn::LoadU(d, a[6])};
-        s.wi = {hn::LoadU(d, a[7]), hn::LoadU(d, a[8]), hn::LoadU(d, a[9])};
-        s.wj = {hn::LoadU(d, a[10]), hn::LoadU(d, a[11]), hn::LoadU(d, a[12])};
-        s.li = hn::LoadU(d, a[13]);
-        s.lj = hn::LoadU(d, a[14]);
-        s.R = hn::LoadU(d, a[15]);
-        s.m = hn::LoadU(d, a[16]);
-        s.iii = hn::LoadU(d, a[17]);
-        s.iij = hn::LoadU(d, a[18]);
-        s.Ir = hn::LoadU(d, a[19]);
-        s.Rm = hn::LoadU(d, a[20]);
-        s.mref = hn::LoadU(d, a[21]);
+        s.n = {load_b(a[0]), load_b(a[1]), load_b(a[2])};
+        s.ov = load_b(a[3]);
+        s.rv = {load_b(a[4]), load_b(a[5]), load_b(a[6])};
+        s.wi = {load_b(a[7]), load_b(a[8]), load_b(a[9])};
+        s.wj = {load_b(a[10]), load_b(a[11]), load_b(a[12])};
+        s.li = load_b(a[13]);
+        s.lj = load_b(a[14]);
+        s.R = load_b(a[15]);
+        s.m = load_b(a[16]);
+        s.iii = load_b(a[17]);
+        s.iij = load_b(a[18]);
+        s.Ir = load_b(a[19]);
+        s.Rm = load_b(a[20]);
+        s.mref = load_b(a[21]);
         if constexpr (K == LawKind::Jkr) {
-            HWY_ALIGN double jc[7][hn::MaxLanes(d)];
-            for (size_t l = 0; l < L; ++l) {
+            for (size_t l = 0; l < kB; ++l) {
                 const contact::JkrConstants& c = S.jkr[i + (l < nv ? l : nv - 1)];
-                jc[0][l] = c.scales.contact_radius;
-                jc[1][l] = c.scales.overlap;
-                jc[2][l] = c.scales.force;
-                jc[3][l] = c.delta_c;
-                jc[4][l] = c.break_overlap;
-                jc[5][l] = c.loop_energy;
-                jc[6][l] = c.pulloff_force;
+                buf[30][l] = c.scales.contact_radius;
+                buf[31][l] = c.scales.overlap;
+                buf[32][l] = c.scales.force;
+                buf[33][l] = c.delta_c;
+                buf[34][l] = c.break_overlap;
+                buf[35][l] = c.loop_energy;
+                buf[36][l] = c.pulloff_force;
             }
-            s.jc_radius = hn::Load(d, jc[0]);
-            s.jc_overlap = hn::Load(d, jc[1]);
-            s.jc_force = hn::Load(d, jc[2]);
-            s.jc_dc = hn::Load(d, jc[3]);
-            s.jc_break = hn::Load(d, jc[4]);
-            s.jc_loop = hn::Load(d, jc[5]);
-            s.jc_pulloff = hn::Load(d, jc[6]);
+            s.jc_radius = load_b(buf[30]);
+            s.jc_overlap = load_b(buf[31]);
+            s.jc_force = load_b(buf[32]);
+            s.jc_dc = load_b(buf[33]);
+            s.jc_break = load_b(buf[34]);
+            s.jc_loop = load_b(buf[35]);
+            s.jc_pulloff = load_b(buf[36]);
         }
         Hist h;
-        h.tf = {hn::LoadU(d, hh[0]), hn::LoadU(d, hh[1]), hn::LoadU(d, hh[2])};
-        h.rt = {hn::LoadU(d, hh[3]), hn::LoadU(d, hh[4]), hn::LoadU(d, hh[5])};
-        h.flags = hn::BitCast(DU(), hn::LoadU(d, hh[6]));
-        h.root = hn::LoadU(d, hh[7]);
+        h.tf = {load_b(hh[0]), load_b(hh[1]), load_b(hh[2])};
+        h.rt = {load_b(hh[3]), load_b(hh[4]), load_b(hh[5])};
+        h.flags = lw::BitCast(DU(), load_b(hh[6]));
+        h.root = load_b(hh[7]);
         const Out o = law_soa<K>(u, s, h);
         double* dst[15] = {O.fx, O.fy, O.fz, O.tix, O.tiy, O.tiz, O.tjx, O.tjy, O.tjz, O.fn, O.el, O.dd, O.fd, O.rd, O.ad};
         const V vals[15] = {o.f.x, o.f.y, o.f.z, o.ti.x, o.ti.y, o.ti.z, o.tj.x, o.tj.y, o.tj.z, o.fn, o.el, o.dd, o.fd, o.rd, o.ad};
         double* hdst[8] = {hout.tx, hout.ty, hout.tz, hout.rx, hout.ry, hout.rz, reinterpret_cast<double*>(hout.flags), hout.root};
-        const V hvals[8] = {h.tf.x, h.tf.y, h.tf.z, h.rt.x, h.rt.y, h.rt.z, hn::BitCast(d, h.flags), h.root};
-        const M first = hn::FirstN(d, nv);
-        for (int f = 0; f < 15; ++f) hn::BlendedStore(vals[f], first, d, dst[f] + i);
-        for (int f = 0; f < 8; ++f) hn::BlendedStore(hvals[f], first, d, hdst[f] + i);
+        const V hvals[8] = {h.tf.x, h.tf.y, h.tf.z, h.rt.x, h.rt.y, h.rt.z, lw::BitCast(DD(), h.flags), h.root};
+        for (int f = 0; f < 15; ++f) store_b(vals[f], dst[f] + i, nv);
+        for (int f = 0; f < 8; ++f) store_b(hvals[f], hdst[f] + i, nv);
     }
 }
 
@@ -702,7 +775,6 @@ void EvaluateSoa(const LawUniform& lu, size_t n, const StateSoA& S, const HistSo
 // No hardware gathers (a 4-lane vgatherqpd costs tens of cycles on CPUs with the gather-data-sampling
 // microcode fix): each lane's row of four doubles is loaded as one vector and the rows are transposed in
 // registers (4 x 4 blocks; two blocks combined for 8 lanes, 2 x 2 for 2 lanes).
-constexpr size_t kL = hn::MaxLanes(DD());
 #undef YE_SIMD_256
 #undef YE_SIMD_512
 #if HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
@@ -730,90 +802,107 @@ HWY_INLINE void transpose4(const hn::Full256<double> d, const D4V& r0, const D4V
 }
 #endif
 
-// The four doubles at r[l] (l = 0 .. lanes-1) as four lane vectors: f0[l] = r[l][0], ...
-HWY_INLINE void load_rows(const double* const* r, V& f0, V& f1, V& f2, V& f3) {
+// The four doubles at r[l] + off (l = 0 .. kL-1) as four hardware vectors: f0[l] = r[l][off + 0], ...
+HWY_INLINE void load_rows(const double* const* r, size_t off, VR& f0, VR& f1, VR& f2, VR& f3) {
     const DD d;
 #if HWY_TARGET == HWY_SCALAR
-    f0 = hn::Set(d, r[0][0]);
-    f1 = hn::Set(d, r[0][1]);
-    f2 = hn::Set(d, r[0][2]);
-    f3 = hn::Set(d, r[0][3]);
+    f0 = hn::Set(d, r[0][off + 0]);
+    f1 = hn::Set(d, r[0][off + 1]);
+    f2 = hn::Set(d, r[0][off + 2]);
+    f3 = hn::Set(d, r[0][off + 3]);
 #elif YE_SIMD_512
     const hn::Full256<double> d4;
     using V4 = hn::Vec<hn::Full256<double>>;
     V4 l0, l1, l2, l3, h0, h1, h2, h3;
-    transpose4(d4, hn::LoadU(d4, r[0]), hn::LoadU(d4, r[1]), hn::LoadU(d4, r[2]), hn::LoadU(d4, r[3]), l0, l1, l2, l3);
-    transpose4(d4, hn::LoadU(d4, r[4]), hn::LoadU(d4, r[5]), hn::LoadU(d4, r[6]), hn::LoadU(d4, r[7]), h0, h1, h2, h3);
+    transpose4(d4, hn::LoadU(d4, r[0] + off), hn::LoadU(d4, r[1] + off), hn::LoadU(d4, r[2] + off),
+               hn::LoadU(d4, r[3] + off), l0, l1, l2, l3);
+    transpose4(d4, hn::LoadU(d4, r[4] + off), hn::LoadU(d4, r[5] + off), hn::LoadU(d4, r[6] + off),
+               hn::LoadU(d4, r[7] + off), h0, h1, h2, h3);
     f0 = hn::Combine(d, h0, l0);
     f1 = hn::Combine(d, h1, l1);
     f2 = hn::Combine(d, h2, l2);
     f3 = hn::Combine(d, h3, l3);
 #elif YE_SIMD_256
-    transpose4(d, hn::LoadU(d, r[0]), hn::LoadU(d, r[1]), hn::LoadU(d, r[2]), hn::LoadU(d, r[3]), f0, f1, f2, f3);
+    transpose4(d, hn::LoadU(d, r[0] + off), hn::LoadU(d, r[1] + off), hn::LoadU(d, r[2] + off), hn::LoadU(d, r[3] + off),
+               f0, f1, f2, f3);
 #else
     static_assert(kL == 2, "128-bit target");
-    const V a0 = hn::LoadU(d, r[0]), a1 = hn::LoadU(d, r[1]);
-    const V b0 = hn::LoadU(d, r[0] + 2), b1 = hn::LoadU(d, r[1] + 2);
+    const VR a0 = hn::LoadU(d, r[0] + off), a1 = hn::LoadU(d, r[1] + off);
+    const VR b0 = hn::LoadU(d, r[0] + off + 2), b1 = hn::LoadU(d, r[1] + off + 2);
     f0 = hn::InterleaveLower(d, a0, a1);
     f1 = hn::InterleaveUpper(d, a0, a1);
     f2 = hn::InterleaveLower(d, b0, b1);
     f3 = hn::InterleaveUpper(d, b0, b1);
 #endif
 }
+// the same into part q of four bundles, from the rows r[q kL ..]
+HWY_INLINE void load_rows_b(const double* const* r, size_t off, V& f0, V& f1, V& f2, V& f3) {
+    YE_EACH(load_rows(r + q * kL, off, f0.p[q], f1.p[q], f2.p[q], f3.p[q]))
+}
 
-// The inverse: lane l of f0..f3 stored as the four doubles at r[l], for l < nv.
-HWY_INLINE void store_rows(const V& f0, const V& f1, const V& f2, const V& f3, double* const* r, size_t nv) {
+// The inverse: lane l of f0..f3 stored as the four doubles at r[l] + off, for l < nv.
+HWY_INLINE void store_rows(const VR& f0, const VR& f1, const VR& f2, const VR& f3, double* const* r, size_t off, size_t nv) {
     const DD d;
 #if HWY_TARGET == HWY_SCALAR
-    (void)nv;
     (void)d;
-    r[0][0] = hn::GetLane(f0);
-    r[0][1] = hn::GetLane(f1);
-    r[0][2] = hn::GetLane(f2);
-    r[0][3] = hn::GetLane(f3);
+    if (nv == 0) return;
+    r[0][off + 0] = hn::GetLane(f0);
+    r[0][off + 1] = hn::GetLane(f1);
+    r[0][off + 2] = hn::GetLane(f2);
+    r[0][off + 3] = hn::GetLane(f3);
 #elif YE_SIMD_512
     (void)d;
     const hn::Full256<double> d4;
     hn::Vec<hn::Full256<double>> a, b, c, e;
     transpose4(d4, hn::LowerHalf(d4, f0), hn::LowerHalf(d4, f1), hn::LowerHalf(d4, f2), hn::LowerHalf(d4, f3), a, b, c, e);
-    hn::StoreU(a, d4, r[0]);
-    if (nv > 1) hn::StoreU(b, d4, r[1]);
-    if (nv > 2) hn::StoreU(c, d4, r[2]);
-    if (nv > 3) hn::StoreU(e, d4, r[3]);
+    if (nv > 0) hn::StoreU(a, d4, r[0] + off);
+    if (nv > 1) hn::StoreU(b, d4, r[1] + off);
+    if (nv > 2) hn::StoreU(c, d4, r[2] + off);
+    if (nv > 3) hn::StoreU(e, d4, r[3] + off);
     if (nv > 4) {
         transpose4(d4, hn::UpperHalf(d4, f0), hn::UpperHalf(d4, f1), hn::UpperHalf(d4, f2), hn::UpperHalf(d4, f3), a, b, c, e);
-        hn::StoreU(a, d4, r[4]);
-        if (nv > 5) hn::StoreU(b, d4, r[5]);
-        if (nv > 6) hn::StoreU(c, d4, r[6]);
-        if (nv > 7) hn::StoreU(e, d4, r[7]);
+        hn::StoreU(a, d4, r[4] + off);
+        if (nv > 5) hn::StoreU(b, d4, r[5] + off);
+        if (nv > 6) hn::StoreU(c, d4, r[6] + off);
+        if (nv > 7) hn::StoreU(e, d4, r[7] + off);
     }
 #elif YE_SIMD_256
-    V a, b, c, e;
+    VR a, b, c, e;
     transpose4(d, f0, f1, f2, f3, a, b, c, e);
-    hn::StoreU(a, d, r[0]);
-    if (nv > 1) hn::StoreU(b, d, r[1]);
-    if (nv > 2) hn::StoreU(c, d, r[2]);
-    if (nv > 3) hn::StoreU(e, d, r[3]);
+    if (nv > 0) hn::StoreU(a, d, r[0] + off);
+    if (nv > 1) hn::StoreU(b, d, r[1] + off);
+    if (nv > 2) hn::StoreU(c, d, r[2] + off);
+    if (nv > 3) hn::StoreU(e, d, r[3] + off);
 #else
-    hn::StoreU(hn::InterleaveLower(d, f0, f1), d, r[0]);
-    hn::StoreU(hn::InterleaveLower(d, f2, f3), d, r[0] + 2);
+    if (nv > 0) {
+        hn::StoreU(hn::InterleaveLower(d, f0, f1), d, r[0] + off);
+        hn::StoreU(hn::InterleaveLower(d, f2, f3), d, r[0] + off + 2);
+    }
     if (nv > 1) {
-        hn::StoreU(hn::InterleaveUpper(d, f0, f1), d, r[1]);
-        hn::StoreU(hn::InterleaveUpper(d, f2, f3), d, r[1] + 2);
+        hn::StoreU(hn::InterleaveUpper(d, f0, f1), d, r[1] + off);
+        hn::StoreU(hn::InterleaveUpper(d, f2, f3), d, r[1] + off + 2);
     }
 #endif
+}
+HWY_INLINE void store_rows_b(const V& f0, const V& f1, const V& f2, const V& f3, double* const* r, size_t off, size_t nv) {
+    for (int q = 0; q < kN; ++q) {
+        const size_t base = static_cast<size_t>(q) * kL;
+        if (nv > base) store_rows(f0.p[q], f1.p[q], f2.p[q], f3.p[q], r + base, off, nv - base < kL ? nv - base : kL);
+    }
 }
 
 constexpr uint64_t kLow32 = 0xffffffffu;
 
+// (one hardware vector at a time: the narrow phase is short and has no long chain)
 size_t Narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint64_t* eval, bool split_gap,
               uint64_t* touch, uint64_t* gap, size_t* n_gap) {
-    const bool cut_from_radii = p.cut2 == nullptr;  // no adhesion: the cut-off is r_i + r_j
     const DD d;
     const DU du;
     const DI di;
+    const bool cut_from_radii = p.cut2 == nullptr;  // no adhesion: the cut-off is r_i + r_j
     size_t ne = 0, nt = 0, ng = 0;
     const hn::Rebind<int32_t, DD> d32;
+    const VUR att = hn::Set(du, uint64_t{kAttached});
     for (size_t k = k0; k < k1; k += kL) {
         const size_t nv = k1 - k < kL ? k1 - k : kL;
         const double* ri[kL];
@@ -832,15 +921,15 @@ size_t Narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint6
             }
             if (with_attached) fb[l] = p.hist[q].flags;
         }
-        V xi, yi, zi, radi, xj, yj, zj, radj;
-        load_rows(ri, xi, yi, zi, radi);
-        load_rows(rj, xj, yj, zj, radj);
-        const V3 dv = V3{xi, yi, zi} - V3{xj, yj, zj};
-        const V dist2 = norm2(dv);
-        V cut;
+        VR xi, yi, zi, radi, xj, yj, zj, radj;
+        load_rows(ri, 0, xi, yi, zi, radi);
+        load_rows(rj, 0, xj, yj, zj, radj);
+        const VR dx = xi - xj, dy = yi - yj, dz = zi - zj;
+        const VR dist2 = dx * dx + dy * dy + dz * dz;  // norm2's order
+        VR cut;
         VI prev;
         if (cut_from_radii) {
-            const V rs = radi + radj;
+            const VR rs = radi + radj;
             cut = rs * rs;  // PairConst::cut2 = cut * cut, cut = r_i + r_j
         }
         if (nv == kL) {
@@ -850,22 +939,22 @@ size_t Narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint6
             if (!cut_from_radii) cut = hn::Load(d, cb);
             prev = hn::Load(di, pb);
         }
-        M ev = hn::Not(dist2 >= cut);
-        if (with_attached) ev = hn::Or(ev, flag(hn::Load(du, fb), kAttached));
+        MR ev = hn::Not(dist2 >= cut);
+        if (with_attached) ev = hn::Or(ev, hn::RebindMask(d, hn::TestBit(hn::Load(du, fb), att)));
         if (nv != kL) ev = hn::And(ev, hn::FirstN(d, nv));
         // evaluated in the last pass, not now: left contact, its history is cleared once
-        M leaving = hn::AndNot(ev, hn::RebindMask(d, prev != hn::Zero(di)));
+        MR leaving = hn::AndNot(ev, hn::RebindMask(d, prev != hn::Zero(di)));
         if (nv != kL) leaving = hn::And(leaving, hn::FirstN(d, nv));
         if (HWY_UNLIKELY(!hn::AllFalse(d, leaving))) {
             HWY_ALIGN double lv[kL];
-            hn::Store(hn::IfThenElseZero(leaving, set(1.0)), d, lv);
+            hn::Store(hn::IfThenElseZero(leaving, hn::Set(d, 1.0)), d, lv);
             for (size_t l = 0; l < nv; ++l)
                 if (lv[l] != 0.0) p.hist[k + l] = contact::ContactHistory{};
         }
-        const VU key = hn::BitCast(du, hn::Iota(di, static_cast<int64_t>(k)));
+        const VUR key = hn::BitCast(du, hn::Iota(di, static_cast<int64_t>(k)));
         ne += hn::CompressStore(key, hn::RebindMask(du, ev), du, eval + ne);
         if (split_gap) {
-            const M g = hn::And(ev, hn::Not((radi + radj) - hn::Sqrt(dist2) > zero()));  // scalar: !(rs - dist > 0.0)
+            const MR g = hn::And(ev, hn::Not((radi + radj) - hn::Sqrt(dist2) > hn::Zero(d)));  // scalar: !(rs - dist > 0.0)
             ng += hn::CompressStore(key, hn::RebindMask(du, g), du, gap + ng);
             nt += hn::CompressStore(key, hn::RebindMask(du, hn::AndNot(g, ev)), du, touch + nt);
         }
@@ -874,16 +963,16 @@ size_t Narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint6
     return ne;
 }
 
-// Row pointers of one lane vector of keys.
+// Row pointers of one bundle of keys.
 struct LaneRows {
-    const double *si[kL], *sj[kL];  // packed sphere rows
-    const double* pc[kL];           // PairConst rows
-    double* h[kL];                  // history rows (in place)
-    const double* jk[kL];           // JKR constants
+    const double *si[kB], *sj[kB];  // packed sphere rows
+    const double* pc[kB];           // PairConst rows
+    double* h[kB];                  // history rows (in place)
+    const double* jk[kB];           // JKR constants
 };
 
 HWY_INLINE void lane_rows(const PairPass& p, const uint64_t* keys, size_t nv, bool jkr, LaneRows& r) {
-    for (size_t l = 0; l < kL; ++l) {
+    for (size_t l = 0; l < kB; ++l) {
         const uint64_t k = keys[l < nv ? l : 0];
         const uint64_t e = p.ij[k];
         r.si[l] = p.sph + kSphStride * (e & kLow32);
@@ -895,7 +984,7 @@ HWY_INLINE void lane_rows(const PairPass& p, const uint64_t* keys, size_t nv, bo
 }
 
 // ContactHistory's 64-bit word at byte 48: flags (low 32 bits) | jkr_root's float bits (high 32 bits)
-HWY_INLINE V root_of(const VU& word) {
+HWY_INLINE VR root_of(const VUR& word) {
     const DD d;
 #if HWY_TARGET == HWY_SCALAR
     const uint32_t b = static_cast<uint32_t>(hn::GetLane(word) >> 32);
@@ -907,9 +996,9 @@ HWY_INLINE V root_of(const VU& word) {
     return hn::PromoteTo(d, hn::BitCast(DF(), hn::TruncateTo(du32, hn::ShiftRight<32>(word))));
 #endif
 }
-HWY_INLINE VU with_root(const VU& word, const V& root) {
+HWY_INLINE VUR with_root(const VUR& word, const VR& root) {
     const DU du;
-    const VU low = hn::And(word, hn::Set(du, uint64_t{kLow32}));
+    const VUR low = hn::And(word, hn::Set(du, uint64_t{kLow32}));
 #if HWY_TARGET == HWY_SCALAR
     const float f = static_cast<float>(hn::GetLane(root));
     uint32_t b;
@@ -917,106 +1006,92 @@ HWY_INLINE VU with_root(const VU& word, const V& root) {
     return hn::Or(low, hn::Set(du, static_cast<uint64_t>(b) << 32));
 #else
     const hn::Rebind<uint32_t, DD> du32;
-    const VU bits = hn::PromoteTo(du, hn::BitCast(du32, hn::DemoteTo(DF(), root)));
+    const VUR bits = hn::PromoteTo(du, hn::BitCast(du32, hn::DemoteTo(DF(), root)));
     return hn::Or(low, hn::ShiftLeft<32>(bits));
 #endif
 }
 
-// One lane vector of keys: the contact state as the engine's scalar loop builds it, and the histories.
+// One bundle of keys: the contact state as the engine's scalar loop builds it, and the histories.
 template <LawKind K>
 HWY_INLINE void load_state(const Uni& u, const LaneRows& r, In& s, Hist& h, V& ri, V& rj) {
     V xi, yi, zi, xj, yj, zj, vix, viy, viz, vjx, vjy, vjz, roll_i, roll_j, R, m, cut2, mref;
-    load_rows(r.si, xi, yi, zi, ri);
-    load_rows(r.sj, xj, yj, zj, rj);
+    load_rows_b(r.si, 0, xi, yi, zi, ri);
+    load_rows_b(r.sj, 0, xj, yj, zj, rj);
     const V3 dv = V3{xi, yi, zi} - V3{xj, yj, zj};
     const V dist2 = norm2(dv);
     const V rs = ri + rj;
-    const V dist = hn::Sqrt(dist2);
+    const V dist = lw::Sqrt(dist2);
     const V inv = set(1.0) / dist;
     s.n = inv * dv;
     s.ov = rs - dist;
     s.li = ri - set(0.5) * s.ov;
     s.lj = rj - set(0.5) * s.ov;
-    const double* const* si4 = r.si;
-    const double* ri4[kL];
-    const double* rj4[kL];
-    const double* ri8[kL];
-    const double* rj8[kL];
-    for (size_t l = 0; l < kL; ++l) {
-        ri4[l] = si4[l] + 4;
-        rj4[l] = r.sj[l] + 4;
-        ri8[l] = si4[l] + 8;
-        rj8[l] = r.sj[l] + 8;
-    }
-    load_rows(ri4, vix, viy, viz, s.iii);
-    load_rows(rj4, vjx, vjy, vjz, s.iij);
-    load_rows(ri8, s.wi.x, s.wi.y, s.wi.z, roll_i);
-    load_rows(rj8, s.wj.x, s.wj.y, s.wj.z, roll_j);
-    const V3 ci = V3{vix, viy, viz} + cross(s.wi, hn::Neg(s.li) * s.n);
+    load_rows_b(r.si, 4, vix, viy, viz, s.iii);
+    load_rows_b(r.sj, 4, vjx, vjy, vjz, s.iij);
+    load_rows_b(r.si, 8, s.wi.x, s.wi.y, s.wi.z, roll_i);
+    load_rows_b(r.sj, 8, s.wj.x, s.wj.y, s.wj.z, roll_j);
+    const V3 ci = V3{vix, viy, viz} + cross(s.wi, lw::Neg(s.li) * s.n);
     const V3 cj = V3{vjx, vjy, vjz} + cross(s.wj, s.lj * s.n);
     s.rv = ci - cj;
-    load_rows(r.pc, R, m, cut2, mref);
+    load_rows_b(r.pc, 0, R, m, cut2, mref);
     s.R = R;
     s.m = m;
     s.mref = mref;
     s.Ir = u.roll != contact::RollingModel::None ? roll_i * roll_j / (roll_i + roll_j) : zero();
     s.Rm = set(0.5) * (ri + rj);
     if constexpr (K == LawKind::Jkr) {
-        const double* j3[kL];
-        for (size_t l = 0; l < kL; ++l) j3[l] = r.jk[l] + 3;
         V dc2;
-        load_rows(r.jk, s.jc_radius, s.jc_overlap, s.jc_force, s.jc_dc);
-        load_rows(j3, dc2, s.jc_break, s.jc_loop, s.jc_pulloff);
+        load_rows_b(r.jk, 0, s.jc_radius, s.jc_overlap, s.jc_force, s.jc_dc);
+        load_rows_b(r.jk, 3, dc2, s.jc_break, s.jc_loop, s.jc_pulloff);
     }
     // every history field is carried (a field the law does not touch keeps its value, as in the scalar history);
     // h.flags holds the whole word (flags | root bits), h.root the root as a double (JKR)
-    const double* h4[kL];
-    for (size_t l = 0; l < kL; ++l) h4[l] = r.h[l] + 4;
     V word, spare;
-    load_rows(r.h, h.tf.x, h.tf.y, h.tf.z, h.rt.x);
-    load_rows(h4, h.rt.y, h.rt.z, word, spare);
-    h.flags = hn::BitCast(DU(), word);
-    if constexpr (K == LawKind::Jkr) h.root = root_of(h.flags);
-    else h.root = zero();
+    load_rows_b(const_cast<const double* const*>(r.h), 0, h.tf.x, h.tf.y, h.tf.z, h.rt.x);
+    load_rows_b(const_cast<const double* const*>(r.h), 4, h.rt.y, h.rt.z, word, spare);
+    h.flags = lw::BitCast(DU(), word);
+    if constexpr (K == LawKind::Jkr) {
+        YE_EACH(h.root.p[q] = root_of(h.flags.p[q]))
+    } else {
+        h.root = zero();
+    }
 }
 
 // the history back in place; JKR: the word's root bits from h.root (the other laws leave them as read)
 template <LawKind K>
 HWY_INLINE void store_hist(const Hist& h, const LaneRows& r, size_t nv) {
-    double* h4[kL];
-    for (size_t l = 0; l < kL; ++l) h4[l] = r.h[l] + 4;
     VU word = h.flags;
-    if constexpr (K == LawKind::Jkr) word = with_root(h.flags, h.root);
-    store_rows(h.tf.x, h.tf.y, h.tf.z, h.rt.x, r.h, nv);
-    store_rows(h.rt.y, h.rt.z, hn::BitCast(DD(), word), zero(), h4, nv);
+    if constexpr (K == LawKind::Jkr) {
+        YE_EACH(word.p[q] = with_root(h.flags.p[q], h.root.p[q]))
+    }
+    store_rows_b(h.tf.x, h.tf.y, h.tf.z, h.rt.x, r.h, 0, nv);
+    store_rows_b(h.rt.y, h.rt.z, lw::BitCast(DD(), word), zero(), r.h, 4, nv);
 }
 
-// store nv lanes of v at p (all lanes when nv == lanes)
-HWY_INLINE void store_n(const V& v, double* p, size_t nv) {
-    const DD d;
-    if (nv == kL) hn::StoreU(v, d, p);
-    else hn::BlendedStore(v, hn::FirstN(d, nv), d, p);
-}
 HWY_INLINE void store3(const V3& v, Vec3* p, size_t nv) {
     const DD d;
-    if (nv == kL) {
-        hn::StoreInterleaved3(v.x, v.y, v.z, d, reinterpret_cast<double*>(p));
-    } else {
-        HWY_ALIGN double b[3 * kL];
-        hn::StoreInterleaved3(v.x, v.y, v.z, d, b);
-        std::memcpy(p, b, nv * sizeof(Vec3));
+    for (int q = 0; q < kN; ++q) {
+        const size_t base = static_cast<size_t>(q) * kL;
+        if (nv <= base) break;
+        double* dst = reinterpret_cast<double*>(p + base);
+        if (nv >= base + kL) {
+            hn::StoreInterleaved3(v.x.p[q], v.y.p[q], v.z.p[q], d, dst);
+        } else {
+            HWY_ALIGN double b[3 * kL];
+            hn::StoreInterleaved3(v.x.p[q], v.y.p[q], v.z.p[q], d, b);
+            std::memcpy(dst, b, (nv - base) * sizeof(Vec3));
+        }
     }
 }
 
 template <LawKind K, bool kEnergy>
 long law_pairs_kind(const LawUniform& lu, const PairPass& p, const uint64_t* keys, size_t n, int32_t slot0,
                     const BlockEnergy& e, double lim) {
-    const DD d;
     Uni u = make_uni(lu);
     u.want_energy = kEnergy;
     long bad = -1;
-    for (size_t b = 0; b < n; b += kL) {
-        const size_t nv = n - b < kL ? n - b : kL;
+    for (size_t b = 0; b < n; b += kB) {
+        const size_t nv = n - b < kB ? n - b : kB;
         const int32_t s0 = slot0 + static_cast<int32_t>(b);
         LaneRows r;
         lane_rows(p, keys + b, nv, K == LawKind::Jkr, r);
@@ -1026,11 +1101,11 @@ long law_pairs_kind(const LawUniform& lu, const PairPass& p, const uint64_t* key
         load_state<K>(u, r, s, h, ri, rj);
         const Out o = law<K>(u, s, h);
         // overlap guard: cs.overlap > lim * std::min(hi.radius, hj.radius)
-        M over = s.ov > set(lim) * hn::IfThenElse(rj < ri, rj, ri);
-        if (nv != kL) over = hn::And(over, hn::FirstN(d, nv));
-        if (HWY_UNLIKELY(!hn::AllFalse(d, over))) {
-            HWY_ALIGN double om[kL];
-            hn::Store(hn::IfThenElseZero(over, set(1.0)), d, om);
+        const M over = s.ov > set(lim) * lw::IfThenElse(rj < ri, rj, ri);
+        if (HWY_UNLIKELY(!lw::AllFalse(DD(), over))) {
+            HWY_ALIGN double om[kB];
+            const V ov1 = lw::IfThenElseZero(over, set(1.0));
+            YE_EACH(hn::Store(ov1.p[q], DD(), om + q * kL))
             for (size_t l = 0; l < nv; ++l) {
                 const long k = static_cast<long>(keys[b + l]);
                 if (om[l] != 0.0 && (bad < 0 || k < bad)) bad = k;
@@ -1041,15 +1116,15 @@ long law_pairs_kind(const LawUniform& lu, const PairPass& p, const uint64_t* key
         store3(o.tj, p.tj + s0, nv);
         if (kEnergy) {  // the export records (normal, overlap, normal force): energy passes only
             store3(s.n, p.normal + s0, nv);
-            store_n(s.ov, p.overlap + s0, nv);
-            store_n(o.fn, p.fn + s0, nv);
+            store_b(s.ov, p.overlap + s0, nv);
+            store_b(o.fn, p.fn + s0, nv);
         }
         store_hist<K>(h, r, nv);
-        if (kEnergy) store_n(o.el, e.el + b, nv);
-        store_n(o.dd, e.dd + b, nv);
-        store_n(o.fd, e.fd + b, nv);
-        store_n(o.rd, e.rd + b, nv);
-        if constexpr (K == LawKind::Jkr) store_n(o.ad, e.ad + b, nv);
+        if (kEnergy) store_b(o.el, e.el + b, nv);
+        store_b(o.dd, e.dd + b, nv);
+        store_b(o.fd, e.fd + b, nv);
+        store_b(o.rd, e.rd + b, nv);
+        if constexpr (K == LawKind::Jkr) store_b(o.ad, e.ad + b, nv);
     }
     return bad;
 }
@@ -1059,30 +1134,30 @@ template <bool kEnergy>
 void gap_pairs(const LawUniform& lu, const PairPass& p, const uint64_t* keys, size_t n, int32_t slot0,
                const BlockEnergy& e) {
     const Uni u = make_uni(lu);
-    for (size_t b = 0; b < n; b += kL) {
-        const size_t nv = n - b < kL ? n - b : kL;
+    for (size_t b = 0; b < n; b += kB) {
+        const size_t nv = n - b < kB ? n - b : kB;
         const int32_t s0 = slot0 + static_cast<int32_t>(b);
         LaneRows r;
         lane_rows(p, keys + b, nv, false, r);
         V xi, yi, zi, ri, xj, yj, zj, rj, R, m, cut2, mref;
-        load_rows(r.si, xi, yi, zi, ri);
-        load_rows(r.sj, xj, yj, zj, rj);
-        load_rows(r.pc, R, m, cut2, mref);
+        load_rows_b(r.si, 0, xi, yi, zi, ri);
+        load_rows_b(r.sj, 0, xj, yj, zj, rj);
+        load_rows_b(r.pc, 0, R, m, cut2, mref);
         const V3 dv = V3{xi, yi, zi} - V3{xj, yj, zj};
-        const V dist = hn::Sqrt(norm2(dv));
+        const V dist = lw::Sqrt(norm2(dv));
         const V ov = (ri + rj) - dist;
         // distance_gap_attraction(p.adhesion, E, pc.radius, rs - dist, pc.reference_mass, g, &ua)
-        const M in_range = hn::Neg(ov) < u.da;
+        const M in_range = lw::Neg(ov) < u.da;
         V fa, ua;
         if (u.adh == contact::AdhesionModel::Constant) {
-            fa = hn::IfThenElseZero(in_range, u.frac * mref * u.g);
-            ua = hn::Neg(fa) * (u.da + ov);
+            fa = lw::IfThenElseZero(in_range, u.frac * mref * u.g);
+            ua = lw::Neg(fa) * (u.da + ov);
         } else {
-            const V kref = u.e43 * hn::Sqrt(R * u.da);
+            const V kref = u.e43 * lw::Sqrt(R * u.da);
             const V kc = u.frac * kref;
-            fa = hn::IfThenElseZero(in_range, hn::IfThenElse(ov >= zero(), kc * u.da, kc * (u.da + ov)));
+            fa = lw::IfThenElseZero(in_range, lw::IfThenElse(ov >= zero(), kc * u.da, kc * (u.da + ov)));
             const V sg = u.da + ov;
-            ua = hn::IfThenElseZero(in_range, hn::IfThenElse(ov >= zero(), set(-0.5) * kc * u.da * u.da - kc * u.da * ov,
+            ua = lw::IfThenElseZero(in_range, lw::IfThenElse(ov >= zero(), set(-0.5) * kc * u.da * u.da - kc * u.da * ov,
                                                              set(-0.5) * kc * sg * sg));
         }
         const V3 nrm = (set(1.0) / dist) * dv;
@@ -1092,18 +1167,18 @@ void gap_pairs(const LawUniform& lu, const PairPass& p, const uint64_t* keys, si
         store3(zero3(), p.tj + s0, nv);
         if (kEnergy) {
             store3(nrm, p.normal + s0, nv);
-            store_n(ov, p.overlap + s0, nv);
-            store_n(fn, p.fn + s0, nv);
+            store_b(ov, p.overlap + s0, nv);
+            store_b(fn, p.fn + s0, nv);
         }
         Hist h;  // near_gap_pair: the history cleared (ContactHistory{})
         h.tf = h.rt = zero3();
-        h.flags = hn::Zero(DU());
+        h.flags = lw::Zero(DU());
         h.root = zero();
         store_hist<LawKind::Jkr>(h, r, nv);
-        if (kEnergy) store_n(ua, e.el + b, nv);
-        store_n(zero(), e.dd + b, nv);
-        store_n(zero(), e.fd + b, nv);
-        store_n(zero(), e.rd + b, nv);
+        if (kEnergy) store_b(ua, e.el + b, nv);
+        store_b(zero(), e.dd + b, nv);
+        store_b(zero(), e.fd + b, nv);
+        store_b(zero(), e.rd + b, nv);
     }
 }
 
@@ -1134,7 +1209,7 @@ long LawPairs(const LawUniform& lu, LawKind kind, bool gap, const PairPass& p, c
     return -2;  // the engine evaluates LawKind::Scalar itself
 }
 
-size_t Lanes() { return hn::Lanes(DD()); }
+size_t Lanes() { return hn::Lanes(DD()); }  // of one hardware vector
 
 }  // namespace HWY_NAMESPACE
 }  // namespace yadeext::engine::simd

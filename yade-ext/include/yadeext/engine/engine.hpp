@@ -283,11 +283,16 @@ private:
     std::vector<double> sph_;  // packed sphere rows of the vectorised pass (simd::kSphStride per sphere)
     // per sphere: the slots of its row's evaluated entries, when contiguous (row_count_ < 0: look them up)
     std::vector<int32_t> row_first_, row_count_;
+    std::vector<int> first_rev_owner_;  // per sphere: the first row with a pair where it is j (n: none)
+    std::vector<double> ke_term_, pe_term_;  // per sphere, diagnostic steps of the sweep
+    void kick_terms(int i, const Vec3& F, const Vec3& T, double h, std::vector<std::pair<int, double>>& cw_terms);
+    void drift_terms(int i, bool diag, bool have_build, double& max_d2, int& bad);
     // per-thread scratch of the vectorised pass (grows, never shrinks)
     struct VecScratch {  // (declared above)
         std::vector<uint64_t> keys, touch, gap, grouped;
         std::vector<double> el, dd, fd, rd, ad;
-        std::vector<int> group_of, count, fill;
+        std::vector<int> group_of, count, fill, deferred;
+        std::vector<std::pair<int, double>> cw_terms;
         void reserve(size_t n);
     };
     std::vector<VecScratch> scratch_;
