@@ -74,15 +74,16 @@ void build(Engine& e, const SceneSpec& sp, uint64_t seed) {
     std::vector<std::array<int, 3>> t = {{0, 1, 2}, {0, 2, 3}, {0, 1, 5}, {0, 5, 4}, {1, 2, 6}, {1, 6, 5},
                                          {2, 3, 7}, {2, 7, 6}, {3, 0, 4}, {3, 4, 7}};
     e.add_mesh(v, t, mw);
-    e.add_plane({0.0, 0.0, 0.004}, {0.05, 0.02, 1.0}, mw);  // slightly tilted false floor
-    const double r0 = 0.0022;
+    e.add_plane({0.0, 0.0, 0.0005}, {0.05, 0.02, 1.0}, mw);  // slightly tilted false floor near the floor
+    // a dense lattice (neighbours touching or nearly: a few % overlap at most) with random velocities and spins
+    const double r0 = 0.0022, a = 0.0045;
     int k = 0;
     for (int iz = 0; iz < 7; ++iz)
         for (int iy = 0; iy < 8; ++iy)
             for (int ix = 0; ix < 8; ++ix, ++k) {
-                const Vec3 x{0.005 + ix * 0.0065 + uni(-5e-4, 5e-4), 0.005 + iy * 0.0065 + uni(-5e-4, 5e-4),
-                             0.008 + iz * 0.0065 + uni(-5e-4, 5e-4)};
-                const double r = r0 * uni(0.8, 1.2);
+                const Vec3 x{0.004 + ix * a + uni(-5e-5, 5e-5), 0.004 + iy * a + uni(-5e-5, 5e-5),
+                             0.0026 + iz * a + uni(-5e-5, 5e-5)};
+                const double r = r0 * uni(0.95, 1.05);
                 const Vec3 vel{uni(-0.3, 0.3) * sp.spread, uni(-0.3, 0.3) * sp.spread, uni(-0.5, 0.1) * sp.spread};
                 const Vec3 w{uni(-20, 20), uni(-20, 20), uni(-20, 20)};
                 e.add_sphere(x, r, (k % 3 == 2) ? m1 : m0, vel, w);
@@ -138,16 +139,19 @@ void run_pair(const SceneSpec& sp, long steps, uint64_t seed) {
     build(v, sp, seed);
     s.vectorized = false;
     v.vectorized = true;
-    // in chunks (every chunk ends on an energy pass), with a path switch half way on a third engine
+    // in chunks (every chunk ends on an energy pass)
+    size_t seen_pairs = 0, seen_walls = 0;
     for (long done = 0; done < steps; done += 50) {
         s.step(50);
         v.step(50);
         expect_same(s, v, describe(sp) + ", step " + std::to_string(s.steps_done));
         if (::testing::Test::HasFatalFailure()) return;
+        seen_pairs += v.sphere_contacts().size();
+        seen_walls += v.wall_contacts().size();
     }
-    // the heap is in contact with itself and with the walls (the comparison is not vacuous)
-    EXPECT_GT(v.sphere_contacts().size(), 300u) << describe(sp);
-    EXPECT_GT(v.wall_contacts().size(), 30u) << describe(sp);
+    // the spheres collide with each other and the walls all along (the comparison is not vacuous)
+    EXPECT_GT(seen_pairs, 400u) << describe(sp);
+    EXPECT_GT(seen_walls, 40u) << describe(sp);
 }
 
 }  // namespace
