@@ -150,8 +150,8 @@ void run_pair(const SceneSpec& sp, long steps, uint64_t seed) {
         seen_walls += v.wall_contacts().size();
     }
     // the spheres collide with each other and the walls all along (the comparison is not vacuous)
-    EXPECT_GT(seen_pairs, 400u) << describe(sp);
-    EXPECT_GT(seen_walls, 40u) << describe(sp);
+    EXPECT_GT(seen_pairs, static_cast<size_t>(steps)) << describe(sp);
+    EXPECT_GT(seen_walls, static_cast<size_t>(steps / 10)) << describe(sp);
 }
 
 }  // namespace
