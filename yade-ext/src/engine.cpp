@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <sstream>
 
 #include "yadeext/engine/geometry.hpp"
@@ -601,7 +602,10 @@ void Engine::build_wall_candidates(const CellGrid& g) {
 
 // ---------------------------------------------------------------- forces
 
-void Engine::sphere_wall_contacts(int i, bool want_energy, EnergyTally& t) {
+// The accepted wall contacts of sphere i written into its slots ws_[s0 .. s0 + na) (wall, normal, point,
+// overlap, the history of the best-matching old slot), the other slots cleared; returns na. Throws PhysicsError
+// before touching a slot (too many wall features, overlap limit).
+int Engine::wall_slots(int i) {
     struct Found { int wall; Vec3 p, n; double overlap, dist; };
     // every touching feature is collected (a fine mesh can put dozens under one sphere) before the
     // shadow rule picks the real contacts; the buffer is reused per thread
@@ -695,10 +699,6 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, EnergyTally& t) {
         if (best >= 0) { hist[a].h = ws_[best].history; used[best - s0] = true; }
         else hist[a].h = ContactHistory{};
     }
-    const bool rot_free = (blocked[i] & 56u) != 56u;
-    const Vec3 vi = vel[i], wi = angvel[i];
-    const double mi = mass[i];
-    const double iii = rot_free ? inv_inertia[i] : 0.0;
     for (int a = 0; a < na; ++a) {
         WallContactSlot& sl = ws_[s0 + a];
         sl.wall = acc[a].wall;
@@ -707,44 +707,76 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, EnergyTally& t) {
         sl.point = acc[a].p;
         sl.overlap = acc[a].overlap;
         sl.history = hist[a].h;
+    }
+    // inactive slots are kept all-zero
+    for (int s = s0 + na; s < s1; ++s)
+        if (ws_[s].active) ws_[s] = WallContactSlot{};
+    return na;
+}
+
+// A wall slot of an adhesive-distance pair across the gap: the attraction alone, as evaluate_contact gives it,
+// no springs; the slot's outputs written. Returns the potential (want_energy).
+double Engine::wall_gap(int i, WallContactSlot& sl, const contact::PairParams& pp, bool want_energy) {
+    double ua = 0.0;
+    const double fa = contact::distance_gap_attraction(pp.adhesion, pp.hertz.effective_modulus, radius[i] * wall_radius_factor,
+                                                       sl.overlap, mass[i], gravity_magnitude_, want_energy ? &ua : nullptr);
+    const double fn = 0.0 - fa;
+    const Vec3 f = fn * sl.normal;
+    sl.history = ContactHistory{};
+    sl.normal_force = fn;
+    sl.force_on_sphere = f;
+    sl.torque_on_sphere = Vec3{};
+    return ua;
+}
+
+// The contact state of wall slot sl of sphere i (the input of the wall law) and the wall's velocity there.
+void Engine::wall_state(int i, const WallContactSlot& sl, const contact::PairParams& pp, bool want_energy,
+                        contact::ContactState& cs, Vec3& vw) const {
+    const double r = radius[i];
+    const bool rot_free = (blocked[i] & 56u) != 56u;
+    const Vec3 vi = vel[i], wi = angvel[i];
+    const double mi = mass[i];
+    const double iii = rot_free ? inv_inertia[i] : 0.0;
+    const WallPairConst* const wpc = wall_const_.empty() ? nullptr : wall_const_.data() + static_cast<size_t>(i) * n_wall_mats_;
+    const Wall& w = walls[sl.wall];
+    cs.normal = sl.normal;
+    cs.overlap = sl.overlap;
+    cs.lever_i = r - sl.overlap;
+    cs.lever_j = 0.0;
+    const Vec3 branch = (-cs.lever_i) * sl.normal;
+    vw = wall_velocity_at(w, sl.point);
+    cs.rel_velocity = vi + cross(wi, branch) - vw;
+    cs.omega_i = wi;
+    cs.omega_j = w.angular_velocity;
+    cs.effective_radius = r * wall_radius_factor;
+    cs.effective_mass = mi;  // the wall is a fixed body: m* = m (as YADE's m-bar)
+    cs.inv_inertia_i = iii;
+    cs.inv_inertia_j = 0.0;
+    cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? 1.4 * mi * r * r : 0.0;
+    cs.mean_radius = 0.5 * (contact::kYadeFacetRadiusFactor * r + r);  // YADE's hertzian facet (rolling.hpp)
+    cs.dt = dt;
+    cs.want_energy = want_energy;
+    cs.reference_mass = mi;  // constant adhesive-distance model: the particle's weight against a wall
+    cs.gravity_magnitude = gravity_magnitude_;
+    cs.jkr = wpc ? &wpc[wall_mat_index_[sl.wall]].jkr : nullptr;
+}
+
+// The wall contacts of sphere i, scalar: slots, then each contact's law, energies booked in contact order.
+void Engine::sphere_wall_contacts(int i, bool want_energy, EnergyTally& t) {
+    const int na = wall_slots(i);
+    const int s0 = ws_offset_[i];
+    for (int a = 0; a < na; ++a) {
+        WallContactSlot& sl = ws_[s0 + a];
         const Wall& w = walls[sl.wall];
         const contact::PairParams& pp = pairs.get(material[i], w.material);
         if (!(sl.overlap > 0.0) && contact::is_distance_model(pp.adhesion.model)) {
-            // adhesive distance across a gap: the attraction alone, as evaluate_contact gives it, no springs
-            double ua = 0.0;
-            const double fa = contact::distance_gap_attraction(pp.adhesion, pp.hertz.effective_modulus, r * wall_radius_factor,
-                                                               sl.overlap, mi, gravity_magnitude_, want_energy ? &ua : nullptr);
-            const double fn = 0.0 - fa;
-            const Vec3 f = fn * sl.normal;
-            sl.history = ContactHistory{};
-            t.wall_elastic += ua;
-            t.wall_work += dot(f, wall_velocity_at(w, sl.point)) * dt;
-            sl.normal_force = fn;
-            sl.force_on_sphere = f;
-            sl.torque_on_sphere = Vec3{};
+            t.wall_elastic += wall_gap(i, sl, pp, want_energy);
+            t.wall_work += dot(sl.force_on_sphere, wall_velocity_at(w, sl.point)) * dt;
             continue;
         }
         contact::ContactState cs;
-        cs.normal = sl.normal;
-        cs.overlap = sl.overlap;
-        cs.lever_i = r - sl.overlap;
-        cs.lever_j = 0.0;
-        const Vec3 branch = (-cs.lever_i) * sl.normal;
-        const Vec3 vw = wall_velocity_at(w, sl.point);
-        cs.rel_velocity = vi + cross(wi, branch) - vw;
-        cs.omega_i = wi;
-        cs.omega_j = w.angular_velocity;
-        cs.effective_radius = r * wall_radius_factor;
-        cs.effective_mass = mi;  // the wall is a fixed body: m* = m (as YADE's m-bar)
-        cs.inv_inertia_i = iii;
-        cs.inv_inertia_j = 0.0;
-        cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? 1.4 * mi * r * r : 0.0;
-        cs.mean_radius = 0.5 * (contact::kYadeFacetRadiusFactor * r + r);  // YADE's hertzian facet (rolling.hpp)
-        cs.dt = dt;
-        cs.want_energy = want_energy;
-        cs.reference_mass = mi;  // constant adhesive-distance model: the particle's weight against a wall
-        cs.gravity_magnitude = gravity_magnitude_;
-        cs.jkr = wpc ? &wpc[wall_mat_index_[sl.wall]].jkr : nullptr;
+        Vec3 vw;
+        wall_state(i, sl, pp, want_energy, cs, vw);
         const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
         t.wall_elastic += o.elastic_energy;
         t.wall_damping += o.damping_dissipated;
@@ -756,9 +788,6 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, EnergyTally& t) {
         sl.force_on_sphere = o.force_i;
         sl.torque_on_sphere = o.torque_i;
     }
-    // inactive slots are kept all-zero
-    for (int s = s0 + na; s < s1; ++s)
-        if (ws_[s].active) ws_[s] = WallContactSlot{};
 }
 
 // q <- exp(w dt/2) q to second order, renormalised: |w| dt is ~1e-3 rad or less in DEM, where the
@@ -1532,6 +1561,139 @@ void Engine::VecScratch::reserve(size_t n) {
     group_of.resize(n);
 }
 
+void Engine::VecScratch::wall_reserve(size_t n) {
+    if (ws[0].size() >= n) return;
+    for (std::vector<double>& v : ws) v.resize(n);
+    wjkr.resize(n);
+}
+
+// The wall contacts of spheres [i0, i1) for the vectorised pass: each sphere's slots (the scalar geometry,
+// wall_slots), then the contact laws on the lanes (simd::evaluate_soa, one call per run of jobs of one
+// material pair), the slots' outputs written. A sphere whose geometry fails (PhysicsError) keeps its slots
+// and has no jobs; the first error is kept.
+void Engine::vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::string& wall_error) {
+    sc.wjobs.clear();
+    const int* const wcoff = wc_offset_.data();
+    const int nm = pairs.size();
+    size_t nj = 0;
+    for (int i = i0; i < i1; ++i) {
+        if (wcoff[i] == wcoff[i + 1]) continue;
+        int na = 0;
+        try {
+            na = wall_slots(i);
+        } catch (const std::exception& ex) {
+            if (wall_error.empty()) wall_error = ex.what();
+            continue;
+        }
+        const int s0 = ws_offset_[i];
+        sc.wall_reserve(nj + static_cast<size_t>(na) + 1);
+        for (int a = 0; a < na; ++a) {
+            WallContactSlot& sl = ws_[s0 + a];
+            const Wall& w = walls[sl.wall];
+            const contact::PairParams& pp = pairs.get(material[i], w.material);
+            VecScratch::WallJob job{i, s0 + a, material[i] * nm + w.material, false, Vec3{}, 0.0, 0};
+            if (!(sl.overlap > 0.0) && contact::is_distance_model(pp.adhesion.model)) {
+                job.gap = true;
+                job.el = wall_gap(i, sl, pp, want_energy);
+                job.vw = wall_velocity_at(w, sl.point);
+                sc.wjobs.push_back(job);
+                continue;
+            }
+            contact::ContactState cs;
+            wall_state(i, sl, pp, want_energy, cs, job.vw);
+            const double st[22] = {cs.normal.x, cs.normal.y, cs.normal.z, cs.overlap, cs.rel_velocity.x,
+                                   cs.rel_velocity.y, cs.rel_velocity.z, cs.omega_i.x, cs.omega_i.y, cs.omega_i.z,
+                                   cs.omega_j.x, cs.omega_j.y, cs.omega_j.z, cs.lever_i, cs.lever_j,
+                                   cs.effective_radius, cs.effective_mass, cs.inv_inertia_i, cs.inv_inertia_j,
+                                   cs.rolling_inertia, cs.mean_radius, cs.reference_mass};
+            for (int f = 0; f < 22; ++f) sc.ws[f][nj] = st[f];
+            const ContactHistory& h = sl.history;
+            const double hs[6] = {h.tangential_force.x, h.tangential_force.y, h.tangential_force.z,
+                                  h.rolling_torque.x, h.rolling_torque.y, h.rolling_torque.z};
+            for (int f = 0; f < 6; ++f) sc.ws[22 + f][nj] = hs[f];
+            const uint64_t fl = h.flags;
+            std::memcpy(&sc.ws[28][nj], &fl, sizeof fl);
+            sc.ws[29][nj] = static_cast<double>(h.jkr_root);
+            if (cs.jkr) sc.wjkr[nj] = *cs.jkr;
+            else job.type = -1 - job.type;  // no JKR constants (a different batch from one with them)
+            sc.wjobs.push_back(job);
+            ++nj;
+        }
+    }
+    // the laws: runs of consecutive lane jobs of one material pair
+    simd::LawUniform u;
+    u.dt = dt;
+    u.gravity_magnitude = gravity_magnitude_;
+    u.want_energy = want_energy;
+    size_t b = 0;  // lane-job index
+    for (size_t q = 0; q < sc.wjobs.size();) {
+        if (sc.wjobs[q].gap) {
+            ++q;
+            continue;
+        }
+        const int type = sc.wjobs[q].type;
+        size_t q1 = q, n = 0;
+        while (q1 < sc.wjobs.size() && (sc.wjobs[q1].gap || sc.wjobs[q1].type == type)) {
+            if (!sc.wjobs[q1].gap) ++n;
+            ++q1;
+        }
+        const int tp = type >= 0 ? type : -1 - type;
+        u.pp = &pairs.get(tp / nm, tp % nm);
+        double* const* f = nullptr;
+        double* v[45];
+        for (int k = 0; k < 45; ++k) v[k] = sc.ws[k].data() + b;
+        f = v;
+        simd::StateSoA S{f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9], f[10], f[11], f[12], f[13],
+                         f[14], f[15], f[16], f[17], f[18], f[19], f[20], f[21],
+                         type >= 0 ? sc.wjkr.data() + b : nullptr};
+        simd::HistSoA H{f[22], f[23], f[24], f[25], f[26], f[27], reinterpret_cast<uint64_t*>(f[28]), f[29]};
+        simd::OutSoA O{f[30], f[31], f[32], f[33], f[34], f[35], f[36], f[37], f[38], f[39], f[40], f[41], f[42],
+                       f[43], f[44]};
+        simd::evaluate_soa(u, n, S, H, H, O);
+        b += n;
+        q = q1;
+    }
+    // outputs into the slots
+    b = 0;
+    for (VecScratch::WallJob& job : sc.wjobs) {
+        if (job.gap) continue;
+        WallContactSlot& sl = ws_[job.slot];
+        sl.normal_force = sc.ws[39][b];
+        sl.force_on_sphere = Vec3{sc.ws[30][b], sc.ws[31][b], sc.ws[32][b]};
+        sl.torque_on_sphere = Vec3{sc.ws[33][b], sc.ws[34][b], sc.ws[35][b]};
+        ContactHistory& h = sl.history;
+        h.tangential_force = Vec3{sc.ws[22][b], sc.ws[23][b], sc.ws[24][b]};
+        h.rolling_torque = Vec3{sc.ws[25][b], sc.ws[26][b], sc.ws[27][b]};
+        uint64_t fl;
+        std::memcpy(&fl, &sc.ws[28][b], sizeof fl);
+        h.flags = static_cast<unsigned>(fl);
+        h.jkr_root = static_cast<float>(sc.ws[29][b]);
+        job.lane = b;
+        ++b;
+    }
+}
+
+// The wall energies of sphere i's jobs (from job j on; j advanced past them), in contact order, as
+// sphere_wall_contacts books them.
+void Engine::vec_wall_energies(const VecScratch& sc, size_t& j, int i, EnergyTally& t) const {
+    for (; j < sc.wjobs.size() && sc.wjobs[j].sphere == i; ++j) {
+        const VecScratch::WallJob& job = sc.wjobs[j];
+        const WallContactSlot& sl = ws_[job.slot];
+        if (job.gap) {
+            t.wall_elastic += job.el;
+            t.wall_work += dot(sl.force_on_sphere, job.vw) * dt;
+            continue;
+        }
+        const size_t b = job.lane;
+        t.wall_elastic += sc.ws[40][b];
+        t.wall_damping += sc.ws[41][b];
+        t.adhesion += sc.ws[44][b];
+        t.wall_friction += sc.ws[42][b];
+        t.wall_rolling += sc.ws[43][b];
+        t.wall_work += dot(sl.force_on_sphere, job.vw) * dt;
+    }
+}
+
 // Evaluated entries that the lanes do not take, through the scalar law (evaluate_contact, or the engine's
 // distance fast path), exactly as force_pass_impl builds their state.
 void Engine::vec_scalar_group(VecScratch& sc, const uint64_t* keys, size_t n, int32_t slot0, int32_t first_slot,
@@ -1675,15 +1837,10 @@ long Engine::vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool wi
     // the energies in the scalar loop's order: per sphere its pairs' (entry order), then its wall contacts'.
     // Only the adhesion energy (JKR) is summed by pairs and walls into one total: without JKR pairs the pair
     // sums come first and the walls after, which changes no sum.
-    const int* const wcoff = wc_offset_.data();
-    auto walls_of = [&](int i) {
-        if (wcoff[i] == wcoff[i + 1]) return;
-        try {
-            sphere_wall_contacts(i, want_energy, t);
-        } catch (const std::exception& ex) {
-            if (wall_error.empty()) wall_error = ex.what();
-        }
-    };
+    const double tw = wall_time ? now_s() : 0.0;
+    vec_walls(sc, i0, i1, want_energy, wall_error);
+    if (wall_time) *wall_time += now_s() - tw;
+    size_t wj = 0;  // the block's wall jobs, sphere by sphere
     size_t b = 0;
     // each sphere's evaluated row entries: a contiguous run of slots when the slots follow the keys
     for (int i = i0, q = 0; i < i1; ++i) {
@@ -1703,7 +1860,7 @@ long Engine::vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool wi
                 t.rolling += sc.rd[e];
                 t.adhesion += sc.ad[e];
             }
-            walls_of(i);
+            vec_wall_energies(sc, wj, i, t);
         }
         return bad;
     }
@@ -1723,9 +1880,7 @@ long Engine::vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool wi
             t.rolling += sc.rd[e];
         }
     }
-    const double tw = wall_time ? now_s() : 0.0;
-    for (int i = i0; i < i1; ++i) walls_of(i);
-    if (wall_time) *wall_time += now_s() - tw;
+    for (int i = i0; i < i1; ++i) vec_wall_energies(sc, wj, i, t);
     return bad;
 }
 

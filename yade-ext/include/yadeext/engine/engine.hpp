@@ -243,6 +243,12 @@ private:
     void far_block(int i0, int i1, bool want_energy, double& el, double& max_overlap);
     void refresh_pair_const();
     void sphere_wall_contacts(int i, bool want_energy, EnergyTally& t);
+    int wall_slots(int i);
+    double wall_gap(int i, WallContactSlot& sl, const contact::PairParams& pp, bool want_energy);
+    void wall_state(int i, const WallContactSlot& sl, const contact::PairParams& pp, bool want_energy,
+                    contact::ContactState& cs, Vec3& vw) const;
+    void vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::string& wall_error);
+    void vec_wall_energies(const VecScratch& sc, size_t& j, int i, EnergyTally& t) const;
     void kick_drift(double h_kick, bool drift, bool diagnostics);
     void drift_and_diagnose(int i, bool drift, bool diag, bool have_build, double& max_d2, double& ke, double& pe,
                             int& bad);
@@ -294,6 +300,19 @@ private:
         std::vector<int> group_of, count, fill, deferred;
         std::vector<std::pair<int, double>> cw_terms;
         void reserve(size_t n);
+        // the block's wall contacts: one job per accepted slot (sphere order, contact order), the law's inputs
+        // and outputs in structure-of-arrays form for simd::evaluate_soa
+        struct WallJob {
+            int sphere, slot, type;
+            bool gap;       // adhesive distance across the gap: done at once (ua in el)
+            Vec3 vw;        // the wall's velocity at the contact point
+            double el;      // gap: the potential
+            size_t lane = 0;  // not gap: its index in the structure-of-arrays batch
+        };
+        std::vector<WallJob> wjobs;
+        std::vector<double> ws[45];  // state 0..21, history 22..29 (flags at 28 as bits), outputs 30..44
+        std::vector<contact::JkrConstants> wjkr;
+        void wall_reserve(size_t n);
     };
     std::vector<VecScratch> scratch_;
     std::vector<int32_t> slot_prev_, slot_cur_;
