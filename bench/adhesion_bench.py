@@ -12,7 +12,9 @@ steps, at the same dt (1e-5 s), three ways, all with damping_model="exact" (the 
   plain     Hertz-Mindlin, no adhesion;
   jkr       JKR with the work of adhesion w of a Bond number ~1 (1.5 pi w R* = weight of a mean
             sphere, R* = R/2; w is printed);
-  distance  Rocky-style constant adhesion acting up to a 10 mm gap, F_a = 0.5 x the smaller weight.
+  distance  Rocky-style constant adhesion acting up to a 10 mm gap (1 d, d = 2 R_mean = 10 mm), F_a = 0.5 x the
+            smaller weight; also at 0.3 d (3 mm) and 0.04 d (0.4 mm), the seed's 8 mm and 1 mm on 20-32 mm
+            lumps scaled to this packing (cases distance_0.3d, distance_0.04d; --distances).
 
 Only the stepping is timed. All scenes of a repetition are built and warmed up, then stepped in a
 round robin of `--chunk` steps each, so a change of the machine's load hits all cases alike; wall
@@ -120,14 +122,14 @@ def jkr_work_for_bond(bond):
     return bond * mean_weight() / (1.5 * math.pi * 0.5 * R_MEAN)
 
 
-def make_scene(p, case, a, threads, skin_extra=0.0, fraction=None):
+def make_scene(p, case, a, threads, skin_extra=0.0, fraction=None, distance=None):
     s = ye.Scene(gravity=(0.0, 0.0, -GRAVITY))
     m = s.add_material("grain", density=DENSITY, young_modulus=YOUNG, poisson_ratio=POISSON)
     kw = dict(restitution=RESTITUTION, friction_static=FRICTION, friction_dynamic=FRICTION, damping_model="exact")
     if case == "jkr":
         kw.update(adhesion_model="jkr", work_of_adhesion=a.work_of_adhesion)
     elif case == "distance":
-        kw.update(adhesion_model="constant", adhesive_distance=a.adhesive_distance,
+        kw.update(adhesion_model="constant", adhesive_distance=a.adhesive_distance if distance is None else distance,
                   adhesive_force_fraction=a.fraction if fraction is None else fraction)
     s.set_interaction(m, m, **kw)
     v, t = box_mesh(p["lo"], p["hi"])
@@ -242,6 +244,9 @@ def parse(argv=None):
                     help="JKR Bond number: 1.5 pi w R* / weight of a mean sphere (default 1)")
     ap.add_argument("--adhesive-distance", type=float, default=0.01, help="constant model's reach [m] (default 0.01)")
     ap.add_argument("--fraction", type=float, default=0.5, help="constant model's force fraction (default 0.5)")
+    ap.add_argument("--distances", default="0.04,0.3",
+                    help="further adhesive distances as fractions of the mean diameter d = 10 mm (default 0.04,0.3; "
+                         "'none': only --adhesive-distance)")
     ap.add_argument("--target", type=float, default=1.5, help="cost-ratio target (default 1.5)")
     ap.add_argument("--profile", choices=("auto", "on", "off"), default="auto",
                     help="also time the variants that split the adhesive distance's cost (auto: on unless --quick)")
@@ -277,6 +282,9 @@ def main(argv=None):
     Es = YOUNG / (2.0 * (1.0 - POISSON ** 2))
     jkr_gap = 0.75 * (math.pi ** 2 * w ** 2 * Rs / Es ** 2) ** (1.0 / 3.0)
     variants = {"plain": dict(case="plain"), "jkr": dict(case="jkr"), "distance": dict(case="distance")}
+    fractions = [] if a.distances.strip().lower() == "none" else [float(x) for x in a.distances.split(",") if x.strip()]
+    for f in fractions:
+        variants[f"distance_{f:g}d"] = dict(case="distance", distance=f * 2.0 * R_MEAN)
     if a.profile:
         variants["plain_wide_skin"] = dict(case="plain", skin_extra=a.adhesive_distance)
         variants["distance_zero_force"] = dict(case="distance", fraction=0.0)
@@ -358,8 +366,16 @@ def main(argv=None):
             f"touching contact and step: the JKR normal law (warm-started Halley solve of a(delta) per contact)")
 
     la_end = loadavg()
+    distance_ratios = {"1d": ratio["distance"]}
+    for f in fractions:
+        distance_ratios[f"{f:g}d"] = ratio[f"distance_{f:g}d"]
+    for k, v in distance_ratios.items():
+        say(f"[ratio] adhesive distance {k}: cost ratio {v:.3f} (target <= {a.target:g}: {'met' if v <= a.target else 'NOT met'})")
     result = {
         "jkr_cost_ratio": ratio["jkr"], "adhesive_distance_cost_ratio": ratio["distance"],
+        "adhesive_distance_cost_ratios": distance_ratios,
+        "adhesive_distance_psps_by_distance": {k: psps[f"distance_{k}"] if k != "1d" else psps["distance"] for k in distance_ratios},
+        "all_targets_met": ratio["jkr"] <= a.target and all(v <= a.target for v in distance_ratios.values()),
         "jkr_cost_ratio_cpu": cpu_ratio["jkr"], "adhesive_distance_cost_ratio_cpu": cpu_ratio["distance"],
         "target": a.target, "jkr_target_met": met["jkr"], "adhesive_distance_target_met": met["distance"],
         "plain_psps": psps["plain"], "jkr_psps": psps["jkr"], "adhesive_distance_psps": psps["distance"],

@@ -21,10 +21,23 @@ Run it through the wrapper ``bench/engine`` (builds first, picks the right inter
     from the 1e5 run says memory and time allow), on packings made by tiling the settled packing
     laterally (N <= packing size: its lowest N spheres), with step counts that shrink with N.
 
+(c) The vectorised contact pass (the default, `native_*`) against the scalar reference pass of the same
+    build (`scalar_psps_1t`; Engine.vectorized = False) and, with --today DIR, against another build's
+    engine (`today_psps_1t`: e.g. the engine before the vectorised pass, commit 93042a0, built in DIR), one
+    thread: per repetition each case runs once in a fresh process (bench/step_time.py), one after the
+    other, so the machine's load moves them alike; the best of the repetitions is kept and the paired
+    ratios are reported too. vector_over_scalar_1t = native_psps_1t / scalar_psps_1t (both from (c)),
+    speedup_2t = native_psps_2t / native_psps_1t (from (a)).
+(d) Instructions (bench/engine_instructions.py, callgrind, load-independent; AVX2 target under valgrind):
+    per step and per stage for both passes (and --today's build), pair_instructions_per_contact = the
+    sphere-sphere pass's instructions / touching contacts. cycles_per_contact needs hardware counters
+    (perf stat): null, with the reason, where they are not available (virtual machines often have none).
+
 Load: before each timed section the machine's busy cores are sampled (/proc/stat over 1 s) and
 the script waits (up to --max-wait s) until fewer than --wait-idle cores are busy with other work;
 during each timed section it records the cores other processes used (`other_cores`).  The last
-stdout line is one JSON object (native_psps_1t, yade_psps_1t, ratio_1t, ..._2t, scaling, ...).
+stdout line is one JSON object (native_psps_1t, yade_psps_1t, ratio_1t, ..._2t, scaling,
+scalar_psps_1t, vector_over_scalar_1t, speedup_2t, pair_instructions_per_contact, cycles_per_contact, ...).
 """
 
 import argparse
@@ -381,6 +394,97 @@ def best_of(a, label, fn):
     return res
 
 
+# ---------------------------------------------------------------------------- (c), (d)
+def step_time(a, path, threads, mode, pythonpath=None):
+    """One timed run in a fresh process (bench/step_time.py); returns its JSON."""
+    env = dict(os.environ)
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath
+    cmd = [sys.executable, os.path.join(HERE, "step_time.py"), path, "--threads", str(threads), "--dt", repr(a.dt),
+           "--steps", str(a.steps), "--warmup", str(a.warmup), "--mode", mode]
+    meter = BusyMeter()
+    ru0 = os.times()
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wall = time.perf_counter() - t0
+    ru1 = os.times()
+    if p.returncode != 0:
+        raise RuntimeError(f"bench/step_time.py failed (rc {p.returncode}):\n{p.stderr[-3000:]}")
+    res = json.loads([ln for ln in p.stdout.splitlines() if ln.strip()][-1])
+    child = (ru1.children_user - ru0.children_user) + (ru1.children_system - ru0.children_system)
+    res["other_cores"] = round(max(0.0, meter.busy_cores() - child / wall), 2)
+    return res
+
+
+def compare_passes(a, path, n):
+    """(c): vectorised, scalar and (--today) another build's engine, 1 thread, interleaved repetitions."""
+    today_pp = os.path.join(os.path.abspath(a.today), "yade-ext", "python") if a.today else None
+    cases = [("vector", "vector", None), ("scalar", "scalar", None)] + ([("today", "default", today_pp)] if today_pp else [])
+    runs = {c[0]: [] for c in cases}
+    for rep in range(a.compare_repeat):
+        wait_for_idle(a, f"compare #{rep + 1}")
+        for label, mode, pp in cases:
+            r = step_time(a, path, 1, mode, pp)
+            runs[label].append(r)
+            say(f"[compare #{rep + 1}] {label:6s}: {r['psps']:.4g} particle-steps/s ({1e9 / r['psps']:.0f} ns/particle-step, "
+                f"CPU time {1e9 / r['cpu_psps']:.0f} ns); other work {r['other_cores']:.2f} cores")
+    best = {k: max(v, key=lambda r: r["psps"]) for k, v in runs.items()}
+    paired = [v["psps"] / s["psps"] for v, s in zip(runs["vector"], runs["scalar"])]
+    out = {"vector_psps_1t": best["vector"]["psps"], "scalar_psps_1t": best["scalar"]["psps"],
+           "today_psps_1t": best["today"]["psps"] if "today" in best else None,
+           "paired_median_vector_over_scalar": float(np.median(paired)),
+           "paired_vector_over_scalar": paired,
+           "cpu_vector_over_scalar": best["vector"]["cpu_psps"] / best["scalar"]["cpu_psps"],
+           "runs": runs, "repeat": a.compare_repeat, "today_tree": os.path.abspath(a.today) if a.today else None}
+    if "today" in best:
+        out["paired_vector_over_today"] = [v["psps"] / t["psps"] for v, t in zip(runs["vector"], runs["today"])]
+    return out
+
+
+def perf_cycles_available():
+    """Whether perf can count user-space cycles here (reason when not)."""
+    import shutil
+    if shutil.which("perf") is None:
+        return False, "perf not installed"
+    p = subprocess.run(["perf", "stat", "-x,", "-e", "cycles:u", "true"], stdout=subprocess.PIPE,
+                       stderr=subprocess.PIPE, text=True)
+    if p.returncode != 0 or "not supported" in p.stderr or "<not" in p.stderr:
+        return False, "perf stat: cycles:u not supported here (no hardware counters in this virtual machine)"
+    return True, ""
+
+
+def instruction_counts(a):
+    """(d): callgrind instruction budget (bench/engine_instructions.py) and, where perf counts cycles, cycles."""
+    import shutil
+    out = {"pair_instructions_per_contact": None, "cycles_per_contact": None, "instructions": None}
+    ok, why = perf_cycles_available()
+    out["cycles_per_contact_note"] = None if ok else why
+    on = a.callgrind == "on" or (a.callgrind == "auto" and not a.quick and shutil.which("valgrind"))
+    if not on:
+        out["instructions_note"] = "callgrind not run (--callgrind off, --quick, or valgrind missing)"
+        return out
+    import engine_instructions
+    say("[instructions] callgrind (AVX2 target under valgrind) ...")
+    argv = ["--n", str(a.n)] + (["--baseline", a.today] if a.today else [])
+    res = engine_instructions.main(argv)
+    out["instructions"] = res
+    out["pair_instructions_per_contact"] = res["pair_instructions_per_contact"]
+    if ok:  # whole-step cycles (perf stat over two run lengths, the difference per step) per touching contact
+        cyc = []
+        path = os.path.join(CACHE, f"packing_n{a.n}_seed{a.seed}_v{PACK_VERSION}.npz")
+        for steps in (200, 400):
+            cmd = ["perf", "stat", "-x,", "-e", "cycles:u", sys.executable, os.path.join(HERE, "step_time.py"), path,
+                   "--threads", "1", "--dt", repr(a.dt), "--steps", str(steps), "--warmup", "20"]
+            p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            row = [ln for ln in p.stderr.splitlines() if "cycles" in ln]
+            cyc.append(float(row[-1].split(",")[0]) if row and row[-1].split(",")[0].replace(".", "").isdigit() else None)
+        if None not in cyc:
+            touching = res["touching_sphere_sphere"]
+            out["cycles_per_contact"] = (cyc[1] - cyc[0]) / 200 / max(touching, 1)
+            out["cycles_per_contact_note"] = "whole step (pairs, walls, gather, integration) per touching contact"
+    return out
+
+
 # ---------------------------------------------------------------------------- main
 def parse(argv=None):
     ap = argparse.ArgumentParser(prog="bench/engine", description=__doc__.split("\n\n")[0])
@@ -406,6 +510,12 @@ def parse(argv=None):
     ap.add_argument("--max-retries", type=int, default=None,
                     help="extra attempts per case when other work disturbed one (default 3; --quick 0)")
     ap.add_argument("--max-wait", type=float, default=120.0, help="longest wait for an idle machine per case [s]")
+    ap.add_argument("--today", default=None,
+                    help="tree of another build (its yade-ext/python first on PYTHONPATH) timed in (c) as today_psps_1t")
+    ap.add_argument("--compare-repeat", type=int, default=None,
+                    help="repetitions of (c) (default 3; --quick 1)")
+    ap.add_argument("--callgrind", choices=("auto", "on", "off"), default="auto",
+                    help="(d) instruction counts (auto: on when valgrind is installed, off with --quick)")
     a = ap.parse_args(argv)
     q = a.quick
     a.steps = a.steps if a.steps is not None else (200 if q else 5000)
@@ -414,6 +524,7 @@ def parse(argv=None):
     a.scaling_work = a.scaling_work if a.scaling_work is not None else (1e6 if q else 2.5e7)
     a.wait_idle = a.wait_idle if a.wait_idle is not None else (99.0 if q else 0.25)
     a.max_retries = a.max_retries if a.max_retries is not None else (0 if q else 3)
+    a.compare_repeat = a.compare_repeat if a.compare_repeat is not None else (1 if q else 3)
     a.thread_list = [int(x) for x in a.threads.split(",") if x.strip()]
     a.scaling_thread_list = [int(x) for x in a.scaling_threads.split(",") if x.strip()]
     if a.scaling is None:
@@ -499,6 +610,29 @@ def main(argv=None):
             f"sphere-wall: yade-ext {nsw} (edge contacts merged), YADE {ysw}, YADE-style count on yade-ext's "
             f"positions {contacts['yade_style_sphere_wall']}")
     result["contacts"] = contacts
+
+    # (c) ------------------------------------------------------------------------------------------------
+    compare = compare_passes(a, path, n)
+    result.update({k: compare[k] for k in ("scalar_psps_1t", "today_psps_1t")})
+    result["compare"] = compare
+    if 1 in a.thread_list:
+        # the vectorised pass's 1-thread figure from the interleaved runs (the same protocol as the scalar one)
+        result["native_psps_1t_section_a"] = result.get("native_psps_1t")
+        result["native_psps_1t"] = compare["vector_psps_1t"]
+        if result.get("yade_psps_1t"):
+            result["ratio_1t"] = result["native_psps_1t"] / result["yade_psps_1t"]
+    result["vector_over_scalar_1t"] = compare["vector_psps_1t"] / compare["scalar_psps_1t"]
+    result["vector_over_today_1t"] = (compare["vector_psps_1t"] / compare["today_psps_1t"]
+                                      if compare["today_psps_1t"] else None)
+    result["speedup_2t"] = (result["native_psps_2t"] / result["native_psps_1t"]
+                            if result.get("native_psps_2t") and result.get("native_psps_1t") else None)
+    say(f"[compare] vectorised / scalar pass (1 thread): {result['vector_over_scalar_1t']:.3f} (paired median "
+        f"{compare['paired_median_vector_over_scalar']:.3f}); vectorised / today's engine: "
+        + (f"{result['vector_over_today_1t']:.3f}" if result["vector_over_today_1t"] else "not measured")
+        + (f"; 2-thread speed-up {result['speedup_2t']:.3f}" if result["speedup_2t"] else ""))
+
+    # (d) ------------------------------------------------------------------------------------------------
+    result.update(instruction_counts(a))
 
     # (b) ------------------------------------------------------------------------------------------------
     scaling = {th: {} for th in a.scaling_thread_list}

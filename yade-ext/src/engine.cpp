@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <sstream>
 
@@ -1776,12 +1777,20 @@ long Engine::vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool wi
     const simd::BlockEnergy E{sc.el.data(), sc.dd.data(), sc.fd.data(), sc.rd.data(), sc.ad.data()};
     const int nm = pairs.size();
     bool contiguous = false;  // slot = slot0 + position in keys (one group in key order)
+    bool law_clock = false;
     if (k1 > k0 && T > 0) {
         const simd::LawKind k_0 = type_kind_[0];
         const bool single = T == 1 && k_0 != simd::LawKind::Scalar && (k_0 != simd::LawKind::Distance || kdist);
         const bool split = single && k_0 == simd::LawKind::Distance;
         size_t ngap = 0;
+        const double tn = wall_time ? now_s() : 0.0;
         ne = simd::narrow(pass_, k0, k1, with_attached, sc.keys.data(), split, sc.touch.data(), sc.gap.data(), &ngap);
+        if (wall_time) {
+            const double t2 = now_s();
+            stage_times.narrow += t2 - tn;
+            stage_times.law -= t2;  // (the law's clock runs until the groups are done)
+            law_clock = true;
+        }
         if (jkr) std::fill(sc.ad.begin(), sc.ad.begin() + static_cast<long>(ne), 0.0);
         if (single) {
             u.pp = &pairs.get(type_pair_[0] / nm, type_pair_[0] % nm);
@@ -1795,7 +1804,8 @@ long Engine::vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool wi
                 bad = b0;
             } else {
                 bad = simd::law_pairs(u, k_0, false, pass_, sc.keys.data(), ne, slot0, E, lim);
-                for (size_t b = 0; b < ne; ++b) slot_cur_[key_k(sc.keys[b])] = slot0 + static_cast<int32_t>(b);
+                if (jkr)  // (else written in the energy walk below)
+                    for (size_t b = 0; b < ne; ++b) slot_cur_[key_k(sc.keys[b])] = slot0 + static_cast<int32_t>(b);
                 contiguous = true;
             }
         } else {
@@ -1838,10 +1848,31 @@ long Engine::vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool wi
     // Only the adhesion energy (JKR) is summed by pairs and walls into one total: without JKR pairs the pair
     // sums come first and the walls after, which changes no sum.
     const double tw = wall_time ? now_s() : 0.0;
+    if (law_clock) stage_times.law += tw;
     vec_walls(sc, i0, i1, want_energy, wall_error);
     if (wall_time) *wall_time += now_s() - tw;
     size_t wj = 0;  // the block's wall jobs, sphere by sphere
     size_t b = 0;
+    if (contiguous && !jkr) {
+        // one group in key order (slot = slot0 + position): per sphere its run of slots, and the pair energies
+        // in key order, in one walk
+        size_t q = 0;
+        for (int i = i0; i < i1; ++i) {
+            const int kend = off[i + 1];
+            const size_t first = q;
+            for (; q < ne && key_k(sc.keys[q]) < kend; ++q) {
+                slot_cur_[key_k(sc.keys[q])] = slot0 + static_cast<int32_t>(q);
+                t.elastic += sc.el[q];
+                t.damping += sc.dd[q];
+                t.friction += sc.fd[q];
+                t.rolling += sc.rd[q];
+            }
+            row_first_[i] = slot0 + static_cast<int32_t>(first);
+            row_count_[i] = static_cast<int32_t>(q - first);
+        }
+        for (int i = i0; i < i1; ++i) vec_wall_energies(sc, wj, i, t);
+        return bad;
+    }
     // each sphere's evaluated row entries: a contiguous run of slots when the slots follow the keys
     for (int i = i0, q = 0; i < i1; ++i) {
         const int kend = off[i + 1], first = q;
@@ -1953,7 +1984,7 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
     constexpr int kBlockSpheres = 64, kBlockEntries = 384;
     double* const sph = sph_.data();
     const SphereHot* const H = hot_.data();
-    double t_pairs = 0.0, t_walls = 0.0, t_gather = 0.0;  // thread 0 (profile_stages)
+    double t_pairs = 0.0, t_walls = 0.0, t_gather = 0.0, t_fused = 0.0;  // thread 0 (profile_stages)
 #pragma omp parallel num_threads(threads) reduction(+ : et, ke, pe, cw, far_touch) reduction(max : max_d2, bad)
     {
 #ifdef _OPENMP
@@ -2046,10 +2077,12 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
             const long b = vec_block(sc, i0, i1, want_energy, with_attached, et, my_wall_error, prof ? &t_walls : nullptr);
             if (b >= 0 && my_bad < 0) my_bad = b;
             if (my_bad < 0 && my_wall_error.empty()) {
+                const double tg = prof ? now_s() : 0.0;
                 for (int i = i0; i < i1; ++i) {
                     if (fro[i] >= lo) gather_one(i);
                     else deferred.push_back(i);
                 }
+                if (prof) t_fused += now_s() - tg;
             }
             i0 = i1;
         }
@@ -2089,9 +2122,9 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
     slot_state_ = true;
     const double t_serial = profile_stages ? now_s() : 0.0;
     if (profile_stages) {
-        stage_times.pairs += t_pairs - t_walls;
+        stage_times.pairs += t_pairs - t_walls - t_fused;
         stage_times.walls += t_walls;
-        stage_times.gather_integrate += t_gather;
+        stage_times.gather_integrate += t_gather + t_fused;
     }
     struct SerialTimer {
         Engine& e;

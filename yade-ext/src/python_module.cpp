@@ -346,7 +346,7 @@ bp::dict stage_times(Engine& e, bool reset) {
     const auto& t = e.stage_times;
     bp::dict d;
     d["rebuild"] = t.rebuild; d["pairs"] = t.pairs; d["walls"] = t.walls; d["gather_integrate"] = t.gather_integrate;
-    d["serial"] = t.serial; d["total"] = t.total; d["passes"] = t.passes;
+    d["serial"] = t.serial; d["total"] = t.total; d["passes"] = t.passes; d["narrow"] = t.narrow; d["law"] = t.law;
     if (reset) e.stage_times = Engine::StageTimes{};
     return d;
 }

@@ -50,10 +50,14 @@ using MUR = hn::Mask<DU>;
 // turn, so the law's long dependency chain (sqrt -> div -> sqrt ..., ~300 cycles a contact) of one vector
 // overlaps with the others' in the CPU's reorder window (one vector's law alone, ~450 instructions, fills it
 // and stalls). The bundle is lane-wise exactly the hardware vector: the same operations per lane.
+// (AVX-512 has 32 vector registers: two vectors a bundle cost few spills; AVX2 and SSE4 have 16, where a second
+// vector's spills cost about what the overlap gains, so they run one)
 #if HWY_TARGET == HWY_SCALAR
 constexpr int kN = 4;
-#else
+#elif HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
 constexpr int kN = 2;
+#else
+constexpr int kN = 1;
 #endif
 struct V { VR p[kN]; };
 struct M { MR p[kN]; };
@@ -252,13 +256,18 @@ HWY_INLINE void tangential_and_rolling(const Uni& u, const In& s, Hist& h, const
     const V limit = lw::IfThenElse(was, u.mud, u.mus) * fnl;
     const V t2 = norm2(trial);
     const M stick = t2 <= limit * limit;
-    const V t = lw::Sqrt(t2);
-    const V slide = u.mud * fnl;
-    const V3 el_slide = (slide / t) * trial;
-    const V3 mid = set(0.5) * (old + el_slide);
-    const V dis = (dot(mid, trial - old) - set(0.5) * (slide * slide - norm2(old))) / kt;
-    const V3 elastic = sel(stick, trial, el_slide);
-    const V fr_dis = lw::IfThenElseZero(lw::AndNot(stick, kt > zero()), dis);
+    // the sliding side only when some lane slides (every lane takes the side the scalar branch would)
+    V3 elastic = trial;
+    V fr_dis = zero();
+    if (!lw::AllTrue(DD(), stick)) {
+        const V t = lw::Sqrt(t2);
+        const V slide = u.mud * fnl;
+        const V3 el_slide = (slide / t) * trial;
+        const V3 mid = set(0.5) * (old + el_slide);
+        const V dis = (dot(mid, trial - old) - set(0.5) * (slide * slide - norm2(old))) / kt;
+        elastic = sel(stick, trial, el_slide);
+        fr_dis = lw::IfThenElseZero(lw::AndNot(stick, kt > zero()), dis);
+    }
     h.tf = elastic;
     h.flags = set_flag(lw::Not(stick), h.flags, kSliding);
     V3 ft = elastic;
@@ -268,7 +277,8 @@ HWY_INLINE void tangential_and_rolling(const Uni& u, const In& s, Hist& h, const
         if (!u.yade_style) {
             const V cap = u.mus * fnl;  // scalar: static_coefficient * (coulomb_load > 0.0 ? coulomb_load : 0.0)
             const V f2 = norm2(ftd);
-            ftd = sel(f2 > cap * cap, (cap / lw::Sqrt(f2)) * ftd, ftd);
+            const M over = f2 > cap * cap;
+            if (!lw::AllFalse(DD(), over)) ftd = sel(over, (cap / lw::Sqrt(f2)) * ftd, ftd);
         }
         const V dd2 = o.dd - dot(ftd - elastic, vt) * u.dt;
         ft = sel(stick, ftd, ft);
@@ -383,7 +393,8 @@ HWY_INLINE Out law_hertz(const Uni& u, const In& s, Hist& h) {
     const V fdamp = fn - el.force;
     o.dd = fdamp * orate * u.dt;
     o.fn = fn;
-    const V secant = lw::IfThenElseZero(s.ov > zero(), el.force / s.ov);
+    // (the secant stiffness is only read by rolling model C)
+    const V secant = u.roll == contact::RollingModel::ModelC ? lw::IfThenElseZero(s.ov > zero(), el.force / s.ov) : zero();
     tangential_and_rolling(u, s, h, vn, el.stiffness, cn, fn, fn, secant, o);
     if (u.want_energy) o.el = o.el + el.energy;
     return o;
@@ -905,19 +916,21 @@ size_t Narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint6
     const VUR att = hn::Set(du, uint64_t{kAttached});
     for (size_t k = k0; k < k1; k += kL) {
         const size_t nv = k1 - k < kL ? k1 - k : kL;
+        const bool dense = nv == kL;
         const double* ri[kL];
         const double* rj[kL];
         HWY_ALIGN double cb[kL];
-        HWY_ALIGN int64_t pb[kL];
+        HWY_ALIGN int64_t pb[kL], kb[kL];
         HWY_ALIGN uint64_t fb[kL];
         for (size_t l = 0; l < kL; ++l) {
             const size_t q = k + (l < nv ? l : 0);
             const uint64_t e = p.ij[q];
             ri[l] = p.sph + kSphStride * (e & kLow32);
             rj[l] = p.sph + kSphStride * (e >> 32);
-            if (nv != kL) {
+            if (!dense) {
                 if (!cut_from_radii) cb[l] = p.cut2[q];
                 pb[l] = p.slot_prev[q];
+                kb[l] = static_cast<int64_t>(q);
             }
             if (with_attached) fb[l] = p.hist[q].flags;
         }
@@ -932,7 +945,7 @@ size_t Narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint6
             const VR rs = radi + radj;
             cut = rs * rs;  // PairConst::cut2 = cut * cut, cut = r_i + r_j
         }
-        if (nv == kL) {
+        if (dense) {
             if (!cut_from_radii) cut = hn::LoadU(d, p.cut2 + k);
             prev = hn::PromoteTo(di, hn::LoadU(d32, p.slot_prev + k));
         } else {
@@ -951,7 +964,7 @@ size_t Narrow(const PairPass& p, size_t k0, size_t k1, bool with_attached, uint6
             for (size_t l = 0; l < nv; ++l)
                 if (lv[l] != 0.0) p.hist[k + l] = contact::ContactHistory{};
         }
-        const VUR key = hn::BitCast(du, hn::Iota(di, static_cast<int64_t>(k)));
+        const VUR key = dense ? hn::BitCast(du, hn::Iota(di, static_cast<int64_t>(k))) : hn::BitCast(du, hn::Load(di, kb));
         ne += hn::CompressStore(key, hn::RebindMask(du, ev), du, eval + ne);
         if (split_gap) {
             const MR g = hn::And(ev, hn::Not((radi + radj) - hn::Sqrt(dist2) > hn::Zero(d)));  // scalar: !(rs - dist > 0.0)

@@ -202,6 +202,7 @@ public:
     // holds both. Off by default (a few clock reads per block when on).
     struct StageTimes {
         double rebuild = 0.0, pairs = 0.0, walls = 0.0, gather_integrate = 0.0, serial = 0.0, total = 0.0;
+        double narrow = 0.0, law = 0.0;  // vectorised pass: the parts of `pairs` in the SIMD module
         long passes = 0;
     };
     bool profile_stages = false;
