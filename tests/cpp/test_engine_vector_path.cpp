@@ -232,3 +232,58 @@ TEST(EngineVectorPath, OverlapGuardReportsTheSamePair) {
         EXPECT_NE(msg.find("overlap"), std::string::npos) << msg;
     }
 }
+
+TEST(EngineSpatialSort, RenumbersEverythingAndKeepsThePhysics) {
+    SceneSpec sp;
+    sp.rolling = contact::RollingModel::ModelC;
+    Engine a, b;
+    build(a, sp, 13);
+    build(b, sp, 13);
+    a.step(150);
+    b.step(150);
+    // shuffle b's numbering into Morton order mid-run (histories and wall slots carried along)
+    const std::vector<int> order = b.spatial_sort();
+    ASSERT_EQ(order.size(), a.pos.size());
+    std::vector<int> seen(order.size(), 0);
+    for (int o : order) ++seen[o];
+    for (int c : seen) ASSERT_EQ(c, 1);
+    bool moved = false;
+    for (size_t q = 0; q < order.size(); ++q) moved = moved || order[q] != static_cast<int>(q);
+    EXPECT_TRUE(moved);
+    for (size_t q = 0; q < order.size(); ++q) {
+        ASSERT_TRUE(same(b.pos[q], a.pos[order[q]]));
+        ASSERT_EQ(b.radius[q], a.radius[order[q]]);
+        ASSERT_EQ(b.material[q], a.material[order[q]]);
+        ASSERT_EQ(b.blocked[q], a.blocked[order[q]]);
+    }
+    a.step(30);
+    b.step(30);
+    // the same physics: the per-sphere sums run in another order, so only the last bits may differ
+    double dmax = 0.0, scale = 0.0;
+    for (size_t q = 0; q < order.size(); ++q) {
+        dmax = std::max(dmax, norm(b.pos[q] - a.pos[order[q]]));
+        scale = std::max(scale, norm(a.vel[order[q]]) * a.dt);
+    }
+    EXPECT_LT(dmax, 1e-9 * scale * 30 + 1e-15) << "positions after re-ordering";
+    // contact histories were carried (not restarted): the tangential springs agree
+    const auto ca = a.sphere_contacts(), cb = b.sphere_contacts();
+    ASSERT_EQ(ca.size(), cb.size());
+    std::vector<int> new_of(order.size());
+    for (size_t q = 0; q < order.size(); ++q) new_of[order[q]] = static_cast<int>(q);
+    size_t matched = 0;
+    double tmax = 0.0, tscale = 0.0;
+    for (const auto& x : ca) {
+        const int i = std::min(new_of[x.i], new_of[x.j]), j = std::max(new_of[x.i], new_of[x.j]);
+        for (const auto& y : cb)
+            if (y.i == i && y.j == j) {
+                const double sign = new_of[x.i] == i ? 1.0 : -1.0;  // the pair's direction may flip
+                tmax = std::max(tmax, norm(y.history.tangential_force - sign * x.history.tangential_force));
+                tscale = std::max(tscale, norm(x.history.tangential_force));
+                ++matched;
+                break;
+            }
+    }
+    EXPECT_EQ(matched, ca.size());
+    EXPECT_LT(tmax, 1e-6 * tscale + 1e-18);
+    EXPECT_GT(tscale, 0.0);
+}

@@ -19,6 +19,24 @@ namespace yadeext::engine {
 #pragma omp declare reduction(+ : EnergyTally : omp_out += omp_in)
 
 namespace {
+// the two largest values seen (NaN ignored, as by std::max)
+inline void top2_add(Top2& t, double v) {
+    if (v > t.a) {
+        t.b = t.a;
+        t.a = v;
+    } else if (v > t.b) {
+        t.b = v;
+    }
+}
+inline Top2 top2_merge(Top2 x, const Top2& y) {
+    top2_add(x, y.a);
+    top2_add(x, y.b);
+    return x;
+}
+}  // namespace
+#pragma omp declare reduction(top2 : Top2 : omp_out = top2_merge(omp_out, omp_in)) initializer(omp_priv = Top2{})
+
+namespace {
 
 inline double now_s() {
     return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -282,7 +300,11 @@ bool Engine::needs_rebuild() const {
     if (need_rebuild_) return true;
     if (pos_at_build_.size() != pos.size()) return true;
     const double max_d = std::sqrt(max_displacement2_);
-    if (2.0 * max_d > build_skin_) return true;
+    // a pair's distance has changed by at most the sum of its two spheres' displacements, so by at most the
+    // two largest displacements together. With a far list (adhesive distance) the far/near split depends on the
+    // build times, so there the former rule (twice the largest) is kept and the results stay those of it.
+    const double pair_move = any_far_ ? 2.0 * max_d : max_d + std::sqrt(second_displacement2_);
+    if (pair_move > build_skin_) return true;
     double wall_d = 0.0;
     for (const Wall& w : walls) {
         double dw = norm(w.displacement - w.displacement_at_build);
@@ -332,9 +354,10 @@ bool Engine::replay_checkpoint_build() {
     pos.swap(x_build);
     time = t_now;
     update_walls(time);
-    double max_d2 = 0.0;
-    for (int i = 0; i < n; ++i) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
-    max_displacement2_ = max_d2;
+    Top2 max_d2;
+    for (int i = 0; i < n; ++i) top2_add(max_d2, norm2(pos[i] - pos_at_build_[i]));
+    max_displacement2_ = max_d2.a;
+    second_displacement2_ = max_d2.b;
     return true;
 }
 
@@ -376,7 +399,7 @@ void Engine::rebuild() {
     build_pair_lists(grid);
     build_wall_candidates(grid);
     pos_at_build_ = pos;
-    max_displacement2_ = 0.0;
+    max_displacement2_ = second_displacement2_ = 0.0;
     need_rebuild_ = false;
     pair_const_dirty_ = true;
 }
@@ -853,10 +876,10 @@ inline void Engine::kick_terms(int i, const Vec3& F, const Vec3& T, double h, st
 
 // drift_and_diagnose for the vectorised sweep: the kinetic and potential energy terms kept per sphere (summed
 // later in sphere order); the displacement maximum and the non-finite check do not depend on the order.
-inline void Engine::drift_terms(int i, bool diag, bool have_build, double& max_d2, int& bad) {
+inline void Engine::drift_terms(int i, bool diag, bool have_build, Top2& max_d2, int& bad) {
     pos[i] += dt * vel[i];
     rotate_quaternion(orientation[i], angvel[i], dt);
-    if (have_build) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
+    if (have_build) top2_add(max_d2, norm2(pos[i] - pos_at_build_[i]));
     if (diag) {
         ke_term_[i] = 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
         pe_term_[i] = mass[i] * dot(gravity, pos[i]);
@@ -991,13 +1014,13 @@ void Engine::refresh_pair_const() {
 
 // After a sphere's kick (shared by the fused leapfrog pass and kick_drift): drift it, track its
 // displacement since the last neighbour build, and add its diagnostics.
-inline void Engine::drift_and_diagnose(int i, bool drift, bool diag, bool have_build, double& max_d2, double& ke,
+inline void Engine::drift_and_diagnose(int i, bool drift, bool diag, bool have_build, Top2& max_d2, double& ke,
                                        double& pe, int& bad) {
     if (drift) {
         pos[i] += dt * vel[i];
         rotate_quaternion(orientation[i], angvel[i], dt);
     }
-    if (have_build) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
+    if (have_build) top2_add(max_d2, norm2(pos[i] - pos_at_build_[i]));
     if (diag) {
         ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
         pe -= mass[i] * dot(gravity, pos[i]);
@@ -1324,7 +1347,8 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
     const double step_dt = dt, lim = max_overlap_fraction;
     const bool have_build = pos_at_build_.size() == pos.size();
     EnergyTally et;
-    double ke = 0, pe = 0, cw = 0, max_d2 = 0.0;
+    double ke = 0, pe = 0, cw = 0;
+    Top2 max_d2;
     gravity_magnitude_ = norm(gravity) > 0.0 ? norm(gravity) : 9.81;  // constant adhesion in a zero-g scene
     int bad = -1, bad_pair = -1;
     std::string wall_error;
@@ -1336,7 +1360,7 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
     long far_touch = 0;
     if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
     double t_pairs = 0.0, t_gather = 0.0;  // thread 0 (profile_stages)
-#pragma omp parallel num_threads(threads) reduction(+ : et, ke, pe, cw, far_touch) reduction(max : max_d2, bad)
+#pragma omp parallel num_threads(threads) reduction(+ : et, ke, pe, cw, far_touch) reduction(max : bad) reduction(top2 : max_d2)
     {
 #ifdef _OPENMP
         const bool prof = profile_stages && omp_get_thread_num() == 0;
@@ -1492,7 +1516,7 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
 
 // The serial end of a force pass (scalar or vectorised): far-list renewal, wall resultants, the energy books.
 void Engine::finish_pass(const EnergyTally& et, long far_touch, bool want_energy, bool integrate, bool diag, double cw,
-                         double max_d2, double ke, double pe, int bad) {
+                         const Top2& max_d2, double ke, double pe, int bad) {
     if (far_touch > 0) {  // a far pair touched (rounding at the skin bound): it goes to the near list
         far_touch_ += far_touch;
         need_rebuild_ = true;
@@ -1519,7 +1543,8 @@ void Engine::finish_pass(const EnergyTally& et, long far_touch, bool want_energy
     if (integrate) {
         energy.constraint_work += cw;
         last_step_external_work_ += std::fabs(cw);
-        max_displacement2_ = max_d2;
+        max_displacement2_ = max_d2.a;
+        second_displacement2_ = max_d2.b;
         if (diag) {
             energy.kinetic = ke;
             energy.potential = pe;
@@ -1971,7 +1996,8 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
     const bool have_build = pos_at_build_.size() == pos.size();
     const bool with_attached = any_jkr_type_ || attached_in_list_;
     EnergyTally et;
-    double ke = 0, pe = 0, cw = 0, max_d2 = 0.0;
+    double ke = 0, pe = 0, cw = 0;
+    Top2 max_d2;
     int bad = -1;
     long bad_pair = -1;
     std::string wall_error;
@@ -1985,7 +2011,7 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
     double* const sph = sph_.data();
     const SphereHot* const H = hot_.data();
     double t_pairs = 0.0, t_walls = 0.0, t_gather = 0.0, t_fused = 0.0;  // thread 0 (profile_stages)
-#pragma omp parallel num_threads(threads) reduction(+ : et, ke, pe, cw, far_touch) reduction(max : max_d2, bad)
+#pragma omp parallel num_threads(threads) reduction(+ : et, ke, pe, cw, far_touch) reduction(max : bad) reduction(top2 : max_d2)
     {
 #ifdef _OPENMP
         const bool prof = profile_stages && omp_get_thread_num() == 0;
@@ -2156,17 +2182,19 @@ double Engine::potential_energy() const {
 // One pass over the spheres: kick (h_kick), optionally drift, and the per-step diagnostics.
 void Engine::kick_drift(double h_kick, bool drift, bool diagnostics) {
     const int n = static_cast<int>(pos.size());
-    double ke = 0.0, pe = 0.0, cw = 0.0, max_d2 = 0.0;
+    double ke = 0.0, pe = 0.0, cw = 0.0;
+    Top2 max_d2;
     int bad = -1;
     const bool have_build = pos_at_build_.size() == pos.size();
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : ke, pe, cw) reduction(max : max_d2, bad)
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : ke, pe, cw) reduction(max : bad) reduction(top2 : max_d2)
     for (int i = 0; i < n; ++i) {
         kick_one(i, force[i], torque[i], h_kick, cw);
         drift_and_diagnose(i, drift, diagnostics, have_build, max_d2, ke, pe, bad);
     }
     energy.constraint_work += cw;
     last_step_external_work_ += std::fabs(cw);
-    max_displacement2_ = max_d2;
+    max_displacement2_ = max_d2.a;
+    second_displacement2_ = max_d2.b;
     if (diagnostics) {
         energy.kinetic = ke;
         energy.potential = pe;
@@ -2247,6 +2275,91 @@ void Engine::step(long nsteps) {
         if (diag) check_state(integrator == Integrator::Leapfrog ? "leapfrog step" : "velocity-Verlet step");
     }
     update_walls(time);  // report walls at the same time as the spheres (idempotent for the next step)
+}
+
+// ---------------------------------------------------------------- spatial re-ordering
+
+namespace {
+// the 21 low bits of x spread to every third bit (Morton / Z-order)
+inline uint64_t spread3(uint64_t x) {
+    x &= 0x1fffffULL;
+    x = (x | x << 32) & 0x1f00000000ffffULL;
+    x = (x | x << 16) & 0x1f0000ff0000ffULL;
+    x = (x | x << 8) & 0x100f00f00f00f00fULL;
+    x = (x | x << 4) & 0x10c30c30c30c30c3ULL;
+    x = (x | x << 2) & 0x1249249249249249ULL;
+    return x;
+}
+template <class T>
+void permute(std::vector<T>& v, const std::vector<int>& order) {
+    if (v.size() != order.size()) return;
+    std::vector<T> w(v.size());
+    for (size_t q = 0; q < order.size(); ++q) w[q] = v[order[q]];
+    v.swap(w);
+}
+}  // namespace
+
+std::vector<int> Engine::spatial_sort() {
+    const int n = static_cast<int>(pos.size());
+    std::vector<int> order(n);
+    for (int i = 0; i < n; ++i) order[i] = i;
+    if (n < 2) return order;
+    // Morton key of the sphere's cell (the neighbour grid's cell size)
+    Vec3 lo = pos[0];
+    for (const Vec3& x : pos) lo = Vec3{std::min(lo.x, x.x), std::min(lo.y, x.y), std::min(lo.z, x.z)};
+    const double cell = std::max(2.0 * max_radius() + std::max(skin, 0.0) + max_gap_, 1e-12);
+    std::vector<uint64_t> key(n);
+    for (int i = 0; i < n; ++i) {
+        const uint64_t cx = static_cast<uint64_t>((pos[i].x - lo.x) / cell), cy = static_cast<uint64_t>((pos[i].y - lo.y) / cell),
+                       cz = static_cast<uint64_t>((pos[i].z - lo.z) / cell);
+        key[i] = spread3(cx) | spread3(cy) << 1 | spread3(cz) << 2;
+    }
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return key[a] < key[b]; });
+    std::vector<int> new_of(n);
+    for (int q = 0; q < n; ++q) new_of[order[q]] = q;
+    // histories to carry: sphere pairs and wall slots, renumbered, matched again after the next build (histories
+    // still pending from a restored checkpoint are renumbered too)
+    for (PendingPair& pp : pending_pairs_)
+        if (pp.i >= 0 && pp.i < n && pp.j >= 0 && pp.j < n) {
+            pp.i = new_of[pp.i];
+            pp.j = new_of[pp.j];
+        }
+    for (PendingWall& pw : pending_walls_)
+        if (pw.sphere >= 0 && pw.sphere < n) pw.sphere = new_of[pw.sphere];
+    materialize_outputs();
+    if (static_cast<int>(nl_offset_.size()) == n + 1)
+        for (int i = 0; i < n; ++i)
+            for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
+                const ContactHistory& h = nl_hist_[k];
+                if (h.flags == 0u && norm2(h.tangential_force) == 0.0 && norm2(h.rolling_torque) == 0.0 && h.jkr_root == 0.0f)
+                    continue;
+                pending_pairs_.push_back({new_of[i], new_of[nl_j_[k]], h});
+            }
+    if (static_cast<int>(ws_offset_.size()) == n + 1)
+        for (int i = 0; i < n; ++i)
+            for (int q = ws_offset_[i]; q < ws_offset_[i + 1]; ++q)
+                if (ws_[q].active) pending_walls_.push_back({new_of[i], ws_[q]});
+    for (std::vector<Vec3>* v : {&pos, &vel, &angvel, &force, &torque}) permute(*v, order);
+    permute(orientation, order);
+    for (std::vector<double>* v : {&radius, &mass, &inv_mass, &inv_inertia}) permute(*v, order);
+    permute(material, order);
+    permute(blocked, order);
+    if (static_cast<int>(pending_build_pos_.size()) == n) permute(pending_build_pos_, order);
+    // the lists and slots are rebuilt in the new numbering (nothing carried over by index)
+    nl_offset_.clear();
+    nl_j_.clear();
+    nl_hist_.clear();
+    ws_offset_.clear();
+    ws_.clear();
+    far_offset_.clear();
+    far_j_.clear();
+    pos_at_build_.clear();
+    slot_state_ = false;
+    need_rebuild_ = true;
+    hot_dirty_ = true;
+    wall_const_dirty_ = true;
+    pair_const_dirty_ = true;
+    return order;
 }
 
 // ---------------------------------------------------------------- export

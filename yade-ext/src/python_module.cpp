@@ -428,6 +428,7 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .add_property("far_pair_list", &Engine::far_pair_list, &Engine::set_far_pair_list)
         .def_readwrite("vectorized", &Engine::vectorized)
         .def_readwrite("profile_stages", &Engine::profile_stages)
+        .def("spatial_sort", +[](Engine& e) { return vec_out(e.spatial_sort()); })
         .def("stage_times", &stage_times)
         .def_readwrite("dt", &Engine::dt)
         .def_readwrite("skin", &Engine::skin)

@@ -22,6 +22,11 @@ namespace yadeext::engine {
 
 using contact::ContactHistory;
 
+// The two largest of some values (the engine: squared sphere displacements since the last neighbour build).
+struct Top2 {
+    double a = 0.0, b = 0.0;
+};
+
 class PhysicsError : public std::runtime_error {
 public:
     explicit PhysicsError(const std::string& what) : std::runtime_error(what) {}
@@ -191,6 +196,12 @@ public:
     // (adhesive force only, no history); off: every pair takes the full contact path (for tests)
     void set_far_pair_list(bool on) { far_pair_list_ = on; mark_dirty(); }
     bool far_pair_list() const { return far_pair_list_; }
+    // Spatial re-ordering (opt-in): the spheres renumbered in Morton (Z-curve) order of their neighbour-grid
+    // cells, every per-sphere array, contact history and wall-contact history carried along (matched again by
+    // the next neighbour build, as a restored checkpoint's). Returns the new order: result[new] = old index.
+    // It changes sphere indices (Scene does not call it) and the order of every per-sphere sum, so a sorted
+    // run differs from the unsorted one in the last bits; it does not change the physics.
+    std::vector<int> spatial_sort();
     // sphere-sphere contacts on SIMD lanes (simd_contacts.hpp; the default) or through the scalar kernels one
     // at a time (the reference): the same bits either way. Can be switched between steps.
     bool vectorized = true;
@@ -234,7 +245,7 @@ private:
     void vec_scalar_group(VecScratch& sc, const uint64_t* keys, size_t n, int32_t slot0, int32_t first_slot,
                           bool want_energy, bool distance_fast, long& bad);
     void finish_pass(const EnergyTally& et, long far_touch, bool want_energy, bool integrate, bool diag, double cw,
-                     double max_d2, double ke, double pe, int bad);
+                     const Top2& max_d2, double ke, double pe, int bad);
     void materialize_outputs();
     void refresh_hot();
     long far_phase(bool want_energy, double& el);
@@ -251,7 +262,7 @@ private:
     void vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::string& wall_error);
     void vec_wall_energies(const VecScratch& sc, size_t& j, int i, EnergyTally& t) const;
     void kick_drift(double h_kick, bool drift, bool diagnostics);
-    void drift_and_diagnose(int i, bool drift, bool diag, bool have_build, double& max_d2, double& ke, double& pe,
+    void drift_and_diagnose(int i, bool drift, bool diag, bool have_build, Top2& max_d2, double& ke, double& pe,
                             int& bad);
     void check_state(const char* where);
     double potential_energy() const;
@@ -259,6 +270,7 @@ private:
 
     bool validated_ = false, need_rebuild_ = true, forces_valid_ = false, energy_initialised_ = false;
     double max_displacement2_ = 0.0, energy_floor_ = 0.0;
+    double second_displacement2_ = 0.0;  // the second largest squared displacement since the build
     int nonfinite_sphere_ = -1;
     // neighbour list, CSR by i (j > i)
     std::vector<int> nl_offset_, nl_j_;
@@ -293,7 +305,7 @@ private:
     std::vector<int> first_rev_owner_;  // per sphere: the first row with a pair where it is j (n: none)
     std::vector<double> ke_term_, pe_term_;  // per sphere, diagnostic steps of the sweep
     void kick_terms(int i, const Vec3& F, const Vec3& T, double h, std::vector<std::pair<int, double>>& cw_terms);
-    void drift_terms(int i, bool diag, bool have_build, double& max_d2, int& bad);
+    void drift_terms(int i, bool diag, bool have_build, Top2& max_d2, int& bad);
     // per-thread scratch of the vectorised pass (grows, never shrinks)
     struct VecScratch {  // (declared above)
         std::vector<uint64_t> keys, touch, gap, grouped;
