@@ -1,8 +1,11 @@
 #include "yadeext/engine/engine.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <sstream>
 
 #include "yadeext/engine/geometry.hpp"
@@ -13,7 +16,31 @@
 
 namespace yadeext::engine {
 
+#pragma omp declare reduction(+ : EnergyTally : omp_out += omp_in)
+
 namespace {
+// the two largest values seen (NaN ignored, as by std::max)
+inline void top2_add(Top2& t, double v) {
+    if (v > t.a) {
+        t.b = t.a;
+        t.a = v;
+    } else if (v > t.b) {
+        t.b = v;
+    }
+}
+inline Top2 top2_merge(Top2 x, const Top2& y) {
+    top2_add(x, y.a);
+    top2_add(x, y.b);
+    return x;
+}
+}  // namespace
+#pragma omp declare reduction(top2 : Top2 : omp_out = top2_merge(omp_out, omp_in)) initializer(omp_priv = Top2{})
+
+namespace {
+
+inline double now_s() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 std::string fmt_step(long step, double time) {
     char buf[96];
@@ -273,7 +300,11 @@ bool Engine::needs_rebuild() const {
     if (need_rebuild_) return true;
     if (pos_at_build_.size() != pos.size()) return true;
     const double max_d = std::sqrt(max_displacement2_);
-    if (2.0 * max_d > build_skin_) return true;
+    // a pair's distance has changed by at most the sum of its two spheres' displacements, so by at most the
+    // two largest displacements together. With a far list (adhesive distance) the far/near split depends on the
+    // build times, so there the former rule (twice the largest) is kept and the results stay those of it.
+    const double pair_move = any_far_ ? 2.0 * max_d : max_d + std::sqrt(second_displacement2_);
+    if (pair_move > build_skin_) return true;
     double wall_d = 0.0;
     for (const Wall& w : walls) {
         double dw = norm(w.displacement - w.displacement_at_build);
@@ -288,61 +319,99 @@ bool Engine::needs_rebuild() const {
     return max_d + wall_d > build_skin_;
 }
 
-void Engine::rebuild() {
-    const int n = static_cast<int>(pos.size());
-    if (!pending_build_pos_.empty()) {
-        // replay a checkpoint's last build: spheres and walls as they were then, then back to now, with the
-        // displacement since that build as the drift would have tracked it (exact: a max of norm2)
-        std::vector<Vec3> x_build;
-        x_build.swap(pending_build_pos_);
-        if (static_cast<int>(x_build.size()) == n) {
-            const double t_now = time;
-            pos.swap(x_build);
-            time = pending_build_time_;
-            update_walls(time);
-            rebuild();
-            pos.swap(x_build);
-            time = t_now;
-            update_walls(time);
-            double max_d2 = 0.0;
-            for (int i = 0; i < n; ++i) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
-            max_displacement2_ = max_d2;
-            return;
-        }
-    }
-    ++neighbour_builds;
-    build_skin_ = skin;
-    build_time_ = time;
-    const double rmax = max_radius();
-    const double gap = max_gap_;  // adhesion acting across a gap: detection reaches that far too
-    const double cell = std::max(2.0 * rmax + skin + gap, 1e-12);
-    const double inv_cell = 1.0 / cell;
-    uint64_t tsize = 1;
-    while (tsize < 2ull * static_cast<uint64_t>(std::max(n, 1))) tsize <<= 1;
-    const uint64_t mask = tsize - 1;
-    std::vector<int64_t> cx(n), cy(n), cz(n);
-    std::vector<uint64_t> key(n);
-    std::vector<int> cell_start(tsize + 1, 0), sorted(n);
-    for (int i = 0; i < n; ++i) {
-        cx[i] = static_cast<int64_t>(std::floor(pos[i].x * inv_cell));
-        cy[i] = static_cast<int64_t>(std::floor(pos[i].y * inv_cell));
-        cz[i] = static_cast<int64_t>(std::floor(pos[i].z * inv_cell));
-        key[i] = cell_hash(cx[i], cy[i], cz[i], mask);
-        ++cell_start[key[i] + 1];
-    }
-    for (uint64_t k = 0; k < tsize; ++k) cell_start[k + 1] += cell_start[k];
-    {
-        std::vector<int> fill(cell_start.begin(), cell_start.end() - 1);
-        for (int i = 0; i < n; ++i) sorted[fill[key[i]]++] = i;
-    }
-    auto buckets_of = [&](int64_t ix, int64_t iy, int64_t iz, uint64_t* out) {
+// The hashed cell grid of a build: cell size 2 r_max + skin + gap, (ix, iy, iz) of every sphere, buckets
+// (cell_start, sorted: the spheres of bucket h are sorted[cell_start[h] .. cell_start[h + 1]) in index order).
+struct Engine::CellGrid {
+    double rmax = 0.0, gap = 0.0, cell = 0.0, inv_cell = 0.0;
+    uint64_t tsize = 1, mask = 0;
+    std::vector<int64_t> cx, cy, cz;
+    std::vector<int> cell_start, sorted;
+    // the de-duplicated buckets of the 27 cells around (ix, iy, iz), sorted; returns their count
+    int buckets_of(int64_t ix, int64_t iy, int64_t iz, uint64_t* out) const {
         int m = 0;
         for (int dx = -1; dx <= 1; ++dx)
             for (int dy = -1; dy <= 1; ++dy)
                 for (int dz = -1; dz <= 1; ++dz) out[m++] = cell_hash(ix + dx, iy + dy, iz + dz, mask);
         std::sort(out, out + 27);
         return static_cast<int>(std::unique(out, out + 27) - out);
-    };
+    }
+};
+
+// A checkpoint's last build replayed: spheres and walls as they were then, then back to now, with the
+// displacement since that build as the drift would have tracked it (exact: a max of norm2). False if there
+// is nothing (valid) to replay.
+bool Engine::replay_checkpoint_build() {
+    const int n = static_cast<int>(pos.size());
+    if (pending_build_pos_.empty()) return false;
+    std::vector<Vec3> x_build;
+    x_build.swap(pending_build_pos_);
+    if (static_cast<int>(x_build.size()) != n) return false;
+    const double t_now = time;
+    pos.swap(x_build);
+    time = pending_build_time_;
+    update_walls(time);
+    rebuild();
+    pos.swap(x_build);
+    time = t_now;
+    update_walls(time);
+    Top2 max_d2;
+    for (int i = 0; i < n; ++i) top2_add(max_d2, norm2(pos[i] - pos_at_build_[i]));
+    max_displacement2_ = max_d2.a;
+    second_displacement2_ = max_d2.b;
+    return true;
+}
+
+void Engine::build_cells(CellGrid& g) const {
+    const int n = static_cast<int>(pos.size());
+    g.rmax = max_radius();
+    g.gap = max_gap_;  // adhesion acting across a gap: detection reaches that far too
+    g.cell = std::max(2.0 * g.rmax + skin + g.gap, 1e-12);
+    g.inv_cell = 1.0 / g.cell;
+    g.tsize = 1;
+    while (g.tsize < 2ull * static_cast<uint64_t>(std::max(n, 1))) g.tsize <<= 1;
+    g.mask = g.tsize - 1;
+    g.cx.assign(n, 0);
+    g.cy.assign(n, 0);
+    g.cz.assign(n, 0);
+    std::vector<uint64_t> key(n);
+    g.cell_start.assign(g.tsize + 1, 0);
+    g.sorted.assign(n, 0);
+    for (int i = 0; i < n; ++i) {
+        g.cx[i] = static_cast<int64_t>(std::floor(pos[i].x * g.inv_cell));
+        g.cy[i] = static_cast<int64_t>(std::floor(pos[i].y * g.inv_cell));
+        g.cz[i] = static_cast<int64_t>(std::floor(pos[i].z * g.inv_cell));
+        key[i] = cell_hash(g.cx[i], g.cy[i], g.cz[i], g.mask);
+        ++g.cell_start[key[i] + 1];
+    }
+    for (uint64_t k = 0; k < g.tsize; ++k) g.cell_start[k + 1] += g.cell_start[k];
+    std::vector<int> fill(g.cell_start.begin(), g.cell_start.end() - 1);
+    for (int i = 0; i < n; ++i) g.sorted[fill[key[i]]++] = i;
+}
+
+void Engine::rebuild() {
+    if (replay_checkpoint_build()) return;
+    slot_state_ = false;  // new entries: every one "live" (pair_live_), the histories carried over below
+    ++neighbour_builds;
+    build_skin_ = skin;
+    build_time_ = time;
+    CellGrid grid;
+    build_cells(grid);
+    build_pair_lists(grid);
+    build_wall_candidates(grid);
+    pos_at_build_ = pos;
+    max_displacement2_ = second_displacement2_ = 0.0;
+    need_rebuild_ = false;
+    pair_const_dirty_ = true;
+}
+
+// Near list (CSR by i, j > i, with its reverse index and the histories carried over) and far list.
+void Engine::build_pair_lists(const CellGrid& g) {
+    const int n = static_cast<int>(pos.size());
+    const std::vector<int64_t>& cx = g.cx;
+    const std::vector<int64_t>& cy = g.cy;
+    const std::vector<int64_t>& cz = g.cz;
+    const std::vector<int>& cell_start = g.cell_start;
+    const std::vector<int>& sorted = g.sorted;
 
     // pass 1: count, pass 2: fill (both per sphere, deterministic). A pair is listed within its own
     // material pair's reach (r_i + r_j + skin + its interaction gap). An adhesive-distance pair whose gap
@@ -360,7 +429,7 @@ void Engine::rebuild() {
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
         for (int i = 0; i < n; ++i) {
             uint64_t b[27];
-            const int nb = buckets_of(cx[i], cy[i], cz[i], b);
+            const int nb = g.buckets_of(cx[i], cy[i], cz[i], b);
             int c = 0, cf = 0;
             int* out = pass == 1 ? new_j.data() + new_offset[i] : nullptr;
             int* fout = pass == 1 ? new_far_j.data() + new_far_offset[i] : nullptr;
@@ -464,8 +533,19 @@ void Engine::rebuild() {
     pair_out_.assign(m, PairOut{});
     pair_aux_.assign(m, PairAux{});
     pair_live_.assign(m, 1);  // carried / restored histories of non-touching pairs are cleared on the next pass
+}
 
-    // wall candidates
+// Wall candidates (spheres within reach of a plane or a mesh triangle, sorted by sphere, wall, triangle) and
+// the wall contact slots, with the active slots' histories kept.
+void Engine::build_wall_candidates(const CellGrid& g) {
+    const int n = static_cast<int>(pos.size());
+    const double rmax = g.rmax, gap = g.gap, inv_cell = g.inv_cell;
+    const uint64_t mask = g.mask;
+    const std::vector<int64_t>& cx = g.cx;
+    const std::vector<int64_t>& cy = g.cy;
+    const std::vector<int64_t>& cz = g.cz;
+    const std::vector<int>& cell_start = g.cell_start;
+    const std::vector<int>& sorted = g.sorted;
     std::vector<WallCandidate> cand;
     for (int wi = 0; wi < static_cast<int>(walls.size()); ++wi) {
         Wall& w = walls[wi];
@@ -542,16 +622,14 @@ void Engine::rebuild() {
     pending_walls_.clear();
     ws_offset_.swap(new_ws_offset);
     ws_.swap(new_ws);
-    pos_at_build_ = pos;
-    max_displacement2_ = 0.0;
-    need_rebuild_ = false;
-    pair_const_dirty_ = true;
 }
 
 // ---------------------------------------------------------------- forces
 
-void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ad,
-                                  double& ww) {
+// The accepted wall contacts of sphere i written into its slots ws_[s0 .. s0 + na) (wall, normal, point,
+// overlap, the history of the best-matching old slot), the other slots cleared; returns na. Throws PhysicsError
+// before touching a slot (too many wall features, overlap limit).
+int Engine::wall_slots(int i) {
     struct Found { int wall; Vec3 p, n; double overlap, dist; };
     // every touching feature is collected (a fine mesh can put dozens under one sphere) before the
     // shadow rule picks the real contacts; the buffer is reused per thread
@@ -645,10 +723,6 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         if (best >= 0) { hist[a].h = ws_[best].history; used[best - s0] = true; }
         else hist[a].h = ContactHistory{};
     }
-    const bool rot_free = (blocked[i] & 56u) != 56u;
-    const Vec3 vi = vel[i], wi = angvel[i];
-    const double mi = mass[i];
-    const double iii = rot_free ? inv_inertia[i] : 0.0;
     for (int a = 0; a < na; ++a) {
         WallContactSlot& sl = ws_[s0 + a];
         sl.wall = acc[a].wall;
@@ -657,58 +731,87 @@ void Engine::sphere_wall_contacts(int i, bool want_energy, double& el, double& d
         sl.point = acc[a].p;
         sl.overlap = acc[a].overlap;
         sl.history = hist[a].h;
-        const Wall& w = walls[sl.wall];
-        const contact::PairParams& pp = pairs.get(material[i], w.material);
-        if (!(sl.overlap > 0.0) && contact::is_distance_model(pp.adhesion.model)) {
-            // adhesive distance across a gap: the attraction alone, as evaluate_contact gives it, no springs
-            double ua = 0.0;
-            const double fa = contact::distance_gap_attraction(pp.adhesion, pp.hertz.effective_modulus, r * wall_radius_factor,
-                                                               sl.overlap, mi, gravity_magnitude_, want_energy ? &ua : nullptr);
-            const double fn = 0.0 - fa;
-            const Vec3 f = fn * sl.normal;
-            sl.history = ContactHistory{};
-            el += ua;
-            ww += dot(f, wall_velocity_at(w, sl.point)) * dt;
-            sl.normal_force = fn;
-            sl.force_on_sphere = f;
-            sl.torque_on_sphere = Vec3{};
-            continue;
-        }
-        contact::ContactState cs;
-        cs.normal = sl.normal;
-        cs.overlap = sl.overlap;
-        cs.lever_i = r - sl.overlap;
-        cs.lever_j = 0.0;
-        const Vec3 branch = (-cs.lever_i) * sl.normal;
-        const Vec3 vw = wall_velocity_at(w, sl.point);
-        cs.rel_velocity = vi + cross(wi, branch) - vw;
-        cs.omega_i = wi;
-        cs.omega_j = w.angular_velocity;
-        cs.effective_radius = r * wall_radius_factor;
-        cs.effective_mass = mi;  // the wall is a fixed body: m* = m (as YADE's m-bar)
-        cs.inv_inertia_i = iii;
-        cs.inv_inertia_j = 0.0;
-        cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? 1.4 * mi * r * r : 0.0;
-        cs.mean_radius = 0.5 * (contact::kYadeFacetRadiusFactor * r + r);  // YADE's hertzian facet (rolling.hpp)
-        cs.dt = dt;
-        cs.want_energy = want_energy;
-        cs.reference_mass = mi;  // constant adhesive-distance model: the particle's weight against a wall
-        cs.gravity_magnitude = gravity_magnitude_;
-        cs.jkr = wpc ? &wpc[wall_mat_index_[sl.wall]].jkr : nullptr;
-        const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
-        el += o.elastic_energy;
-        dd += o.damping_dissipated;
-        ad += o.adhesion_dissipated;
-        fd += o.friction_dissipated;
-        rd += o.rolling_dissipated;
-        ww += dot(o.force_i, vw) * dt;
-        sl.normal_force = o.normal_force;
-        sl.force_on_sphere = o.force_i;
-        sl.torque_on_sphere = o.torque_i;
     }
     // inactive slots are kept all-zero
     for (int s = s0 + na; s < s1; ++s)
         if (ws_[s].active) ws_[s] = WallContactSlot{};
+    return na;
+}
+
+// A wall slot of an adhesive-distance pair across the gap: the attraction alone, as evaluate_contact gives it,
+// no springs; the slot's outputs written. Returns the potential (want_energy).
+double Engine::wall_gap(int i, WallContactSlot& sl, const contact::PairParams& pp, bool want_energy) {
+    double ua = 0.0;
+    const double fa = contact::distance_gap_attraction(pp.adhesion, pp.hertz.effective_modulus, radius[i] * wall_radius_factor,
+                                                       sl.overlap, mass[i], gravity_magnitude_, want_energy ? &ua : nullptr);
+    const double fn = 0.0 - fa;
+    const Vec3 f = fn * sl.normal;
+    sl.history = ContactHistory{};
+    sl.normal_force = fn;
+    sl.force_on_sphere = f;
+    sl.torque_on_sphere = Vec3{};
+    return ua;
+}
+
+// The contact state of wall slot sl of sphere i (the input of the wall law) and the wall's velocity there.
+void Engine::wall_state(int i, const WallContactSlot& sl, const contact::PairParams& pp, bool want_energy,
+                        contact::ContactState& cs, Vec3& vw) const {
+    const double r = radius[i];
+    const bool rot_free = (blocked[i] & 56u) != 56u;
+    const Vec3 vi = vel[i], wi = angvel[i];
+    const double mi = mass[i];
+    const double iii = rot_free ? inv_inertia[i] : 0.0;
+    const WallPairConst* const wpc = wall_const_.empty() ? nullptr : wall_const_.data() + static_cast<size_t>(i) * n_wall_mats_;
+    const Wall& w = walls[sl.wall];
+    cs.normal = sl.normal;
+    cs.overlap = sl.overlap;
+    cs.lever_i = r - sl.overlap;
+    cs.lever_j = 0.0;
+    const Vec3 branch = (-cs.lever_i) * sl.normal;
+    vw = wall_velocity_at(w, sl.point);
+    cs.rel_velocity = vi + cross(wi, branch) - vw;
+    cs.omega_i = wi;
+    cs.omega_j = w.angular_velocity;
+    cs.effective_radius = r * wall_radius_factor;
+    cs.effective_mass = mi;  // the wall is a fixed body: m* = m (as YADE's m-bar)
+    cs.inv_inertia_i = iii;
+    cs.inv_inertia_j = 0.0;
+    cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? 1.4 * mi * r * r : 0.0;
+    cs.mean_radius = 0.5 * (contact::kYadeFacetRadiusFactor * r + r);  // YADE's hertzian facet (rolling.hpp)
+    cs.dt = dt;
+    cs.want_energy = want_energy;
+    cs.reference_mass = mi;  // constant adhesive-distance model: the particle's weight against a wall
+    cs.gravity_magnitude = gravity_magnitude_;
+    cs.jkr = wpc ? &wpc[wall_mat_index_[sl.wall]].jkr : nullptr;
+}
+
+// The wall contacts of sphere i, scalar: slots, then each contact's law, energies booked in contact order.
+void Engine::sphere_wall_contacts(int i, bool want_energy, EnergyTally& t) {
+    const int na = wall_slots(i);
+    const int s0 = ws_offset_[i];
+    for (int a = 0; a < na; ++a) {
+        WallContactSlot& sl = ws_[s0 + a];
+        const Wall& w = walls[sl.wall];
+        const contact::PairParams& pp = pairs.get(material[i], w.material);
+        if (!(sl.overlap > 0.0) && contact::is_distance_model(pp.adhesion.model)) {
+            t.wall_elastic += wall_gap(i, sl, pp, want_energy);
+            t.wall_work += dot(sl.force_on_sphere, wall_velocity_at(w, sl.point)) * dt;
+            continue;
+        }
+        contact::ContactState cs;
+        Vec3 vw;
+        wall_state(i, sl, pp, want_energy, cs, vw);
+        const contact::ContactOutput o = contact::evaluate_contact(pp, cs, sl.history);
+        t.wall_elastic += o.elastic_energy;
+        t.wall_damping += o.damping_dissipated;
+        t.adhesion += o.adhesion_dissipated;
+        t.wall_friction += o.friction_dissipated;
+        t.wall_rolling += o.rolling_dissipated;
+        t.wall_work += dot(o.force_i, vw) * dt;
+        sl.normal_force = o.normal_force;
+        sl.force_on_sphere = o.force_i;
+        sl.torque_on_sphere = o.torque_i;
+    }
 }
 
 // q <- exp(w dt/2) q to second order, renormalised: |w| dt is ~1e-3 rad or less in DEM, where the
@@ -752,6 +855,39 @@ static inline void rotate_quaternion(std::array<double, 4>& q, const Vec3& w, do
             else set_comp(angvel[i], k, comp(angvel[i], k) + comp(alpha, k) * (h));            \
         }                                                                                      \
     } while (0)
+// kick_one for the vectorised sweep: the same operations; the constraint work's terms recorded per sphere
+// (subtracted later in sphere order, as kick_one subtracts them).
+inline void Engine::kick_terms(int i, const Vec3& F, const Vec3& T, double h, std::vector<std::pair<int, double>>& cw_terms) {
+    const unsigned bm = blocked[i];
+    const Vec3 acc = inv_mass[i] * F + gravity;
+    const Vec3 alpha = inv_inertia[i] * T;
+    if (bm == 0u) {
+        vel[i] += h * acc;
+        angvel[i] += h * alpha;
+        return;
+    }
+    for (int k = 0; k < 3; ++k) {
+        if (bm & (1u << k)) cw_terms.emplace_back(i, mass[i] * comp(acc, k) * comp(vel[i], k) * h);
+        else set_comp(vel[i], k, comp(vel[i], k) + comp(acc, k) * h);
+        if (bm & (8u << k)) cw_terms.emplace_back(i, comp(T, k) * comp(angvel[i], k) * h);
+        else set_comp(angvel[i], k, comp(angvel[i], k) + comp(alpha, k) * h);
+    }
+}
+
+// drift_and_diagnose for the vectorised sweep: the kinetic and potential energy terms kept per sphere (summed
+// later in sphere order); the displacement maximum and the non-finite check do not depend on the order.
+inline void Engine::drift_terms(int i, bool diag, bool have_build, Top2& max_d2, int& bad) {
+    pos[i] += dt * vel[i];
+    rotate_quaternion(orientation[i], angvel[i], dt);
+    if (have_build) top2_add(max_d2, norm2(pos[i] - pos_at_build_[i]));
+    if (diag) {
+        ke_term_[i] = 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
+        pe_term_[i] = mass[i] * dot(gravity, pos[i]);
+        const double sum = pos[i].x + pos[i].y + pos[i].z + vel[i].x + vel[i].y + vel[i].z + angvel[i].x + angvel[i].y + angvel[i].z;
+        if (!std::isfinite(sum)) bad = std::max(bad, i);
+    }
+}
+
 void Engine::refresh_hot() {
     const size_t n = pos.size();
     hot_.resize(n);
@@ -841,18 +977,50 @@ void Engine::refresh_pair_const() {
             pair_const_[k].cut2 = cut * cut;
             pair_const_[k].reference_mass = contact::adhesion_reference_mass(hi.mass, hj.mass);
         }
+    // the vectorised pass: entry keys, contiguous cut-offs, material-pair types
+    const size_t m = nl_j_.size();
+    const int nm = pairs.size();
+    nl_ij_.resize(m);
+    nl_cut2_.resize(m);
+    nl_type_.resize(m);
+    std::vector<int> type_of(static_cast<size_t>(nm) * nm, -1);
+    type_pair_.clear();
+    type_kind_.clear();
+    for (int i = 0; i < n; ++i)
+        for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
+            const int j = nl_j_[k];
+            nl_ij_[k] = static_cast<uint64_t>(static_cast<uint32_t>(i)) | (static_cast<uint64_t>(static_cast<uint32_t>(j)) << 32);
+            nl_cut2_[k] = pair_const_[k].cut2;
+            const int a = std::min(material[i], material[j]), b = std::max(material[i], material[j]);
+            int& t = type_of[static_cast<size_t>(a) * nm + b];
+            if (t < 0) {
+                t = static_cast<int>(type_pair_.size());
+                type_pair_.push_back(a * nm + b);
+                type_kind_.push_back(simd::law_kind(pairs.get(a, b), JC != nullptr));
+            }
+            nl_type_[k] = static_cast<uint16_t>(t);
+        }
+    first_rev_owner_.assign(n, n);
+    for (int j = 0; j < n; ++j)
+        if (rev_offset_[j] < rev_offset_[j + 1]) first_rev_owner_[j] = static_cast<int>(nl_ij_[rev_pair_[rev_offset_[j]]] & 0xffffffffu);
+    any_jkr_type_ = any_adhesive_type_ = false;
+    for (int tp : type_pair_) {
+        const contact::AdhesionModel am = pairs.get(tp / nm, tp % nm).adhesion.model;
+        if (am == contact::AdhesionModel::Jkr) any_jkr_type_ = true;
+        if (am != contact::AdhesionModel::None) any_adhesive_type_ = true;
+    }
     pair_const_dirty_ = false;
 }
 
 // After a sphere's kick (shared by the fused leapfrog pass and kick_drift): drift it, track its
 // displacement since the last neighbour build, and add its diagnostics.
-inline void Engine::drift_and_diagnose(int i, bool drift, bool diag, bool have_build, double& max_d2, double& ke,
+inline void Engine::drift_and_diagnose(int i, bool drift, bool diag, bool have_build, Top2& max_d2, double& ke,
                                        double& pe, int& bad) {
     if (drift) {
         pos[i] += dt * vel[i];
         rotate_quaternion(orientation[i], angvel[i], dt);
     }
-    if (have_build) max_d2 = std::max(max_d2, norm2(pos[i] - pos_at_build_[i]));
+    if (have_build) top2_add(max_d2, norm2(pos[i] - pos_at_build_[i]));
     if (diag) {
         ke += 0.5 * mass[i] * norm2(vel[i]) + 0.5 / inv_inertia[i] * norm2(angvel[i]);
         pe -= mass[i] * dot(gravity, pos[i]);
@@ -1123,6 +1291,7 @@ __attribute__((noinline)) double Engine::near_gap_pair(const contact::PairParams
 // One parallel region: (1) sphere-sphere contacts per neighbour-list row and wall contacts per sphere,
 // (2) after a barrier, the fixed-order gather per sphere, fused with kick + drift when integrating.
 void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_energy) {
+    const double t_start = profile_stages ? now_s() : 0.0;
     if (needs_rebuild()) {
         const bool replay = !pending_build_pos_.empty();
         rebuild();
@@ -1132,8 +1301,22 @@ void Engine::force_pass(bool integrate, double h_kick, bool diag, bool want_ener
     if (pair_const_dirty_ || pair_const_.size() != nl_j_.size()) refresh_pair_const();
     if (wall_const_dirty_ || wall_const_factor_ != wall_radius_factor || wall_mat_index_.size() != walls.size())
         refresh_wall_const();
+    if (profile_stages) {
+        stage_times.rebuild += now_s() - t_start;
+        ++stage_times.passes;
+    }
+    struct TotalTimer {  // the whole pass, on every exit
+        Engine& e;
+        double t0;
+        ~TotalTimer() { if (e.profile_stages) e.stage_times.total += now_s() - t0; }
+    } total_timer{*this, t_start};
     // the pair loop with the adhesion fast paths (far list, gap path, cached JKR constants) only where a pair
     // needs them: without, the plain contact loop has not a test more than before they existed
+    if (vectorized) {
+        force_pass_vec(integrate, h_kick, diag, want_energy);
+        return;
+    }
+    materialize_outputs();  // after a vectorised pass: its outputs per entry
     if (any_far_) force_pass_impl<true, true>(integrate, h_kick, diag, want_energy);
     else if (!jkr_const_.empty()) force_pass_impl<true, false>(integrate, h_kick, diag, want_energy);
     else force_pass_impl<false, false>(integrate, h_kick, diag, want_energy);
@@ -1163,8 +1346,9 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
     unsigned char* const live = pair_live_.data();
     const double step_dt = dt, lim = max_overlap_fraction;
     const bool have_build = pos_at_build_.size() == pos.size();
-    double el = 0, dd = 0, fd = 0, rd = 0, ww = 0, ke = 0, pe = 0, cw = 0, max_d2 = 0.0;
-    double wel = 0, wdd = 0, wfd = 0, wrd = 0, ad = 0;  // wall-contact energies, summed apart as before the fusion
+    EnergyTally et;
+    double ke = 0, pe = 0, cw = 0;
+    Top2 max_d2;
     gravity_magnitude_ = norm(gravity) > 0.0 ? norm(gravity) : 9.81;  // constant adhesion in a zero-g scene
     int bad = -1, bad_pair = -1;
     std::string wall_error;
@@ -1175,11 +1359,18 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
     const Vec3* const pf = far_pair_force_.data();
     long far_touch = 0;
     if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
-#pragma omp parallel num_threads(threads) reduction(+ : el, dd, fd, rd, ad, ww, ke, pe, cw, wel, wdd, wfd, wrd, far_touch) reduction(max : max_d2, bad)
+    double t_pairs = 0.0, t_gather = 0.0;  // thread 0 (profile_stages)
+#pragma omp parallel num_threads(threads) reduction(+ : et, ke, pe, cw, far_touch) reduction(max : bad) reduction(top2 : max_d2)
     {
+#ifdef _OPENMP
+        const bool prof = profile_stages && omp_get_thread_num() == 0;
+#else
+        const bool prof = profile_stages;
+#endif
+        const double t0 = prof ? now_s() : 0.0;
         int my_bad = -1;
         long my_far_touch = 0;
-        if (has_far) my_far_touch = far_phase(want_energy, el);  // (orphaned worksharing loops, out of line)
+        if (has_far) my_far_touch = far_phase(want_energy, et.elastic);  // (orphaned worksharing loops, out of line)
 #pragma omp for schedule(static) nowait
         for (int i = 0; i < n; ++i) {
             const Vec3 xi = P[i], vi = V[i], wi = W[i];
@@ -1205,7 +1396,7 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
                 const double dist = std::sqrt(dist2);
                 if (gap_path && !(rs - dist > 0.0) && contact::is_distance_model(row[hj.material].adhesion.model)) {
                     // adhesive distance across a gap: the attraction alone (as evaluate_contact), no springs
-                    el += near_gap_pair(row[hj.material], k, d, dist, rs, want_energy);
+                    et.elastic += near_gap_pair(row[hj.material], k, d, dist, rs, want_energy);
                     continue;
                 }
                 contact::ContactState cs;
@@ -1240,16 +1431,16 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
                 aux[k].overlap = cs.overlap;
                 aux[k].fn = o.normal_force;
                 live[k] = 1;
-                el += o.elastic_energy;
-                dd += o.damping_dissipated;
-                fd += o.friction_dissipated;
-                rd += o.rolling_dissipated;
-                ad += o.adhesion_dissipated;
+                et.elastic += o.elastic_energy;
+                et.damping += o.damping_dissipated;
+                et.friction += o.friction_dissipated;
+                et.rolling += o.rolling_dissipated;
+                et.adhesion += o.adhesion_dissipated;
                 if (cs.overlap > lim * std::min(hi.radius, hj.radius) && my_bad < 0) my_bad = k;
             }
             if (wcoff[i] != wcoff[i + 1]) {
                 try {
-                    sphere_wall_contacts(i, want_energy, wel, wdd, wfd, wrd, ad, ww);
+                    sphere_wall_contacts(i, want_energy, et);
                 } catch (const std::exception& e) {
 #pragma omp critical
                     if (wall_error.empty()) wall_error = e.what();
@@ -1261,6 +1452,7 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
 #pragma omp critical
             if (bad_pair < 0 || my_bad < bad_pair) bad_pair = my_bad;
         }
+        const double t1 = prof ? now_s() : 0.0;
 #pragma omp barrier
         if (bad_pair < 0 && wall_error.empty()) {
             const WallContactSlot* const slots = ws_.data();
@@ -1295,7 +1487,21 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
                 drift_and_diagnose(i, true, diag, have_build, max_d2, ke, pe, bad);
             }
         }
+        if (prof) {
+            t_pairs = t1 - t0;
+            t_gather = now_s() - t1;
+        }
     }
+    const double t_serial = profile_stages ? now_s() : 0.0;
+    if (profile_stages) {
+        stage_times.pairs += t_pairs;
+        stage_times.gather_integrate += t_gather;
+    }
+    struct SerialTimer {
+        Engine& e;
+        double t0;
+        ~SerialTimer() { if (e.profile_stages) e.stage_times.serial += now_s() - t0; }
+    } serial_timer{*this, t_serial};
     if (bad_pair >= 0) {
         const int j = nl_j_[bad_pair];
         const int i = static_cast<int>(std::upper_bound(nl_offset_.begin(), nl_offset_.end(), bad_pair) - nl_offset_.begin()) - 1;
@@ -1305,6 +1511,12 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
                            ") at " + fmt_step(steps_done, time) + ": time step too large or impact too fast for this stiffness");
     }
     if (!wall_error.empty()) throw PhysicsError(wall_error);
+    finish_pass(et, far_touch, want_energy, integrate, diag, cw, max_d2, ke, pe, bad);
+}
+
+// The serial end of a force pass (scalar or vectorised): far-list renewal, wall resultants, the energy books.
+void Engine::finish_pass(const EnergyTally& et, long far_touch, bool want_energy, bool integrate, bool diag, double cw,
+                         const Top2& max_d2, double ke, double pe, int bad) {
     if (far_touch > 0) {  // a far pair touched (rounding at the skin bound): it goes to the near list
         far_touch_ += far_touch;
         need_rebuild_ = true;
@@ -1317,28 +1529,646 @@ void Engine::force_pass_impl(bool integrate, double h_kick, bool diag, bool want
         w.force -= sl.force_on_sphere;
         w.torque -= cross(sl.point - (w.motion.center + w.displacement), sl.force_on_sphere);
     }
-    el += wel;
-    dd += wdd;
-    fd += wfd;
-    rd += wrd;
+    // pair and wall sums apart, then added (as the pass has always booked them)
+    const double el = et.elastic + et.wall_elastic, dd = et.damping + et.wall_damping;
+    const double fd = et.friction + et.wall_friction, rd = et.rolling + et.wall_rolling;
     if (want_energy) energy.elastic = el;
     energy.damping_dissipated += dd;
     energy.friction_dissipated += fd;
     energy.rolling_dissipated += rd;
-    energy.adhesion_dissipated += ad;
-    energy.wall_work += ww;
-    last_step_external_work_ = std::fabs(ww);
+    energy.adhesion_dissipated += et.adhesion;
+    energy.wall_work += et.wall_work;
+    last_step_external_work_ = std::fabs(et.wall_work);
     forces_valid_ = true;
     if (integrate) {
         energy.constraint_work += cw;
         last_step_external_work_ += std::fabs(cw);
-        max_displacement2_ = max_d2;
+        max_displacement2_ = max_d2.a;
+        second_displacement2_ = max_d2.b;
         if (diag) {
             energy.kinetic = ke;
             energy.potential = pe;
             nonfinite_sphere_ = bad;
         }
     }
+}
+
+// ---------------------------------------------------------------- the vectorised pass
+// force_pass_impl with the sphere-sphere contacts on SIMD lanes (simd_contacts.hpp). Per thread the same
+// spheres as the scalar loop (its static schedule), in blocks of consecutive spheres: the block's entries
+// are tested on the lanes (narrow phase), the evaluated ones compacted into slots and their law evaluated
+// on the lanes, grouped by material pair; then, sphere by sphere in the scalar loop's order, the energies
+// of its pairs are booked and its wall contacts evaluated (so every energy sum has the scalar loop's order),
+// and after the barrier the same fixed-order gather reads the pair forces through the slots.
+
+// The last vectorised pass's outputs into the per-entry arrays of the scalar pass (before a scalar pass
+// after a vectorised one): out/aux by entry, "live" = evaluated. The histories are shared (nl_hist_).
+void Engine::materialize_outputs() {
+    if (!slot_state_) return;
+    const size_t m = nl_j_.size();
+    for (size_t k = 0; k < m; ++k) {
+        const int32_t s = slot_cur_[k];
+        pair_out_[k] = PairOut{slot_f_[s], slot_ti_[s], slot_tj_[s]};
+        pair_aux_[k] = PairAux{slot_normal_[s], slot_overlap_[s], slot_fn_[s]};
+        pair_live_[k] = s != 0 ? 1 : 0;
+    }
+    slot_state_ = false;
+}
+
+namespace {
+constexpr uint64_t kKeyMask = 0xffffffffu;
+inline int key_k(uint64_t key) { return static_cast<int>(key & kKeyMask); }
+}  // namespace
+
+void Engine::VecScratch::reserve(size_t n) {
+    if (keys.size() >= n) return;
+    for (std::vector<uint64_t>* v : {&keys, &touch, &gap, &grouped}) v->resize(n);
+    for (std::vector<double>* v : {&el, &dd, &fd, &rd, &ad}) v->resize(n);
+    group_of.resize(n);
+}
+
+void Engine::VecScratch::wall_reserve(size_t n) {
+    if (ws[0].size() >= n) return;
+    for (std::vector<double>& v : ws) v.resize(n);
+    wjkr.resize(n);
+}
+
+// The wall contacts of spheres [i0, i1) for the vectorised pass: each sphere's slots (the scalar geometry,
+// wall_slots), then the contact laws on the lanes (simd::evaluate_soa, one call per run of jobs of one
+// material pair), the slots' outputs written. A sphere whose geometry fails (PhysicsError) keeps its slots
+// and has no jobs; the first error is kept.
+void Engine::vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::string& wall_error) {
+    sc.wjobs.clear();
+    const int* const wcoff = wc_offset_.data();
+    const int nm = pairs.size();
+    size_t nj = 0;
+    for (int i = i0; i < i1; ++i) {
+        if (wcoff[i] == wcoff[i + 1]) continue;
+        int na = 0;
+        try {
+            na = wall_slots(i);
+        } catch (const std::exception& ex) {
+            if (wall_error.empty()) wall_error = ex.what();
+            continue;
+        }
+        const int s0 = ws_offset_[i];
+        sc.wall_reserve(nj + static_cast<size_t>(na) + 1);
+        for (int a = 0; a < na; ++a) {
+            WallContactSlot& sl = ws_[s0 + a];
+            const Wall& w = walls[sl.wall];
+            const contact::PairParams& pp = pairs.get(material[i], w.material);
+            VecScratch::WallJob job{i, s0 + a, material[i] * nm + w.material, false, Vec3{}, 0.0, 0};
+            if (!(sl.overlap > 0.0) && contact::is_distance_model(pp.adhesion.model)) {
+                job.gap = true;
+                job.el = wall_gap(i, sl, pp, want_energy);
+                job.vw = wall_velocity_at(w, sl.point);
+                sc.wjobs.push_back(job);
+                continue;
+            }
+            contact::ContactState cs;
+            wall_state(i, sl, pp, want_energy, cs, job.vw);
+            const double st[22] = {cs.normal.x, cs.normal.y, cs.normal.z, cs.overlap, cs.rel_velocity.x,
+                                   cs.rel_velocity.y, cs.rel_velocity.z, cs.omega_i.x, cs.omega_i.y, cs.omega_i.z,
+                                   cs.omega_j.x, cs.omega_j.y, cs.omega_j.z, cs.lever_i, cs.lever_j,
+                                   cs.effective_radius, cs.effective_mass, cs.inv_inertia_i, cs.inv_inertia_j,
+                                   cs.rolling_inertia, cs.mean_radius, cs.reference_mass};
+            for (int f = 0; f < 22; ++f) sc.ws[f][nj] = st[f];
+            const ContactHistory& h = sl.history;
+            const double hs[6] = {h.tangential_force.x, h.tangential_force.y, h.tangential_force.z,
+                                  h.rolling_torque.x, h.rolling_torque.y, h.rolling_torque.z};
+            for (int f = 0; f < 6; ++f) sc.ws[22 + f][nj] = hs[f];
+            const uint64_t fl = h.flags;
+            std::memcpy(&sc.ws[28][nj], &fl, sizeof fl);
+            sc.ws[29][nj] = static_cast<double>(h.jkr_root);
+            if (cs.jkr) sc.wjkr[nj] = *cs.jkr;
+            else job.type = -1 - job.type;  // no JKR constants (a different batch from one with them)
+            sc.wjobs.push_back(job);
+            ++nj;
+        }
+    }
+    // the laws: runs of consecutive lane jobs of one material pair
+    simd::LawUniform u;
+    u.dt = dt;
+    u.gravity_magnitude = gravity_magnitude_;
+    u.want_energy = want_energy;
+    size_t b = 0;  // lane-job index
+    for (size_t q = 0; q < sc.wjobs.size();) {
+        if (sc.wjobs[q].gap) {
+            ++q;
+            continue;
+        }
+        const int type = sc.wjobs[q].type;
+        size_t q1 = q, n = 0;
+        while (q1 < sc.wjobs.size() && (sc.wjobs[q1].gap || sc.wjobs[q1].type == type)) {
+            if (!sc.wjobs[q1].gap) ++n;
+            ++q1;
+        }
+        const int tp = type >= 0 ? type : -1 - type;
+        u.pp = &pairs.get(tp / nm, tp % nm);
+        double* const* f = nullptr;
+        double* v[45];
+        for (int k = 0; k < 45; ++k) v[k] = sc.ws[k].data() + b;
+        f = v;
+        simd::StateSoA S{f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9], f[10], f[11], f[12], f[13],
+                         f[14], f[15], f[16], f[17], f[18], f[19], f[20], f[21],
+                         type >= 0 ? sc.wjkr.data() + b : nullptr};
+        simd::HistSoA H{f[22], f[23], f[24], f[25], f[26], f[27], reinterpret_cast<uint64_t*>(f[28]), f[29]};
+        simd::OutSoA O{f[30], f[31], f[32], f[33], f[34], f[35], f[36], f[37], f[38], f[39], f[40], f[41], f[42],
+                       f[43], f[44]};
+        simd::evaluate_soa(u, n, S, H, H, O);
+        b += n;
+        q = q1;
+    }
+    // outputs into the slots
+    b = 0;
+    for (VecScratch::WallJob& job : sc.wjobs) {
+        if (job.gap) continue;
+        WallContactSlot& sl = ws_[job.slot];
+        sl.normal_force = sc.ws[39][b];
+        sl.force_on_sphere = Vec3{sc.ws[30][b], sc.ws[31][b], sc.ws[32][b]};
+        sl.torque_on_sphere = Vec3{sc.ws[33][b], sc.ws[34][b], sc.ws[35][b]};
+        ContactHistory& h = sl.history;
+        h.tangential_force = Vec3{sc.ws[22][b], sc.ws[23][b], sc.ws[24][b]};
+        h.rolling_torque = Vec3{sc.ws[25][b], sc.ws[26][b], sc.ws[27][b]};
+        uint64_t fl;
+        std::memcpy(&fl, &sc.ws[28][b], sizeof fl);
+        h.flags = static_cast<unsigned>(fl);
+        h.jkr_root = static_cast<float>(sc.ws[29][b]);
+        job.lane = b;
+        ++b;
+    }
+}
+
+// The wall energies of sphere i's jobs (from job j on; j advanced past them), in contact order, as
+// sphere_wall_contacts books them.
+void Engine::vec_wall_energies(const VecScratch& sc, size_t& j, int i, EnergyTally& t) const {
+    for (; j < sc.wjobs.size() && sc.wjobs[j].sphere == i; ++j) {
+        const VecScratch::WallJob& job = sc.wjobs[j];
+        const WallContactSlot& sl = ws_[job.slot];
+        if (job.gap) {
+            t.wall_elastic += job.el;
+            t.wall_work += dot(sl.force_on_sphere, job.vw) * dt;
+            continue;
+        }
+        const size_t b = job.lane;
+        t.wall_elastic += sc.ws[40][b];
+        t.wall_damping += sc.ws[41][b];
+        t.adhesion += sc.ws[44][b];
+        t.wall_friction += sc.ws[42][b];
+        t.wall_rolling += sc.ws[43][b];
+        t.wall_work += dot(sl.force_on_sphere, job.vw) * dt;
+    }
+}
+
+// Evaluated entries that the lanes do not take, through the scalar law (evaluate_contact, or the engine's
+// distance fast path), exactly as force_pass_impl builds their state.
+void Engine::vec_scalar_group(VecScratch& sc, const uint64_t* keys, size_t n, int32_t slot0, int32_t first_slot,
+                              bool want_energy, bool distance_fast, long& bad) {
+    const contact::PairParams* const table = pairs.data();
+    const int nmat = pairs.size();
+    const SphereHot* const H = hot_.data();
+    const contact::JkrConstants* const JC = jkr_const_.empty() ? nullptr : jkr_const_.data();
+    for (size_t b = 0; b < n; ++b) {
+        const int k = key_k(keys[b]);
+        const int i = static_cast<int>(nl_ij_[k] & kKeyMask), j = static_cast<int>(nl_ij_[k] >> 32);
+        const Vec3 d = pos[i] - pos[j];
+        const double dist2 = norm2(d);
+        const SphereHot& hi = H[i];
+        const SphereHot& hj = H[j];
+        const double rs = hi.radius + hj.radius;
+        const double dist = std::sqrt(dist2);
+        const contact::PairParams& pp = table[hi.material * nmat + hj.material];
+        contact::ContactState cs;
+        cs.normal = (1.0 / dist) * d;
+        cs.overlap = rs - dist;
+        cs.lever_i = hi.radius - 0.5 * cs.overlap;
+        cs.lever_j = hj.radius - 0.5 * cs.overlap;
+        const Vec3 ci = vel[i] + cross(angvel[i], (-cs.lever_i) * cs.normal);
+        const Vec3 cj = vel[j] + cross(angvel[j], cs.lever_j * cs.normal);
+        cs.rel_velocity = ci - cj;
+        cs.omega_i = angvel[i];
+        cs.omega_j = angvel[j];
+        cs.effective_radius = pair_const_[k].radius;
+        cs.effective_mass = pair_const_[k].mass;
+        cs.inv_inertia_i = hi.inv_inertia;
+        cs.inv_inertia_j = hj.inv_inertia;
+        cs.rolling_inertia = pp.rolling.model != contact::RollingModel::None ? hi.roll2 * hj.roll2 / (hi.roll2 + hj.roll2) : 0.0;
+        cs.mean_radius = 0.5 * (hi.radius + hj.radius);
+        cs.dt = dt;
+        cs.want_energy = want_energy;
+        cs.reference_mass = pair_const_[k].reference_mass;
+        cs.gravity_magnitude = gravity_magnitude_;
+        if (JC) cs.jkr = JC + k;
+        ContactHistory& h = nl_hist_[k];
+        const contact::ContactOutput o =
+            distance_fast ? contact::evaluate_contact_distance_fast(pp, cs, h) : contact::evaluate_contact(pp, cs, h);
+        const int32_t s = first_slot + static_cast<int32_t>(b);
+        slot_f_[s] = o.force_i;
+        slot_ti_[s] = o.torque_i;
+        slot_tj_[s] = o.torque_j;
+        slot_normal_[s] = cs.normal;
+        slot_overlap_[s] = cs.overlap;
+        slot_fn_[s] = o.normal_force;
+        const size_t e = static_cast<size_t>(s - slot0);
+        sc.el[e] = o.elastic_energy;
+        sc.dd[e] = o.damping_dissipated;
+        sc.fd[e] = o.friction_dissipated;
+        sc.rd[e] = o.rolling_dissipated;
+        sc.ad[e] = o.adhesion_dissipated;
+        if (cs.overlap > max_overlap_fraction * std::min(hi.radius, hj.radius) && (bad < 0 || k < bad)) bad = k;
+    }
+}
+
+// One block of spheres [i0, i1): narrow phase, law, then per sphere its pair energies and wall contacts.
+// Returns the lowest entry whose overlap exceeds the limit, or -1.
+long Engine::vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool with_attached, EnergyTally& t,
+                       std::string& wall_error, double* wall_time) {
+    const int* const off = nl_offset_.data();
+    const size_t k0 = static_cast<size_t>(off[i0]), k1 = static_cast<size_t>(off[i1]);
+    const int32_t slot0 = static_cast<int32_t>(k0 + 1);
+    const size_t L = simd::lanes();
+    sc.reserve(k1 - k0 + L + 1);
+    std::fill(slot_cur_.begin() + static_cast<long>(k0), slot_cur_.begin() + static_cast<long>(k1), 0);
+    long bad = -1;
+    size_t ne = 0;
+    const int T = static_cast<int>(type_pair_.size());
+    const bool kdist = any_far_;
+    const bool jkr = any_jkr_type_;
+    simd::LawUniform u;
+    u.dt = dt;
+    u.gravity_magnitude = gravity_magnitude_;
+    u.want_energy = want_energy;
+    const double lim = max_overlap_fraction;
+    const simd::BlockEnergy E{sc.el.data(), sc.dd.data(), sc.fd.data(), sc.rd.data(), sc.ad.data()};
+    const int nm = pairs.size();
+    bool contiguous = false;  // slot = slot0 + position in keys (one group in key order)
+    bool law_clock = false;
+    if (k1 > k0 && T > 0) {
+        const simd::LawKind k_0 = type_kind_[0];
+        const bool single = T == 1 && k_0 != simd::LawKind::Scalar && (k_0 != simd::LawKind::Distance || kdist);
+        const bool split = single && k_0 == simd::LawKind::Distance;
+        size_t ngap = 0;
+        const double tn = wall_time ? now_s() : 0.0;
+        ne = simd::narrow(pass_, k0, k1, with_attached, sc.keys.data(), split, sc.touch.data(), sc.gap.data(), &ngap);
+        if (wall_time) {
+            const double t2 = now_s();
+            stage_times.narrow += t2 - tn;
+            stage_times.law -= t2;  // (the law's clock runs until the groups are done)
+            law_clock = true;
+        }
+        if (jkr) std::fill(sc.ad.begin(), sc.ad.begin() + static_cast<long>(ne), 0.0);
+        if (single) {
+            u.pp = &pairs.get(type_pair_[0] / nm, type_pair_[0] % nm);
+            if (split) {
+                const size_t nt = ne - ngap;
+                const long b0 = simd::law_pairs(u, k_0, false, pass_, sc.touch.data(), nt, slot0, E, lim);
+                const simd::BlockEnergy Eg{E.el + nt, E.dd + nt, E.fd + nt, E.rd + nt, E.ad + nt};
+                simd::law_pairs(u, k_0, true, pass_, sc.gap.data(), ngap, slot0 + static_cast<int32_t>(nt), Eg, lim);
+                for (size_t b = 0; b < nt; ++b) slot_cur_[key_k(sc.touch[b])] = slot0 + static_cast<int32_t>(b);
+                for (size_t b = 0; b < ngap; ++b) slot_cur_[key_k(sc.gap[b])] = slot0 + static_cast<int32_t>(nt + b);
+                bad = b0;
+            } else {
+                bad = simd::law_pairs(u, k_0, false, pass_, sc.keys.data(), ne, slot0, E, lim);
+                if (jkr)  // (else written in the energy walk below)
+                    for (size_t b = 0; b < ne; ++b) slot_cur_[key_k(sc.keys[b])] = slot0 + static_cast<int32_t>(b);
+                contiguous = true;
+            }
+        } else {
+            // groups 3 t + {0: the lanes, 1: distance across the gap (near_gap_pair), 2: the scalar law}
+            const int G = 3 * T;
+            sc.count.assign(G + 1, 0);
+            for (size_t b = 0; b < ne; ++b) {
+                const int k = key_k(sc.keys[b]);
+                const int ty = nl_type_[k];
+                const simd::LawKind kd = type_kind_[ty];
+                int g = 3 * ty + (kd == simd::LawKind::Scalar ? 2 : 0);
+                if (kd == simd::LawKind::Distance) {
+                    const int i = static_cast<int>(nl_ij_[k] & kKeyMask), j = static_cast<int>(nl_ij_[k] >> 32);
+                    const double dist = std::sqrt(norm2(pos[i] - pos[j]));
+                    const double rs = hot_[i].radius + hot_[j].radius;
+                    if (!(rs - dist > 0.0)) g = 3 * ty + (kdist ? 1 : 2);
+                }
+                sc.group_of[b] = g;
+                ++sc.count[g + 1];
+            }
+            for (int g = 0; g < G; ++g) sc.count[g + 1] += sc.count[g];
+            sc.fill.assign(sc.count.begin(), sc.count.end() - 1);
+            for (size_t b = 0; b < ne; ++b) sc.grouped[sc.fill[sc.group_of[b]]++] = sc.keys[b];
+            for (int g = 0; g < G; ++g) {
+                const size_t g0 = static_cast<size_t>(sc.count[g]), gn = static_cast<size_t>(sc.count[g + 1]) - g0;
+                if (gn == 0) continue;
+                const int ty = g / 3, part = g % 3;
+                u.pp = &pairs.get(type_pair_[ty] / nm, type_pair_[ty] % nm);
+                const int32_t s0 = slot0 + static_cast<int32_t>(g0);
+                const simd::BlockEnergy Eg{E.el + g0, E.dd + g0, E.fd + g0, E.rd + g0, E.ad + g0};
+                long gb = -1;
+                if (part == 2) vec_scalar_group(sc, sc.grouped.data() + g0, gn, slot0, s0, want_energy, kdist, gb);
+                else gb = simd::law_pairs(u, type_kind_[ty], part == 1, pass_, sc.grouped.data() + g0, gn, s0, Eg, lim);
+                if (gb >= 0 && (bad < 0 || gb < bad)) bad = gb;
+                for (size_t b = 0; b < gn; ++b) slot_cur_[key_k(sc.grouped[g0 + b])] = s0 + static_cast<int32_t>(b);
+            }
+        }
+    }
+    // the energies in the scalar loop's order: per sphere its pairs' (entry order), then its wall contacts'.
+    // Only the adhesion energy (JKR) is summed by pairs and walls into one total: without JKR pairs the pair
+    // sums come first and the walls after, which changes no sum.
+    const double tw = wall_time ? now_s() : 0.0;
+    if (law_clock) stage_times.law += tw;
+    vec_walls(sc, i0, i1, want_energy, wall_error);
+    if (wall_time) *wall_time += now_s() - tw;
+    size_t wj = 0;  // the block's wall jobs, sphere by sphere
+    size_t b = 0;
+    if (contiguous && !jkr) {
+        // one group in key order (slot = slot0 + position): per sphere its run of slots, and the pair energies
+        // in key order, in one walk
+        size_t q = 0;
+        for (int i = i0; i < i1; ++i) {
+            const int kend = off[i + 1];
+            const size_t first = q;
+            for (; q < ne && key_k(sc.keys[q]) < kend; ++q) {
+                slot_cur_[key_k(sc.keys[q])] = slot0 + static_cast<int32_t>(q);
+                t.elastic += sc.el[q];
+                t.damping += sc.dd[q];
+                t.friction += sc.fd[q];
+                t.rolling += sc.rd[q];
+            }
+            row_first_[i] = slot0 + static_cast<int32_t>(first);
+            row_count_[i] = static_cast<int32_t>(q - first);
+        }
+        for (int i = i0; i < i1; ++i) vec_wall_energies(sc, wj, i, t);
+        return bad;
+    }
+    // each sphere's evaluated row entries: a contiguous run of slots when the slots follow the keys
+    for (int i = i0, q = 0; i < i1; ++i) {
+        const int kend = off[i + 1], first = q;
+        while (q < static_cast<int>(ne) && key_k(sc.keys[q]) < kend) ++q;
+        row_first_[i] = slot0 + first;
+        row_count_[i] = contiguous ? q - first : -1;
+    }
+    if (jkr) {
+        for (int i = i0; i < i1; ++i) {
+            const int kend = off[i + 1];
+            for (; b < ne && key_k(sc.keys[b]) < kend; ++b) {
+                const size_t e = static_cast<size_t>(slot_cur_[key_k(sc.keys[b])] - slot0);
+                t.elastic += sc.el[e];
+                t.damping += sc.dd[e];
+                t.friction += sc.fd[e];
+                t.rolling += sc.rd[e];
+                t.adhesion += sc.ad[e];
+            }
+            vec_wall_energies(sc, wj, i, t);
+        }
+        return bad;
+    }
+    if (contiguous) {
+        for (; b < ne; ++b) {
+            t.elastic += sc.el[b];
+            t.damping += sc.dd[b];
+            t.friction += sc.fd[b];
+            t.rolling += sc.rd[b];
+        }
+    } else {
+        for (; b < ne; ++b) {
+            const size_t e = static_cast<size_t>(slot_cur_[key_k(sc.keys[b])] - slot0);
+            t.elastic += sc.el[e];
+            t.damping += sc.dd[e];
+            t.friction += sc.fd[e];
+            t.rolling += sc.rd[e];
+        }
+    }
+    for (int i = i0; i < i1; ++i) vec_wall_energies(sc, wj, i, t);
+    return bad;
+}
+
+void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_energy) {
+    const int n = static_cast<int>(pos.size());
+    const size_t m = nl_j_.size();
+    // the last pass's slots: which entries were evaluated (their histories are cleared when they leave)
+    if (slot_state_) {
+        slot_prev_.swap(slot_cur_);
+    } else {  // after a rebuild or a scalar pass: its "live" flags
+        slot_prev_.resize(m);
+        attached_in_list_ = false;
+        for (size_t k = 0; k < m; ++k) {
+            slot_prev_[k] = pair_live_[k] ? 1 : 0;
+            attached_in_list_ = attached_in_list_ || (nl_hist_[k].flags & contact::kAdhesionAttached) != 0u;
+        }
+    }
+    slot_cur_.resize(m);
+    sph_.resize(static_cast<size_t>(simd::kSphStride) * n + 4);
+    for (std::vector<Vec3>* v : {&slot_f_, &slot_ti_, &slot_tj_, &slot_normal_}) {
+        v->resize(m + 1);
+        (*v)[0] = Vec3{0.0, 0.0, 0.0};
+    }
+    for (std::vector<double>* v : {&slot_overlap_, &slot_fn_}) {
+        v->resize(m + 1);
+        (*v)[0] = 0.0;
+    }
+    gravity_magnitude_ = norm(gravity) > 0.0 ? norm(gravity) : 9.81;  // constant adhesion in a zero-g scene
+    pass_.sph = sph_.data();
+    pass_.ij = nl_ij_.data();
+    pass_.cut2 = any_adhesive_type_ ? nl_cut2_.data() : nullptr;
+    row_first_.resize(n);
+    row_count_.resize(n);
+    if (diag) {
+        ke_term_.resize(n);
+        pe_term_.resize(n);
+    }
+    scratch_.resize(static_cast<size_t>(std::max(threads, 1)));
+    pass_.pc = reinterpret_cast<const double*>(pair_const_.data());
+    pass_.jkr = jkr_const_.empty() ? nullptr : jkr_const_.data();
+    pass_.hist = nl_hist_.data();
+    pass_.slot_prev = slot_prev_.data();
+    pass_.f = slot_f_.data();
+    pass_.ti = slot_ti_.data();
+    pass_.tj = slot_tj_.data();
+    pass_.normal = slot_normal_.data();
+    pass_.overlap = slot_overlap_.data();
+    pass_.fn = slot_fn_.data();
+    const int* const off = nl_offset_.data();
+    const int* const roff = rev_offset_.data();
+    const int* const rpair = rev_pair_.data();
+    const int* const wsoff = ws_offset_.data();
+    const int32_t* const sl = slot_cur_.data();
+    const Vec3* const SF = slot_f_.data();
+    const Vec3* const STI = slot_ti_.data();
+    const Vec3* const STJ = slot_tj_.data();
+    const bool have_build = pos_at_build_.size() == pos.size();
+    const bool with_attached = any_jkr_type_ || attached_in_list_;
+    EnergyTally et;
+    double ke = 0, pe = 0, cw = 0;
+    Top2 max_d2;
+    int bad = -1;
+    long bad_pair = -1;
+    std::string wall_error;
+    const bool has_far = any_far_ && !far_j_.empty();
+    const Vec3* const ffar = far_force_.data();
+    const int* const froff = far_rev_offset_.data();
+    const Vec3* const pf = far_pair_force_.data();
+    long far_touch = 0;
+    if (has_far) far_soa_.resize(5 * static_cast<size_t>(n));
+    constexpr int kBlockSpheres = 64, kBlockEntries = 384;
+    double* const sph = sph_.data();
+    const SphereHot* const H = hot_.data();
+    double t_pairs = 0.0, t_walls = 0.0, t_gather = 0.0, t_fused = 0.0;  // thread 0 (profile_stages)
+#pragma omp parallel num_threads(threads) reduction(+ : et, ke, pe, cw, far_touch) reduction(max : bad) reduction(top2 : max_d2)
+    {
+#ifdef _OPENMP
+        const bool prof = profile_stages && omp_get_thread_num() == 0;
+#else
+        const bool prof = profile_stages;
+#endif
+        const double t0 = prof ? now_s() : 0.0;
+        // the packed sphere rows the lanes read (then the implicit barrier)
+#pragma omp for schedule(static)
+        for (int i = 0; i < n; ++i) {
+            double* r = sph + static_cast<size_t>(simd::kSphStride) * i;
+            r[0] = pos[i].x; r[1] = pos[i].y; r[2] = pos[i].z; r[3] = H[i].radius;
+            r[4] = vel[i].x; r[5] = vel[i].y; r[6] = vel[i].z; r[7] = H[i].inv_inertia;
+            r[8] = angvel[i].x; r[9] = angvel[i].y; r[10] = angvel[i].z; r[11] = H[i].roll2;
+        }
+        long my_far_touch = 0;
+        if (has_far) {
+            my_far_touch = far_phase(want_energy, et.elastic);  // (orphaned worksharing loops, out of line)
+#pragma omp barrier
+            // (every row's far forces are in before any sphere is gathered in the sweep below)
+        }
+        // this thread's spheres: those of the scalar loop's static schedule
+        int lo = n, hi = 0;
+#pragma omp for schedule(static) nowait
+        for (int i = 0; i < n; ++i) {
+            lo = std::min(lo, i);
+            hi = i + 1;
+        }
+        long my_bad = -1;
+        std::string my_wall_error;
+#ifdef _OPENMP
+        VecScratch& sc = scratch_[static_cast<size_t>(omp_get_thread_num())];
+#else
+        VecScratch& sc = scratch_[0];
+#endif
+        // The sweep: block by block, the pairs and walls, then every sphere of the block whose contacts are now
+        // all evaluated is gathered and advanced at once (its reverse pairs come from rows i < it: done, on this
+        // thread, unless a row of an earlier thread's spheres refers to it; those wait for the barrier). The
+        // lanes read the packed rows (a snapshot), so advancing a sphere early changes no later pair.
+        std::vector<int>& deferred = sc.deferred;
+        deferred.clear();
+        sc.cw_terms.clear();
+        const WallContactSlot* const slots = ws_.data();
+        const int* const fro = first_rev_owner_.data();
+        auto gather_one = [&](int i) {
+            Vec3 f{}, t{};
+            // the row's pairs in entry order; entries not evaluated hold zero, and adding +0 to a sum that
+            // started at +0 changes no bit (such a sum is never -0), so only the evaluated ones are read
+            const int32_t rc = row_count_[i];
+            if (rc >= 0) {
+                const int32_t r0 = row_first_[i], r1 = r0 + rc;
+                for (int32_t s = r0; s < r1; ++s) {
+                    f += SF[s];
+                    t += STI[s];
+                }
+            } else {
+                const int k1 = off[i + 1];
+                for (int k = off[i]; k < k1; ++k) {
+                    const int32_t s = sl[k];
+                    f += SF[s];
+                    t += STI[s];
+                }
+            }
+            const int q1 = roff[i + 1];
+            for (int q = roff[i]; q < q1; ++q) {
+                const int32_t s = sl[rpair[q]];
+                f -= SF[s];
+                t += STJ[s];
+            }
+            if (has_far) {  // far pairs: the row's sum (forces on i), then those where i is j
+                f += ffar[i];
+                const int r1 = froff[i + 1];
+                for (int q = froff[i]; q < r1; ++q) f -= pf[q];  // in i order (the reverse list's)
+            }
+            const int s1 = wsoff[i + 1];
+            for (int s = wsoff[i]; s < s1 && slots[s].active; ++s) {  // active slots come first, in contact order
+                f += slots[s].force_on_sphere;
+                t += slots[s].torque_on_sphere;
+            }
+            force[i] = f;
+            torque[i] = t;
+            if (!integrate) return;
+            kick_terms(i, f, t, h_kick, sc.cw_terms);
+            drift_terms(i, diag, have_build, max_d2, bad);
+        };
+        for (int i0 = lo; i0 < hi;) {
+            int i1 = i0 + 1;
+            while (i1 < hi && i1 - i0 < kBlockSpheres && off[i1 + 1] - off[i0] <= kBlockEntries) ++i1;
+            const long b = vec_block(sc, i0, i1, want_energy, with_attached, et, my_wall_error, prof ? &t_walls : nullptr);
+            if (b >= 0 && my_bad < 0) my_bad = b;
+            if (my_bad < 0 && my_wall_error.empty()) {
+                const double tg = prof ? now_s() : 0.0;
+                for (int i = i0; i < i1; ++i) {
+                    if (fro[i] >= lo) gather_one(i);
+                    else deferred.push_back(i);
+                }
+                if (prof) t_fused += now_s() - tg;
+            }
+            i0 = i1;
+        }
+        far_touch += my_far_touch;
+        if (my_bad >= 0) {
+#pragma omp critical
+            if (bad_pair < 0 || my_bad < bad_pair) bad_pair = my_bad;
+        }
+        if (!my_wall_error.empty()) {
+#pragma omp critical
+            if (wall_error.empty()) wall_error = my_wall_error;
+        }
+        const double t1 = prof ? now_s() : 0.0;
+#pragma omp barrier
+        if (bad_pair < 0 && wall_error.empty()) {
+            for (int i : deferred) gather_one(i);
+            if (integrate) {
+                // the sums of the scalar loop, in its order (its spheres in index order): the constraint work of
+                // the blocked spheres, then (diagnostic steps) kinetic and potential energy
+                if (!sc.cw_terms.empty()) {
+                    std::stable_sort(sc.cw_terms.begin(), sc.cw_terms.end(),
+                                     [](const std::pair<int, double>& x, const std::pair<int, double>& y) { return x.first < y.first; });
+                    for (const std::pair<int, double>& ct : sc.cw_terms) cw -= ct.second;
+                }
+                if (diag)
+                    for (int i = lo; i < hi; ++i) {
+                        ke += ke_term_[i];
+                        pe -= pe_term_[i];
+                    }
+            }
+        }
+        if (prof) {
+            t_pairs = t1 - t0;
+            t_gather = now_s() - t1;
+        }
+    }
+    slot_state_ = true;
+    const double t_serial = profile_stages ? now_s() : 0.0;
+    if (profile_stages) {
+        stage_times.pairs += t_pairs - t_walls - t_fused;
+        stage_times.walls += t_walls;
+        stage_times.gather_integrate += t_gather + t_fused;
+    }
+    struct SerialTimer {
+        Engine& e;
+        double t0;
+        ~SerialTimer() { if (e.profile_stages) e.stage_times.serial += now_s() - t0; }
+    } serial_timer{*this, t_serial};
+    if (bad_pair >= 0) {
+        const int k = static_cast<int>(bad_pair);
+        const int j = nl_j_[k];
+        const int i = static_cast<int>(std::upper_bound(nl_offset_.begin(), nl_offset_.end(), k) - nl_offset_.begin()) - 1;
+        const double ov = hot_[i].radius + hot_[j].radius - std::sqrt(norm2(pos[i] - pos[j]));  // as the pass had it
+        throw PhysicsError("overlap of spheres " + std::to_string(i) + " and " + std::to_string(j) + " is " +
+                           std::to_string(ov / std::min(radius[i], radius[j])) +
+                           " of the smaller radius (limit max_overlap_fraction = " + std::to_string(max_overlap_fraction) +
+                           ") at " + fmt_step(steps_done, time) + ": time step too large or impact too fast for this stiffness");
+    }
+    if (!wall_error.empty()) throw PhysicsError(wall_error);
+    finish_pass(et, far_touch, want_energy, integrate, diag, cw, max_d2, ke, pe, bad);
 }
 
 // ---------------------------------------------------------------- integration
@@ -1352,17 +2182,19 @@ double Engine::potential_energy() const {
 // One pass over the spheres: kick (h_kick), optionally drift, and the per-step diagnostics.
 void Engine::kick_drift(double h_kick, bool drift, bool diagnostics) {
     const int n = static_cast<int>(pos.size());
-    double ke = 0.0, pe = 0.0, cw = 0.0, max_d2 = 0.0;
+    double ke = 0.0, pe = 0.0, cw = 0.0;
+    Top2 max_d2;
     int bad = -1;
     const bool have_build = pos_at_build_.size() == pos.size();
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : ke, pe, cw) reduction(max : max_d2, bad)
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : ke, pe, cw) reduction(max : bad) reduction(top2 : max_d2)
     for (int i = 0; i < n; ++i) {
         kick_one(i, force[i], torque[i], h_kick, cw);
         drift_and_diagnose(i, drift, diagnostics, have_build, max_d2, ke, pe, bad);
     }
     energy.constraint_work += cw;
     last_step_external_work_ += std::fabs(cw);
-    max_displacement2_ = max_d2;
+    max_displacement2_ = max_d2.a;
+    second_displacement2_ = max_d2.b;
     if (diagnostics) {
         energy.kinetic = ke;
         energy.potential = pe;
@@ -1445,6 +2277,91 @@ void Engine::step(long nsteps) {
     update_walls(time);  // report walls at the same time as the spheres (idempotent for the next step)
 }
 
+// ---------------------------------------------------------------- spatial re-ordering
+
+namespace {
+// the 21 low bits of x spread to every third bit (Morton / Z-order)
+inline uint64_t spread3(uint64_t x) {
+    x &= 0x1fffffULL;
+    x = (x | x << 32) & 0x1f00000000ffffULL;
+    x = (x | x << 16) & 0x1f0000ff0000ffULL;
+    x = (x | x << 8) & 0x100f00f00f00f00fULL;
+    x = (x | x << 4) & 0x10c30c30c30c30c3ULL;
+    x = (x | x << 2) & 0x1249249249249249ULL;
+    return x;
+}
+template <class T>
+void permute(std::vector<T>& v, const std::vector<int>& order) {
+    if (v.size() != order.size()) return;
+    std::vector<T> w(v.size());
+    for (size_t q = 0; q < order.size(); ++q) w[q] = v[order[q]];
+    v.swap(w);
+}
+}  // namespace
+
+std::vector<int> Engine::spatial_sort() {
+    const int n = static_cast<int>(pos.size());
+    std::vector<int> order(n);
+    for (int i = 0; i < n; ++i) order[i] = i;
+    if (n < 2) return order;
+    // Morton key of the sphere's cell (the neighbour grid's cell size)
+    Vec3 lo = pos[0];
+    for (const Vec3& x : pos) lo = Vec3{std::min(lo.x, x.x), std::min(lo.y, x.y), std::min(lo.z, x.z)};
+    const double cell = std::max(2.0 * max_radius() + std::max(skin, 0.0) + max_gap_, 1e-12);
+    std::vector<uint64_t> key(n);
+    for (int i = 0; i < n; ++i) {
+        const uint64_t cx = static_cast<uint64_t>((pos[i].x - lo.x) / cell), cy = static_cast<uint64_t>((pos[i].y - lo.y) / cell),
+                       cz = static_cast<uint64_t>((pos[i].z - lo.z) / cell);
+        key[i] = spread3(cx) | spread3(cy) << 1 | spread3(cz) << 2;
+    }
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return key[a] < key[b]; });
+    std::vector<int> new_of(n);
+    for (int q = 0; q < n; ++q) new_of[order[q]] = q;
+    // histories to carry: sphere pairs and wall slots, renumbered, matched again after the next build (histories
+    // still pending from a restored checkpoint are renumbered too)
+    for (PendingPair& pp : pending_pairs_)
+        if (pp.i >= 0 && pp.i < n && pp.j >= 0 && pp.j < n) {
+            pp.i = new_of[pp.i];
+            pp.j = new_of[pp.j];
+        }
+    for (PendingWall& pw : pending_walls_)
+        if (pw.sphere >= 0 && pw.sphere < n) pw.sphere = new_of[pw.sphere];
+    materialize_outputs();
+    if (static_cast<int>(nl_offset_.size()) == n + 1)
+        for (int i = 0; i < n; ++i)
+            for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
+                const ContactHistory& h = nl_hist_[k];
+                if (h.flags == 0u && norm2(h.tangential_force) == 0.0 && norm2(h.rolling_torque) == 0.0 && h.jkr_root == 0.0f)
+                    continue;
+                pending_pairs_.push_back({new_of[i], new_of[nl_j_[k]], h});
+            }
+    if (static_cast<int>(ws_offset_.size()) == n + 1)
+        for (int i = 0; i < n; ++i)
+            for (int q = ws_offset_[i]; q < ws_offset_[i + 1]; ++q)
+                if (ws_[q].active) pending_walls_.push_back({new_of[i], ws_[q]});
+    for (std::vector<Vec3>* v : {&pos, &vel, &angvel, &force, &torque}) permute(*v, order);
+    permute(orientation, order);
+    for (std::vector<double>* v : {&radius, &mass, &inv_mass, &inv_inertia}) permute(*v, order);
+    permute(material, order);
+    permute(blocked, order);
+    if (static_cast<int>(pending_build_pos_.size()) == n) permute(pending_build_pos_, order);
+    // the lists and slots are rebuilt in the new numbering (nothing carried over by index)
+    nl_offset_.clear();
+    nl_j_.clear();
+    nl_hist_.clear();
+    ws_offset_.clear();
+    ws_.clear();
+    far_offset_.clear();
+    far_j_.clear();
+    pos_at_build_.clear();
+    slot_state_ = false;
+    need_rebuild_ = true;
+    hot_dirty_ = true;
+    wall_const_dirty_ = true;
+    pair_const_dirty_ = true;
+    return order;
+}
+
 // ---------------------------------------------------------------- export
 
 std::vector<Engine::PairView> Engine::sphere_contacts() const {
@@ -1464,9 +2381,22 @@ std::vector<Engine::PairView> Engine::sphere_contacts() const {
         };
         for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
             far_until(nl_j_[k]);
+            // the last pass's record: per entry (scalar pass) or by slot (vectorised pass)
+            PairAux a;
+            Vec3 f;
+            ContactHistory h;
+            if (slot_state_) {
+                const int32_t s = slot_cur_[k];
+                a = PairAux{slot_normal_[s], slot_overlap_[s], slot_fn_[s]};
+                f = slot_f_[s];
+            } else {
+                a = pair_aux_[k];
+                f = pair_out_[k].f;
+            }
+            h = nl_hist_[k];
             // touching, or an adhesive pair acting across a gap (JKR neck in tension, adhesive distance)
-            if (pair_aux_[k].overlap > 0.0 || norm2(pair_out_[k].f) > 0.0 || (nl_hist_[k].flags & contact::kAdhesionAttached))
-                out.push_back({i, nl_j_[k], pair_aux_[k].normal, pair_aux_[k].overlap, pair_aux_[k].fn, pair_out_[k].f, nl_hist_[k]});
+            if (a.overlap > 0.0 || norm2(f) > 0.0 || (h.flags & contact::kAdhesionAttached))
+                out.push_back({i, nl_j_[k], a.normal, a.overlap, a.fn, f, h});
         }
         far_until(n);
     }

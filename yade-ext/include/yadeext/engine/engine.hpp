@@ -16,10 +16,16 @@
 #include "../contact/contact_law.hpp"
 #include "../contact/pair_table.hpp"
 #include "../contact/vec3.hpp"
+#include "simd_contacts.hpp"
 
 namespace yadeext::engine {
 
 using contact::ContactHistory;
+
+// The two largest of some values (the engine: squared sphere displacements since the last neighbour build).
+struct Top2 {
+    double a = 0.0, b = 0.0;
+};
 
 class PhysicsError : public std::runtime_error {
 public:
@@ -91,6 +97,21 @@ struct EnergyTotals {
         return kinetic + potential + elastic + damping_dissipated + friction_dissipated + rolling_dissipated +
                adhesion_dissipated -
                (initial_total + wall_work + constraint_work);
+    }
+};
+
+// Energies booked by one force pass (per thread, then reduced): sphere-sphere pairs (and far pairs) and
+// sphere-wall contacts apart, as the pass has always summed them; the adhesion energy freed by broken JKR
+// necks in contact order (pairs of a sphere, then its walls) and the work of the walls on the spheres.
+struct EnergyTally {
+    double elastic = 0.0, damping = 0.0, friction = 0.0, rolling = 0.0;                     // pairs
+    double wall_elastic = 0.0, wall_damping = 0.0, wall_friction = 0.0, wall_rolling = 0.0;  // wall contacts
+    double adhesion = 0.0, wall_work = 0.0;
+    EnergyTally& operator+=(const EnergyTally& o) {
+        elastic += o.elastic; damping += o.damping; friction += o.friction; rolling += o.rolling;
+        wall_elastic += o.wall_elastic; wall_damping += o.wall_damping; wall_friction += o.wall_friction;
+        wall_rolling += o.wall_rolling; adhesion += o.adhesion; wall_work += o.wall_work;
+        return *this;
     }
 };
 
@@ -175,18 +196,57 @@ public:
     // (adhesive force only, no history); off: every pair takes the full contact path (for tests)
     void set_far_pair_list(bool on) { far_pair_list_ = on; mark_dirty(); }
     bool far_pair_list() const { return far_pair_list_; }
+    // Spatial re-ordering (opt-in): the spheres renumbered in Morton (Z-curve) order of their neighbour-grid
+    // cells, every per-sphere array, contact history and wall-contact history carried along (matched again by
+    // the next neighbour build, as a restored checkpoint's). Returns the new order: result[new] = old index.
+    // It changes sphere indices (Scene does not call it) and the order of every per-sphere sum, so a sorted
+    // run differs from the unsorted one in the last bits; it does not change the physics.
+    std::vector<int> spatial_sort();
+    // sphere-sphere contacts on SIMD lanes (simd_contacts.hpp; the default) or through the scalar kernels one
+    // at a time (the reference): the same bits either way. Can be switched between steps.
+    bool vectorized = true;
+    // Optional wall-clock accounting of the force passes by stage (thread 0's view, seconds, summed over
+    // passes): neighbour rebuilds (with the per-entry constants), the sphere-sphere pass (packing, far pairs,
+    // narrow phase, law, energy bookkeeping), the wall contacts, the gather with kick/drift/diagnostics (with
+    // thread 0's wait at the barrier before it), and the serial end (wall resultants, energy books). The
+    // scalar pass evaluates walls sphere by sphere inside its pair loop: there `walls` stays 0 and `pairs`
+    // holds both. Off by default (a few clock reads per block when on).
+    struct StageTimes {
+        double rebuild = 0.0, pairs = 0.0, walls = 0.0, gather_integrate = 0.0, serial = 0.0, total = 0.0;
+        double narrow = 0.0, law = 0.0;  // vectorised pass: the parts of `pairs` in the SIMD module
+        long passes = 0;
+    };
+    bool profile_stages = false;
+    StageTimes stage_times;
 
 private:
     void validate();
     void update_walls(double t);
     bool needs_rebuild() const;
     void rebuild();
+    // rebuild() in its parts: a checkpoint's build replayed; the cell grid; the near/far pair lists (with the
+    // histories carried over); the wall candidates and contact slots
+    struct CellGrid;
+    bool replay_checkpoint_build();
+    void build_cells(CellGrid& g) const;
+    void build_pair_lists(const CellGrid& g);
+    void build_wall_candidates(const CellGrid& g);
     void compute_forces(bool want_energy = true) { force_pass(false, 0.0, false, want_energy); }
     // forces at the current state; with integrate, fused with kick (h_kick) + drift + diagnostics per sphere.
     // The stored elastic energy (energy.elastic) is only evaluated with want_energy.
     void force_pass(bool integrate, double h_kick, bool diag, bool want_energy);
     template <bool kAdh, bool kDist>
     void force_pass_impl(bool integrate, double h_kick, bool diag, bool want_energy);
+    // the vectorised pass (same results as force_pass_impl)
+    struct VecScratch;
+    void force_pass_vec(bool integrate, double h_kick, bool diag, bool want_energy);
+    long vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool with_attached, EnergyTally& t,
+                   std::string& wall_error, double* wall_time);
+    void vec_scalar_group(VecScratch& sc, const uint64_t* keys, size_t n, int32_t slot0, int32_t first_slot,
+                          bool want_energy, bool distance_fast, long& bad);
+    void finish_pass(const EnergyTally& et, long far_touch, bool want_energy, bool integrate, bool diag, double cw,
+                     const Top2& max_d2, double ke, double pe, int bad);
+    void materialize_outputs();
     void refresh_hot();
     long far_phase(bool want_energy, double& el);
     double near_gap_pair(const contact::PairParams& pg, int k, const Vec3& d, double dist, double rs, bool want_energy);
@@ -194,10 +254,15 @@ private:
     // their potential (entries j > i) into el and the export records; max_overlap: largest overlap seen
     void far_block(int i0, int i1, bool want_energy, double& el, double& max_overlap);
     void refresh_pair_const();
-    void sphere_wall_contacts(int i, bool want_energy, double& el, double& dd, double& fd, double& rd, double& ad,
-                              double& ww);
+    void sphere_wall_contacts(int i, bool want_energy, EnergyTally& t);
+    int wall_slots(int i);
+    double wall_gap(int i, WallContactSlot& sl, const contact::PairParams& pp, bool want_energy);
+    void wall_state(int i, const WallContactSlot& sl, const contact::PairParams& pp, bool want_energy,
+                    contact::ContactState& cs, Vec3& vw) const;
+    void vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::string& wall_error);
+    void vec_wall_energies(const VecScratch& sc, size_t& j, int i, EnergyTally& t) const;
     void kick_drift(double h_kick, bool drift, bool diagnostics);
-    void drift_and_diagnose(int i, bool drift, bool diag, bool have_build, double& max_d2, double& ke, double& pe,
+    void drift_and_diagnose(int i, bool drift, bool diag, bool have_build, Top2& max_d2, double& ke, double& pe,
                             int& bad);
     void check_state(const char* where);
     double potential_energy() const;
@@ -205,6 +270,7 @@ private:
 
     bool validated_ = false, need_rebuild_ = true, forces_valid_ = false, energy_initialised_ = false;
     double max_displacement2_ = 0.0, energy_floor_ = 0.0;
+    double second_displacement2_ = 0.0;  // the second largest squared displacement since the build
     int nonfinite_sphere_ = -1;
     // neighbour list, CSR by i (j > i)
     std::vector<int> nl_offset_, nl_j_;
@@ -222,6 +288,52 @@ private:
     // per neighbour-list entry constants: effective radius and mass (refreshed after rebuilds and hot_ refreshes)
     struct PairConst { double radius, mass, cut2, reference_mass; };
     std::vector<PairConst> pair_const_;
+    // the vectorised pass: per entry i | j << 32, the squared cut-off, the material-pair type; per type its
+    // material pair (a * n + b) and how its law runs on the lanes
+    std::vector<uint64_t> nl_ij_;
+    std::vector<double> nl_cut2_;
+    std::vector<uint16_t> nl_type_;
+    std::vector<int> type_pair_;
+    std::vector<simd::LawKind> type_kind_;
+    bool any_jkr_type_ = false;
+    bool any_adhesive_type_ = false;  // some listed pair has an adhesion model (cut-offs beyond r_i + r_j)
+    // outputs of the vectorised pass by slot (the evaluated entries of a block, compacted; slot 0 is all-zero);
+    // slot_cur_[k]: the slot of entry k in the last pass, slot_prev_ the pass before (its "live" flag)
+    std::vector<double> sph_;  // packed sphere rows of the vectorised pass (simd::kSphStride per sphere)
+    // per sphere: the slots of its row's evaluated entries, when contiguous (row_count_ < 0: look them up)
+    std::vector<int32_t> row_first_, row_count_;
+    std::vector<int> first_rev_owner_;  // per sphere: the first row with a pair where it is j (n: none)
+    std::vector<double> ke_term_, pe_term_;  // per sphere, diagnostic steps of the sweep
+    void kick_terms(int i, const Vec3& F, const Vec3& T, double h, std::vector<std::pair<int, double>>& cw_terms);
+    void drift_terms(int i, bool diag, bool have_build, Top2& max_d2, int& bad);
+    // per-thread scratch of the vectorised pass (grows, never shrinks)
+    struct VecScratch {  // (declared above)
+        std::vector<uint64_t> keys, touch, gap, grouped;
+        std::vector<double> el, dd, fd, rd, ad;
+        std::vector<int> group_of, count, fill, deferred;
+        std::vector<std::pair<int, double>> cw_terms;
+        void reserve(size_t n);
+        // the block's wall contacts: one job per accepted slot (sphere order, contact order), the law's inputs
+        // and outputs in structure-of-arrays form for simd::evaluate_soa
+        struct WallJob {
+            int sphere, slot, type;
+            bool gap;       // adhesive distance across the gap: done at once (ua in el)
+            Vec3 vw;        // the wall's velocity at the contact point
+            double el;      // gap: the potential
+            size_t lane = 0;  // not gap: its index in the structure-of-arrays batch
+        };
+        std::vector<WallJob> wjobs;
+        std::vector<double> ws[45];  // state 0..21, history 22..29 (flags at 28 as bits), outputs 30..44
+        std::vector<contact::JkrConstants> wjkr;
+        void wall_reserve(size_t n);
+    };
+    std::vector<VecScratch> scratch_;
+    std::vector<int32_t> slot_prev_, slot_cur_;
+    std::vector<Vec3> slot_f_, slot_ti_, slot_tj_, slot_normal_;
+    std::vector<double> slot_overlap_, slot_fn_;
+    simd::PairPass pass_{};       // the engine's arrays as the vectorised pass reads them (set per pass)
+    bool slot_state_ = false;      // the last pass was vectorised: its outputs are in the slot arrays
+    bool attached_in_list_ = false;  // some entry of nl_hist_ carries the JKR attached flag
     std::vector<contact::JkrConstants> jkr_const_;  // per entry, when any pair is JKR (else empty)
     // per sphere and wall material (adhesive sphere-wall pairs only): interaction gap and JKR constants
     // for R* = r * wall_radius_factor (refreshed with the sphere constants or when the factor changes)
