@@ -22,15 +22,16 @@ MAIN_STUDY = os.path.join(ROOT, "studies", "calibration", "hematite_friable", "s
 class AnalyticExecutor:
     """Executor stand-in: the 'angle' is a known function of the paths a run receives."""
 
-    def __init__(self, fn):
+    def __init__(self, fn, key_fields=("interaction", "particles", "rig")):
         self.fn = fn
+        self.key_fields = key_fields  # the parts of a run's test dict that decide its angle
         self.calls = 0
         self.seen = {}
 
     def run(self, tests, tags=None):
         out = []
         for t in tests:
-            key = json.dumps({k: t[k] for k in ("interaction", "particles", "rig")}, sort_keys=True, default=str)
+            key = json.dumps({k: t[k] for k in self.key_fields}, sort_keys=True, default=str)
             cached = key in self.seen
             if not cached:
                 self.calls += 1

@@ -76,13 +76,20 @@ def test_loop_finds_moisture_cohesion_on_an_analytic_simulator(tmp_path):
     study = cal.load_study(_study(tmp_path))
     r = loop.run_loop(study, data, str(tmp_path / "out"), progress=False, executor=AnalyticExecutor(_angle))
     assert [f["condition"] for f in r["flagged_conditions"]] == ["moisture_pct"]
-    assert r["added_effect"]["name"] == "cohesion_capillary_moisture"
-    # truth: fraction 0.12 per % moisture; the fitted slope within 20 %
-    assert r["added_effect"]["fitted"]["slope_per_unit_condition"] == pytest.approx(0.12, rel=0.2)
+    # on this simulator friction, rolling resistance and cohesion raise the angle alike: the true
+    # effect must rank within the re-calibrated few, and what is added must explain the moisture trend
+    ranks = [c["screen_rank"] for c in r["candidates"] if c["name"] == "cohesion_constant" and c.get("screen_rank")]
+    assert min(ranks) <= 3
+    assert r["added_effect"]["condition"] == "moisture_pct"
+    if r["added_effect"]["entry"] == "cohesion_constant" and r["added_effect"]["form"] == "linear":
+        # truth: fraction 0.12 per % moisture; the fitted slope within 20 %
+        assert r["added_effect"]["fitted"]["slope_per_unit_condition"] == pytest.approx(0.12, rel=0.2)
+    else:
+        assert any("cannot tell them apart" in m for m in r["messages"]), r["messages"]
     assert r["rmse_after"] <= 0.5 * r["rmse_before"]
     assert r["heldout_rmse_after"] < r["heldout_rmse_before"]
     for f in ("loop.json", "report.md", "parity_before_after.png", "residual_vs_moisture_pct.png",
-              "before/calibration.json", "after_cohesion_capillary_moisture/calibration.json"):
+              "before/calibration.json", r["added_effect"]["folder"] + "/calibration.json"):
         assert os.path.exists(tmp_path / "out" / f), f
 
 
@@ -117,20 +124,3 @@ def test_two_rows_use_the_weaker_magnitude_basis():
     t = loop.dependence_tests(rows, [0.0, -10.0], [2.0, 2.0], dict(loop.LOOP_DEFAULTS))[0]
     assert t["condition"] == "test" and not t["powered"] and t["flagged"]
     assert "magnitude only" in t["basis"]
-
-
-def test_catalog_maps_names_to_effects(tmp_path):
-    _data(tmp_path, ["r0,hematite_friable,cylinder_lift,angle_of_repose_deg,30,1,,,s,0"])
-    study = cal.load_study(_study(tmp_path))
-    names = {}
-    for cond, kind in (("moisture_pct", "numeric"), ("size_scale", "numeric"), ("wall_material", "categorical"),
-                       ("lift_speed_m_s", "numeric"), ("test", "categorical"), ("colour", "numeric")):
-        cands = loop.candidate_effects(study, study["model"], {"condition": cond, "kind": kind},
-                                          dict(loop.LOOP_DEFAULTS))
-        names[cond] = [e.name for e, _, _ in cands]
-    assert names["moisture_pct"][0] == "cohesion_capillary_moisture"
-    assert names["size_scale"] == ["rolling_resistance_size"]
-    assert names["wall_material"] == ["wall_friction_by_wall"]
-    assert names["lift_speed_m_s"] == ["damping_speed"]
-    assert names["test"][0] == "cohesion_adhesive_distance"
-    assert names["colour"] == []  # an unknown name gets no candidate unless [loop] try_effects names one

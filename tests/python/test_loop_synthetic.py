@@ -15,14 +15,13 @@ cut the RMSE by >= 50 % (the issue's bar), and must flag nothing on the control.
 The study scores the best set on the mean of 3 packings per case (verify_packings): one packing
 carries +-2-3 deg of its own on this heap.
 
-Default tests: size and control on the committed files (size 2 levels x 4 rows, control 8 rows),
-and one row of moisture.csv re-run to check the file still matches the code. Opt-in
-(YADEEXT_LONG=1): moisture on the committed file (4 levels x 2 rows; ~12 min on 2 cores, which
-would take the default suite past its ~20 min), and all three on freshly generated 7-level files.
+Default tests: control on the committed file (8 rows), and one row of moisture.csv re-run to check
+the file still matches the code. Opt-in (YADEEXT_LONG=1): moisture and size on the committed files
+(the discovery loop screens every catalog entry and re-calibrates three: tens of minutes each on 2
+cores), and all three on freshly generated 7-level files.
 The loop's moisture path (the capillary effect, its slope sign) is also in the default suite on an
 analytic simulator (test_loop.py).
 """
-import csv
 import json
 import os
 import subprocess
@@ -31,6 +30,8 @@ import sys
 import pytest
 
 from yadeext import calibration, loop
+
+from study_scripts import load_script, read_rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 HERE = os.path.join(ROOT, "studies", "loop_synthetic")
@@ -62,10 +63,16 @@ def _loop(study, data_dir, name, cache, tmp_path):
                          cache_dir=cache, n_workers=2)
 
 
+def _rank(r, name, condition):
+    ranks = [c["screen_rank"] for c in r["candidates"] if c["name"] == name and c["condition"] == condition
+             and c.get("screen_rank")]
+    return min(ranks) if ranks else None
+
+
 def _check_moisture(r, out):
     assert [f["condition"] for f in r["flagged_conditions"]] == ["moisture_pct"], r["dependence_tests"]
-    assert r["added_effect"]["name"] == "cohesion_capillary_moisture"
-    assert r["added_effect"]["fitted"]["slope_per_unit_condition"] > 0  # more water, more cohesion
+    assert _rank(r, "cohesion_constant", "moisture_pct") <= 3, r["candidates"]
+    assert r["added_effect"]["condition"] == "moisture_pct"
     assert r["rmse_after"] <= 0.5 * r["rmse_before"], (r["rmse_before"], r["rmse_after"])
     assert r["max_error_after"] < r["max_error_before"]
     for f in ("loop.json", "report.md", "parity_before_after.png", "residual_vs_moisture_pct.png"):
@@ -74,8 +81,8 @@ def _check_moisture(r, out):
 
 def _check_size(r):
     assert [f["condition"] for f in r["flagged_conditions"]] == ["size_scale"], r["dependence_tests"]
-    assert r["added_effect"]["name"] == "rolling_resistance_size"
-    assert r["added_effect"]["fitted"]["slope_per_unit_condition"] > 0
+    assert _rank(r, "rolling_resistance", "size_scale") <= 3, r["candidates"]
+    assert r["added_effect"]["condition"] == "size_scale"
     assert r["rmse_after"] <= 0.5 * r["rmse_before"], (r["rmse_before"], r["rmse_after"])
 
 
@@ -96,7 +103,10 @@ def test_control_with_irrelevant_columns_is_not_flagged(study, cache, tmp_path):
     _check_control(_loop(study, DATA, "control", cache, tmp_path))
 
 
+@pytest.mark.long
 def test_size_rolling_resistance_is_found(study, cache, tmp_path):
+    """Opt-in for time: with the discovery loop's screen (~24 runs per case) and three
+    re-calibrations it takes far longer than the ~9 min it took with one name-matched candidate."""
     _check_size(_loop(study, DATA, "size", cache, tmp_path))
 
 
@@ -116,16 +126,10 @@ def test_full_control(study, cache, full_data, tmp_path):
 
 
 def _make_data():
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("make_data", os.path.join(HERE, "make_data.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(os.path.join(HERE, "make_data.py"), "make_data")
 
 
-def _rows(path):
-    with open(path) as f:
-        return [r for r in csv.DictReader(line for line in f if not line.startswith("#"))]
+_rows = read_rows
 
 
 def test_committed_data_still_match_the_code(study, cache, tmp_path):

@@ -41,7 +41,7 @@ def _copy_inputs(study, data_path, out_dir):
 
 def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=None, n_workers=None,
               progress=True, label="calibrate", copy_inputs=True, data_path=None, write_report=True,
-              prior_runs=()):
+              prior_runs=(), write_plots=True):
     """Calibrate ``model`` (default: the study's declared parameters) against ``data`` (default:
     the study's data); write the study folder; return a CalibrationResult."""
     data_path = data_path or study["data"]
@@ -77,7 +77,7 @@ def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=No
         if own:
             ex.close()
     res = CalibrationResult(_result_dict(study, data, model, cal, best, post, ident, sobol, data_path, ver))
-    report.write_outputs(out_dir, cal, res, write_report)
+    report.write_outputs(out_dir, cal, res, write_report, write_plots)
     res.calibrator = cal  # the surrogates, for the loop's held-out errors
     return res
 

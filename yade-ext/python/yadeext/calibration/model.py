@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+from yadeext.calibration import forms as effect_forms
+
 __all__ = ["StudyFileError", "Parameter", "Effect", "Model", "row_nll"]
 
 
@@ -44,19 +46,22 @@ class Parameter:
 class Effect:
     """A parameter that depends on a condition column (added by the loop, or declared).
 
-    form "linear": the value goes linearly from parameter ``<name>_at_min`` at the data's smallest
-    value of the condition to ``<name>_at_max`` at its largest; both share the range [lo, hi], so
-    the effective value never leaves the range inside the data (nothing to clamp) and "no effect"
-    (equal ends) is inside the space.  The slope k = (v_max - v_min)/(c_max - c_min) and the
-    intercept w0 = v_min - k c_min are reported.
-    form "levels": one parameter ``<name>_<level>`` per value of a categorical condition.
-    form "constant": one parameter ``<name>`` for every row: physics the declared model lacks that
-    acts on every test (its condition is the one whose residual pattern suggested it).
+    Numeric forms (yadeext.effect_forms) are written through their two ends: the value goes from
+    parameter ``<name>_at_min`` at the data's smallest value of the condition to ``<name>_at_max``
+    at its largest -- along a straight line ("linear"), an exponential saturation ("saturating",
+    with its e-folding length ``<name>_scale``) or a hinge ("hinge", flat up to ``<name>_threshold``,
+    then linear); both ends share the range [lo, hi] and the shapes are monotone between them, so the
+    effective value never leaves the range inside the data (nothing to clamp) and "no effect"
+    (equal ends) is inside the space.  form "levels": one parameter ``<name>_<level>`` per value of
+    the condition (categorical, or a numeric one with repeated levels).  form "constant": one
+    parameter ``<name>`` for every row: physics the declared model lacks that acts on every test.
     ``fixed`` paths are written as they are (e.g. the adhesion model that the value belongs to).
     """
 
     def __init__(self, name, condition, form, lo, hi, sets, levels=None, fixed=None, doc="",
                  unit="", scale="linear", catalog_entry=None):
+        if form not in effect_forms.ALL_FORMS:
+            raise StudyFileError("effect %r: unknown form %r (allowed: %s)" % (name, form, list(effect_forms.ALL_FORMS)))
         self.name, self.condition, self.form = name, condition, form
         self.lo, self.hi, self.sets, self.scale = float(lo), float(hi), list(sets), scale
         self.levels = list(levels) if levels is not None else None
@@ -64,63 +69,102 @@ class Effect:
         self.doc, self.unit, self.catalog_entry = doc, unit, catalog_entry
         self.c_min = self.c_max = None
 
+    @staticmethod
+    def level_key(v):
+        """A level's name in parameter names: numbers as %g (4.0 -> '4'), labels as they are."""
+        return ("%g" % v) if isinstance(v, float) else str(v)
+
     def bind(self, data):
-        """Fix the condition's data range (linear) or its levels (levels) from the measurements."""
+        """Fix the condition's data range (numeric forms) or its levels (levels) from the measurements."""
         if self.form == "constant":
             return self
         vals = [m.conditions.get(self.condition) for m in data]
         if any(v is None for v in vals):
             bad = [m.id for m in data if m.conditions.get(self.condition) is None]
             raise StudyFileError("effect %r: condition %r is not given on rows %s" % (self.name, self.condition, bad))
-        if self.form == "linear":
+        if self.form in effect_forms.NUMERIC_FORMS:
             if not all(isinstance(v, float) for v in vals):
-                raise StudyFileError("effect %r: form 'linear' needs a numeric condition, %r has %s"
-                                     % (self.name, self.condition, sorted(set(map(str, vals)))))
+                raise StudyFileError("effect %r: form %r needs a numeric condition, %r has %s"
+                                     % (self.name, self.form, self.condition, sorted(set(map(str, vals)))))
             self.c_min, self.c_max = float(min(vals)), float(max(vals))
             if self.c_max <= self.c_min:
                 raise StudyFileError("effect %r: condition %r takes one value only (%g)"
                                      % (self.name, self.condition, self.c_min))
         else:
-            self.levels = sorted(set(map(str, vals)))
+            keys = {}
+            for v in vals:
+                keys.setdefault(self.level_key(v), v)
+            self.levels = sorted(keys, key=lambda k: (not isinstance(keys[k], float), keys[k] if isinstance(keys[k], float) else k))
         return self
 
     def parameters(self):
         if self.form == "constant":
             return [Parameter(self.name, self.lo, self.hi, [], self.scale, doc=self.doc, unit=self.unit)]
-        if self.form == "linear":
+        if self.form in effect_forms.NUMERIC_FORMS:
             ends = (("_at_min", "at %s = %g" % (self.condition, self.c_min)),
                     ("_at_max", "at %s = %g" % (self.condition, self.c_max)))
         else:
             ends = tuple(("_" + lv, "at %s = %s" % (self.condition, lv)) for lv in self.levels)
-        return [Parameter(self.name + suffix, self.lo, self.hi, [], self.scale,
-                          doc="%s %s" % (self.doc, where), unit=self.unit) for suffix, where in ends]
+        out = [Parameter(self.name + suffix, self.lo, self.hi, [], self.scale,
+                         doc="%s %s" % (self.doc, where), unit=self.unit) for suffix, where in ends]
+        shape = effect_forms.shape_of(self.form)
+        if shape:
+            suffix, lo, hi, scale, doc = shape
+            out.append(Parameter(self.name + suffix, lo, hi, [], scale, doc=doc, unit="- (of the range)"))
+        return out
+
+    def _position(self, c):
+        return (float(c) - self.c_min) / (self.c_max - self.c_min)
+
+    def _shape(self, theta):
+        shape = effect_forms.shape_of(self.form)
+        return theta[self.name + shape[0]] if shape else None
 
     def value(self, theta, conditions):
         if self.form == "constant":
             return theta[self.name]
         c = conditions.get(self.condition)
-        if self.form == "linear":
+        if self.form in effect_forms.NUMERIC_FORMS:
             a, b = theta[self.name + "_at_min"], theta[self.name + "_at_max"]
-            return a + (b - a) * (float(c) - self.c_min) / (self.c_max - self.c_min)
-        return theta[self.name + "_" + str(c)]
+            return effect_forms.monotone_value(self.form, a, b, self._position(c), self._shape(theta))
+        return theta[self.name + "_" + self.level_key(c)]
+
+    def value_array(self, th, conditions):
+        """value() for many parameter sets at once: th maps each parameter name to an array."""
+        if self.form == "constant":
+            return np.asarray(th[self.name], float)
+        c = conditions.get(self.condition)
+        if self.form in effect_forms.NUMERIC_FORMS:
+            shape = effect_forms.shape_of(self.form)
+            return effect_forms.monotone_value_array(self.form, th[self.name + "_at_min"], th[self.name + "_at_max"],
+                                                     self._position(c), th[self.name + shape[0]] if shape else None)
+        return np.asarray(th[self.name + "_" + self.level_key(c)], float)
 
     def describe(self, theta):
         if self.form == "constant":
             return {"effect": self.name, "condition": self.condition, "form": "constant",
                     "value": theta[self.name], "equation": "%s = %.4g (every row)" % (self.name, theta[self.name]),
                     "sets": self.sets, "fixed": self.fixed}
-        if self.form == "linear":
+        if self.form in effect_forms.NUMERIC_FORMS:
             a, b = theta[self.name + "_at_min"], theta[self.name + "_at_max"]
             k = (b - a) / (self.c_max - self.c_min)
-            return {"effect": self.name, "condition": self.condition, "form": "linear",
-                    "value_at_min": a, "value_at_max": b, "condition_range": [self.c_min, self.c_max],
-                    "slope_per_unit_condition": k, "intercept_at_zero": a - k * self.c_min,
-                    "equation": "%s = %.4g + %.4g * %s  (for %s in [%g, %g])"
-                                % (self.name, a - k * self.c_min, k, self.condition, self.condition,
-                                   self.c_min, self.c_max), "sets": self.sets, "fixed": self.fixed}
+            out = {"effect": self.name, "condition": self.condition, "form": self.form,
+                   "value_at_min": a, "value_at_max": b, "condition_range": [self.c_min, self.c_max],
+                   # the mean slope over the data's range (the line's slope for "linear")
+                   "slope_per_unit_condition": k, "intercept_at_zero": a - k * self.c_min,
+                   "equation": effect_forms.equation(self.form, self.name, self.condition, a, b, self.c_min,
+                                                     self.c_max, self._shape(theta)),
+                   "sets": self.sets, "fixed": self.fixed}
+            shape = effect_forms.shape_of(self.form)
+            if shape:
+                out["shape_" + shape[0].lstrip("_")] = self._shape(theta)
+            return out
         return {"effect": self.name, "condition": self.condition, "form": "levels",
                 "values": {lv: theta[self.name + "_" + lv] for lv in self.levels}, "sets": self.sets,
                 "fixed": self.fixed}
+
+    def n_parameters(self):
+        return len(self.parameters())
 
     def to_dict(self):
         return {"name": self.name, "condition": self.condition, "form": self.form, "range": [self.lo, self.hi],
@@ -161,6 +205,13 @@ class Model:
             out[e.name] = e.value(theta, conditions)
         return out
 
+    def inputs_array(self, th, conditions):
+        """inputs() for many parameter sets at once: th maps each parameter name to an array."""
+        out = {p.name: np.asarray(th[p.name], float) for p in self.constants}
+        for e in self.effects:
+            out[e.name] = e.value_array(th, conditions)
+        return out
+
     def input_paths(self):
         """Input name -> the test-file paths it sets (one parameter may set several)."""
         out = {p.name: list(p.sets) for p in self.constants}
@@ -182,6 +233,15 @@ class Model:
     def to_dict(self):
         return {"parameters": [p.to_dict() for p in self.constants], "effects": [e.to_dict() for e in self.effects],
                 "fixed": self.fixed}
+
+
+# ----------------------------------------------------------------------------- the study file
+
+_STUDY_SECTIONS = {"study", "tests", "parameters", "conditions", "calibration", "fixed", "quick", "loop"}
+_CALIBRATION_DEFAULTS = {"design": "sobol", "initial_runs": 8, "max_runs": 32, "batch_size": 2,
+                         "criterion_relative": 0.05, "seed": 1, "noise_floor": 0.5,
+                         "candidates": 2048, "posterior_samples": 8192, "ei_tolerance": 0.01,
+                         "verify_packings": 1}
 
 
 def _norm_cdf(x):

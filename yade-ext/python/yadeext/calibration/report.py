@@ -10,7 +10,7 @@ import numpy as np
 from yadeext.calibration.study import group_name
 from yadeext.util import atomic_path, write_bytes_atomic, write_json_atomic, write_text_atomic
 
-__all__ = ["write_outputs", "plot_all", "report_md", "parameter_table", "plot_parity", "plot_residuals"]
+__all__ = ["write_outputs", "write_plots_and_report", "plot_all", "report_md", "parameter_table", "plot_parity", "plot_residuals"]
 
 
 def _plt():
@@ -232,7 +232,7 @@ def report_md(res):
     return "\n".join(L)
 
 
-def write_outputs(out_dir, cal, res, write_report):
+def write_outputs(out_dir, cal, res, write_report, write_plots=True):
     import pickle
     write_csv(os.path.join(out_dir, "runs.csv"), cal.runs)
     ev_rows = []
@@ -247,8 +247,18 @@ def write_outputs(out_dir, cal, res, write_report):
     write_bytes_atomic(os.path.join(out_dir, "surrogate.pkl"), pickle.dumps(
         {group_name(g): {"gp": s.gp, "inputs": s.input_names + s.numeric_conditions, "ranges": s.ranges,
                          "cond_ranges": s.cond_ranges} for g, s in cal.surrogates.items()}))
-    pngs = plot_all(out_dir, cal, res)
-    res["plots"] = pngs
+    if write_plots:
+        write_plots_and_report(out_dir, cal, res, write_report)
+    else:
+        res["plots"] = {}
+        if write_report:
+            write_text_atomic(os.path.join(out_dir, "report.md"), report_md(res))
+
+
+def write_plots_and_report(out_dir, cal, res, write_report=True):
+    """The calibration's PNG plots (and report.md, which lists them): called by write_outputs, or later
+    for a calibration written with write_plots=False (the loop's candidates) once it is chosen."""
+    res["plots"] = plot_all(out_dir, cal, res)
     write_json_atomic(os.path.join(out_dir, "calibration.json"), dict(res), indent=2)
     if write_report:
         write_text_atomic(os.path.join(out_dir, "report.md"), report_md(res))

@@ -36,6 +36,20 @@ class Surrogate:
             row.append(0.5 if hi <= lo else (float(conditions[c]) - lo) / (hi - lo))
         return row
 
+    def x_array(self, inputs, conditions):
+        """x() for many input sets at once: inputs maps each input name to an array; returns (B, d)."""
+        cols = []
+        for n in self.input_names:
+            lo, hi, scale = self.ranges[n]
+            v = np.asarray(inputs[n], float)
+            cols.append((np.log(v) - math.log(lo)) / (math.log(hi) - math.log(lo)) if scale == "log"
+                        else (v - lo) / (hi - lo))
+        B = len(cols[0]) if cols else 1
+        for c in self.numeric_conditions:
+            lo, hi = self.cond_ranges[c]
+            cols.append(np.full(B, 0.5 if hi <= lo else (float(conditions[c]) - lo) / (hi - lo)))
+        return np.column_stack(cols)
+
     def fit(self, X, y):
         from sklearn.gaussian_process import GaussianProcessRegressor
         from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
