@@ -125,6 +125,7 @@ def test_run_key_follows_the_card_and_geometry_files_not_their_place(tmp_path, m
     shutil.copytree(rigs.GEOMETRY_DIR, geom)
     monkeypatch.setattr(materials, "MATERIALS_DIR", mats)
     monkeypatch.setattr(rigs, "GEOMETRY_DIR", str(geom))
+    monkeypatch.setattr(rigs.base, "GEOMETRY_DIR", str(geom))  # the rig table reads it from its base module
     assert run_key(t) == k                        # same bytes elsewhere: same key
     keys = {k}
     # a particle card, the particle-wall pair card, the rig's parameter file, a wall card
