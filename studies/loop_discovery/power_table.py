@@ -1,6 +1,6 @@
 """Power of the loop's dependence test: how many rows an effect of a given size needs.
 
-    .venv/bin/python studies/loop_discovery/power_table.py [--sims 200] [--out studies/loop_discovery/power]
+    .venv/bin/python studies/loop_discovery/power_table.py [--sims 100] [--out studies/loop_discovery/power]
 
 For an effect whose spread across the condition's levels is S (in units of a row's standard error)
 and rows spread evenly over L levels, the share of simulated data sets in which the column is
@@ -18,6 +18,9 @@ from yadeext.loop import dependence
 from yadeext import loop
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+# rows spread evenly over the levels; 8 rows or fewer make the permutation test exact (8! orderings),
+# seconds per data set, so the table starts at 12 rows
+LAYOUTS = ((4, 3), (6, 2), (4, 4), (8, 2))
 SHAPES = {
     "linear": lambda u: u,
     "logistic": lambda u: 1.0 / (1.0 + np.exp(-(u - 0.45) / 0.1)),
@@ -47,7 +50,7 @@ class _Row:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sims", type=int, default=200)
+    ap.add_argument("--sims", type=int, default=100)
     ap.add_argument("--out", default=os.path.join(HERE, "power"))
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
@@ -55,7 +58,7 @@ def main(argv=None):
     rng = np.random.default_rng(2026)
     rows = []
     for shape in SHAPES:
-        for levels, per_level in ((4, 2), (4, 3), (5, 2), (6, 2), (4, 4), (8, 2)):
+        for levels, per_level in LAYOUTS:
             for spread in (2.0, 3.0, 4.0, 6.0):
                 for columns in (1, 3):
                     p = power(shape, spread, levels, per_level, columns, a.sims, rng, settings)

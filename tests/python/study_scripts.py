@@ -1,4 +1,5 @@
-"""Shared by the tests of committed study data: load a study folder's script as a module, read its CSV."""
+"""Shared by the loop's and the studies' tests: load a study folder's script as a module, read its CSV,
+and where a catalog entry ranked in a loop.json's screen."""
 import csv
 import importlib.util
 
@@ -17,3 +18,11 @@ def read_rows(path):
         return [r for r in csv.DictReader(line for line in f if not line.startswith("#"))]
 
 
+
+
+def screen_rank(result, name, condition=None):
+    """The best screen rank of catalog entry ``name`` (any form) in a loop result, for ``condition``
+    (None: any); None when it was not screened."""
+    ranks = [c["screen_rank"] for c in result["candidates"] if c["name"] == name
+             and (condition is None or c["condition"] == condition) and c.get("screen_rank")]
+    return min(ranks) if ranks else None

@@ -23,6 +23,7 @@ from yadeext import cli, loop
 from yadeext.lab import measurements as meas
 from yadeext.loop import catalog, dependence
 
+from study_scripts import screen_rank
 from test_calibration import AnalyticExecutor, ROOT
 
 
@@ -101,10 +102,7 @@ def _run(tmp_path, study, data):
     return loop.run_loop(study, data, str(tmp_path / "out"), progress=False, executor=TwoTestExecutor(_angle))
 
 
-def _rank(r, name, condition=None):
-    ranks = [c.get("screen_rank") for c in r["candidates"] if c["name"] == name
-             and (condition is None or c["condition"] == condition) and c.get("screen_rank")]
-    return min(ranks) if ranks else None
+_rank = screen_rank
 
 
 def _m(i, test, cond):

@@ -31,7 +31,7 @@ import pytest
 
 from yadeext import calibration, loop
 
-from study_scripts import load_script, read_rows
+from study_scripts import load_script, read_rows, screen_rank
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 HERE = os.path.join(ROOT, "studies", "loop_synthetic")
@@ -63,10 +63,7 @@ def _loop(study, data_dir, name, cache, tmp_path):
                          cache_dir=cache, n_workers=2)
 
 
-def _rank(r, name, condition):
-    ranks = [c["screen_rank"] for c in r["candidates"] if c["name"] == name and c["condition"] == condition
-             and c.get("screen_rank")]
-    return min(ranks) if ranks else None
+_rank = screen_rank
 
 
 def _check_moisture(r, out):
