@@ -19,9 +19,9 @@ import os
 
 import pytest
 
-from yadeext import calibration, loop
+from yadeext import calibration
 
-from study_scripts import load_script, read_rows, screen_rank
+from study_scripts import load_script
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 HERE = os.path.join(ROOT, "studies", "loop_discovery")
@@ -32,30 +32,9 @@ def _make_data():
     return load_script(os.path.join(HERE, "make_data.py"), "discovery_make_data")
 
 
-_rows = read_rows
-
-
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
     return str(tmp_path_factory.mktemp("discovery_cache"))
-
-
-def _loop(bed, cache, tmp_path):
-    md = _make_data()
-    study = calibration.load_study(os.path.join(HERE, md.STUDIES[md.BEDS[bed]]))
-    return loop.run_loop(study, os.path.join(DATA, bed + ".csv"), str(tmp_path / bed), progress=True,
-                         cache_dir=cache, n_workers=2)
-
-
-_rank = screen_rank
-
-
-def _best_rank(r, names, condition):
-    ranks = [x for x in (_rank(r, n, condition) for n in names) if x is not None]
-    return min(ranks) if ranks else None
-
-
-COHESION = ("cohesion_constant", "cohesion_linear", "cohesion_jkr")
 
 
 def test_committed_discovery_data_still_match_the_code(tmp_path):
@@ -83,56 +62,10 @@ def test_committed_discovery_data_still_match_the_code(tmp_path):
 
 
 @pytest.mark.long
-def test_saturating_c1(cache, tmp_path):
-    r = _loop("saturating_c1", cache, tmp_path)
-    assert [f["condition"] for f in r["flagged_conditions"]] == ["c1"], r["dependence_tests"]
-    assert _rank(r, "cohesion_constant", "c1") <= 3, r["candidates"]
-    assert r["added_effect"]["condition"] == "c1"
-    assert r["rmse_after"] <= 0.5 * r["rmse_before"], (r["rmse_before"], r["rmse_after"])
-
-
-@pytest.mark.long
-def test_lot_rolling(cache, tmp_path):
-    r = _loop("lot_rolling", cache, tmp_path)
-    assert [f["condition"] for f in r["flagged_conditions"]] == ["lot"], r["dependence_tests"]
-    assert _rank(r, "rolling_resistance", "lot") <= 3, r["candidates"]
-    assert r["added_effect"]["condition"] == "lot" and r["added_effect"]["form"] == "levels"
-    assert r["rmse_after"] <= 0.5 * r["rmse_before"], (r["rmse_before"], r["rmse_after"])
-
-
-@pytest.mark.long
-def test_confounder(cache, tmp_path):
-    r = _loop("confounder", cache, tmp_path)
-    tests = {t["condition"]: t for t in r["dependence_tests"]}
-    assert tests["w"]["flagged"] and tests["w"]["p_value"] < tests["t_amb"]["p_value"], r["dependence_tests"]
-    if tests["t_amb"]["flagged"]:
-        assert any("associated" in m for m in r["messages"])
-    assert r["effects_added"][0]["condition"] == "w"
-    assert "t_amb" not in [e["condition"] for e in r["effects_added"]]
-    assert r["rmse_after"] <= 0.5 * r["rmse_before"], (r["rmse_before"], r["rmse_after"])
-
-
-@pytest.mark.long
-def test_yade_dmt(cache, tmp_path):
-    r = _loop("yade_dmt", cache, tmp_path)
-    assert [f["condition"] for f in r["flagged_conditions"]] == ["q"], r["dependence_tests"]
-    assert _best_rank(r, COHESION, "q") <= 3, r["candidates"]
-    assert r["added_effect"]["entry"] in COHESION and r["added_effect"]["condition"] == "q"
-    assert r["rmse_after"] <= 0.5 * r["rmse_before"], (r["rmse_before"], r["rmse_after"])
-
-
-@pytest.mark.long
-def test_control(cache, tmp_path):
-    r = _loop("control", cache, tmp_path)
-    assert r["flagged_conditions"] == [], r["dependence_tests"]
-    assert r["effects_added"] == [] and r["added_effect"] is None
-    assert r["misfit_ratio_before"] < 3.0 and not any("does not fit" in m for m in r["messages"])
-
-
-@pytest.mark.long
-def test_two_test(cache, tmp_path):
-    r = _loop("two_test", cache, tmp_path)
-    assert [f["condition"] for f in r["flagged_conditions"]] == ["test"], r["dependence_tests"]
-    assert _rank(r, "cohesion_constant", "test") <= 3, r["candidates"]
-    assert r["added_effect"]["entry"] == "cohesion_constant"
-    assert r["rmse_after"] <= 0.5 * r["rmse_before"], (r["rmse_before"], r["rmse_after"])
+@pytest.mark.parametrize("bed", ["saturating_c1", "lot_rolling", "confounder", "yade_dmt", "control", "two_test"])
+def test_bed_meets_its_registered_bars(bed, cache, tmp_path):
+    """The full loop on one bed, judged by the bars DESIGN.md fixed (run_beds.bars: one home)."""
+    rb = load_script(os.path.join(HERE, "run_beds.py"), "discovery_run_beds")
+    _, verdict, _ = rb.run_bed(bed, str(tmp_path), cache)
+    missed = [v for v in verdict if not v["hit"]]
+    assert not missed, missed
