@@ -48,12 +48,43 @@ class _Row:
         self.test, self.conditions = "t", conditions
 
 
+def plot(rows, path):
+    """Power against the effect's spread, one panel a shape, one line a layout (levels x rows a level)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharey=True)
+    for ax, shape in zip(axes, SHAPES):
+        for levels, per_level in LAYOUTS:
+            for columns, style in ((1, "o-"), (3, "s--")):
+                sel = sorted((r for r in rows if r["shape"] == shape and int(r["levels"]) == levels
+                              and int(r["rows_per_level"]) == per_level and int(r["columns_tested"]) == columns),
+                             key=lambda r: float(r["spread_se"]))
+                if sel:
+                    ax.plot([float(r["spread_se"]) for r in sel], [float(r["power"]) for r in sel], style,
+                            label="%d levels x %d rows, %d column%s" % (levels, per_level, columns,
+                                                                        "s" if columns > 1 else ""))
+        ax.axhline(0.8, color="0.6", ls=":")
+        ax.set_title("%s effect" % shape)
+        ax.set_xlabel("spread of the level means / SE of a row")
+    axes[0].set_ylabel("power (share flagged)")
+    axes[-1].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sims", type=int, default=100)
     ap.add_argument("--out", default=os.path.join(HERE, "power"))
+    ap.add_argument("--replot", action="store_true", help="redraw power.png from power.csv, no simulation")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
+    if a.replot:
+        with open(os.path.join(a.out, "power.csv")) as fh:
+            plot(list(csv.DictReader(fh)), os.path.join(a.out, "power.png"))
+        return 0
     settings = dict(loop.LOOP_DEFAULTS, permutations=999)
     rng = np.random.default_rng(2026)
     rows = []
@@ -71,24 +102,7 @@ def main(argv=None):
         w.writeheader()
         w.writerows(rows)
     os.replace(os.path.join(a.out, "power.csv.tmp"), os.path.join(a.out, "power.csv"))
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharey=True)
-    for ax, shape in zip(axes, SHAPES):
-        for n in sorted({r["rows"] for r in rows}):
-            sel = [r for r in rows if r["shape"] == shape and r["rows"] == n and r["columns_tested"] == 1]
-            if not sel:
-                continue
-            lv = sel[0]["levels"]
-            ax.plot([r["spread_se"] for r in sel], [r["power"] for r in sel], "o-", label="%d rows (%d levels)" % (n, lv))
-        ax.axhline(0.8, color="0.6", ls=":")
-        ax.set_title("%s effect, 1 column tested" % shape)
-        ax.set_xlabel("spread of the level means / SE of a row")
-    axes[0].set_ylabel("power (share flagged)")
-    axes[-1].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(os.path.join(a.out, "power.png"), dpi=110)
+    plot(rows, os.path.join(a.out, "power.png"))
     return 0
 
 
