@@ -76,10 +76,7 @@ def heldout_errors(calib, n_candidates=1024):
     U = qmc.Sobol(d, scramble=True, seed=calib.cal["seed"] + 777).random(n_candidates)
     thetas = [calib.model.theta(u) for u in U]
     mu, sd = calib.predict_rows(thetas)
-    J = np.zeros((len(thetas), len(calib.data)))
-    for i, m in enumerate(calib.data):
-        g = cal_mod.group_of(calib.study, m)
-        J[:, i] = cal_mod.row_nll(m, mu[:, i], calib.sigma_sim(g))
+    J = screening.row_nll_matrix(calib, mu)
     errs = []
     for i, m in enumerate(calib.data):
         tot = J.sum(axis=1) - J[:, i]

@@ -28,19 +28,20 @@ def _first_test(study):
     return study["tests"][sorted(study["tests"])[0]]["test"]
 
 
-def _d50_and_card(study):
+def _d50_lump(study):
+    """(d50 in m, the particle card, the d50 sphere's weight in N): what the cohesion ranges scale by."""
     t = _first_test(study)
     part = mat_mod.load_material(t["materials"]["particle"])
     dist = psd_mod.SizeDistribution(part.psd["sizes_m"], part.psd["passing_fraction"])
-    return dist.d50_m * t["particles"].get("size_scale", 1.0), part
+    d50 = dist.d50_m * t["particles"].get("size_scale", 1.0)
+    return d50, part, part.density_kg_m3 * math.pi / 6.0 * d50 ** 3 * G
 
 
 def _bond_range(study, bond_max):
     """Surface energy (per surface) giving a JKR pull-off of bond_max x the d50 sphere's weight.
 
     JKR pull-off 1.5 pi w R* with w = 2 gamma and R* = d50/4 for two d50 spheres."""
-    d50, part = _d50_and_card(study)
-    weight = part.density_kg_m3 * math.pi / 6.0 * d50 ** 3 * G
+    d50, part, weight = _d50_lump(study)
     gamma = bond_max * weight / (1.5 * math.pi * (d50 / 4.0) * 2.0)
     # JKR needs gamma > 0; 1e-3 of the top is no cohesion for practical purposes
     return [1e-3 * float(gamma), float(gamma)]
@@ -66,8 +67,7 @@ def entry_settings(name, settings):
 def _linear_range(study, weight_max):
     """Stiffness fraction whose in-contact pull k_c d_a on two d50 spheres is weight_max x the d50
     sphere's weight: k_c = f (4/3) E* sqrt(R* d_a), R* = d50/4, E* of the particle pair."""
-    d50, part = _d50_and_card(study)
-    weight = part.density_kg_m3 * math.pi / 6.0 * d50 ** 3 * G
+    d50, part, weight = _d50_lump(study)
     d_a = _card_adhesive_distance(study)
     e_star = part.young_modulus_Pa / (2.0 * (1.0 - part.poisson_ratio ** 2))
     pull_at_one = 4.0 / 3.0 * e_star * math.sqrt(d50 / 4.0 * d_a) * d_a

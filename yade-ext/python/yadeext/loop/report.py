@@ -1,8 +1,6 @@
 """loop.json's companions: the parity, residual and screening plots, and report.md."""
 import os
 
-import numpy as np
-
 from yadeext.calibration import report as cal_report
 from yadeext.loop import screening
 
@@ -25,13 +23,7 @@ def plots(out_dir, data, rows_before, rows_after, study, result, screens):
         out["residual_vs_" + c] = os.path.basename(cal_report.plot_residuals(
             rb, c, os.path.join(out_dir, "residual_vs_%s.png" % c), "residual against %s" % c, rows_after=ra))
     for s in screens:
-        resp = []
-        for d in s["responses"].values():
-            r = screening.Response(d["entry"], d["range"][0], d["range"][1], [])
-            for cs in d["cases"]:
-                r.curves[cs["case"]] = (np.array(cs["quadratic"]) if cs["quadratic"] else None, cs["reference_value"],
-                                        [(p["value"], p["simulated"]) for p in cs["points"]])
-            resp.append(r)
+        resp = [screening.Response.from_dict(d) for d in s["responses"].values()]
         name = "screen_round%d_%s.png" % (s["round"], s["condition"] or "all_rows")
         p = screening.plot_responses(resp, os.path.join(out_dir, name))
         if p:

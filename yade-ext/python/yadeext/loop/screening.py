@@ -73,6 +73,15 @@ class Response:
                            "quadratic": None if c is None else [float(x) for x in c]}
                           for k, (c, v_ref, pts) in self.curves.items()]}
 
+    @classmethod
+    def from_dict(cls, d):
+        """The Response that to_dict wrote (loop.json's screens), case keys as their strings."""
+        r = cls(d["entry"], d["range"][0], d["range"][1], [])
+        for cs in d["cases"]:
+            r.curves[cs["case"]] = (np.array(cs["quadratic"]) if cs["quadratic"] else None, cs["reference_value"],
+                                    [(p["value"], p["simulated"]) for p in cs["points"]])
+        return r
+
 
 def measure_response(study, calib, best_theta, entry, eff_range, fixed, executor, replaces):
     """Runs at the declared best set with the entry's value spread over its range, every case."""
@@ -127,11 +136,19 @@ def _declared_prediction(calib, th, override=None):
     return mu
 
 
-def _joint_nll(calib, mu):
-    J = np.zeros(mu.shape[0])
+def row_nll_matrix(calib, mu):
+    """(sets x rows) negative log-likelihood of every row for every predicted set ``mu``."""
+    J = np.zeros(mu.shape)
     for i, m in enumerate(calib.data):
-        g = cal_mod.group_of(calib.study, m)
-        J += cal_mod.row_nll(m, mu[:, i], calib.sigma_sim(g))
+        J[:, i] = cal_mod.row_nll(m, mu[:, i], calib.sigma_sim(cal_mod.group_of(calib.study, m)))
+    return J
+
+
+def _joint_nll(calib, mu):
+    rows = row_nll_matrix(calib, mu)
+    J = np.zeros(mu.shape[0])
+    for i in range(rows.shape[1]):  # row by row, the order the sums always had
+        J += rows[:, i]
     return J
 
 
