@@ -70,14 +70,14 @@ endif()
 
 # C++ unit tests (GoogleTest from Debian's googletest / libgtest-dev).
 enable_testing()
-find_package(GTest)
-if(GTest_FOUND)
-  file(GLOB YADEEXT_CPP_TESTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp/*.cpp)
-  add_executable(yadeext_cpp_tests ${YADEEXT_CPP_TESTS})
-  target_link_libraries(yadeext_cpp_tests PRIVATE yadeext_engine GTest::gtest GTest::gtest_main)
-  include(GoogleTest)
-  gtest_discover_tests(yadeext_cpp_tests)
-endif()
+# REQUIRED: the README set-up installs GoogleTest, so a missing one stops the configure step instead of
+# leaving a build without C++ tests (ctest runs with --no-tests=error for the same reason).
+find_package(GTest REQUIRED)
+file(GLOB YADEEXT_CPP_TESTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp/*.cpp)
+add_executable(yadeext_cpp_tests ${YADEEXT_CPP_TESTS})
+target_link_libraries(yadeext_cpp_tests PRIVATE yadeext_engine GTest::gtest GTest::gtest_main)
+include(GoogleTest)
+gtest_discover_tests(yadeext_cpp_tests)
 
 # Test-only build of _yadeext with the toy damping model of yade-ext/include/yadeext/contact/registry.hpp
 # compiled in (YADEEXT_TOY_MODEL), written to build/toy_model/ and never next to the package:

@@ -6,7 +6,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 bash tools/setup.sh
 echo "[tests] C++ unit tests"
-ctest --test-dir build --output-on-failure -j 2
+ctest --test-dir build --output-on-failure --no-tests=error -j 2
 echo "[tests] Python tests"
 markers="not long"
 [ "${YADEEXT_LONG:-0}" = "1" ] && markers=""

@@ -38,15 +38,37 @@ def rel(a, b):
 
 
 def cached_run_yade(cache, desc, key, timeout):
-    """yade_runner.run_yade once per key of `cache` (one dict per test module); skip (not fail) if
-    YADE is installed but does not import."""
+    """yade_runner.run_yade once per key of `cache` (one dict per test module). YADE is installed by
+    the README's set-up, so a YADE that is missing or does not import fails the test (require_yade)."""
+    from yadeext import yade_runner
+    require_yade()
+    if key not in cache:
+        cache[key] = yade_runner.run_yade(desc, threads=1, timeout=timeout)
+    return cache[key]
+
+
+def require_yade():
+    """Fail (never skip) when YADE's Python module or interpreter is missing: tools/setup.sh installs
+    them (Debian yade, python3-yade), so a missing YADE is a broken set-up, not an optional extra."""
+    import os
+    import shutil
     import pytest
     from yadeext import yade_runner
-    if key not in cache:
-        try:
-            cache[key] = yade_runner.run_yade(desc, threads=1, timeout=timeout)
-        except RuntimeError as e:
-            if "ModuleNotFoundError" in str(e) or "ImportError" in str(e):
-                pytest.skip("YADE is installed but does not import: %s" % str(e)[-300:])
-            raise
-    return cache[key]
+    init = os.path.join(yade_runner.YADE_PYPATH, "yade", "__init__.py")
+    if not os.path.isfile(init):
+        pytest.fail("YADE not installed: %s missing (run tools/setup.sh, which installs Debian's yade and "
+                    "python3-yade)" % init, pytrace=False)
+    if not (os.path.isfile(yade_runner.YADE_PYTHON) or shutil.which(yade_runner.YADE_PYTHON)):
+        pytest.fail("YADE's interpreter %r not found (run tools/setup.sh)" % yade_runner.YADE_PYTHON,
+                    pytrace=False)
+
+
+def needs_yade(test):
+    """Decorator: the test fails (never skips) when YADE is missing (require_yade)."""
+    import functools
+
+    @functools.wraps(test)
+    def wrapped(*args, **kwargs):
+        require_yade()
+        return test(*args, **kwargs)
+    return wrapped

@@ -2,7 +2,7 @@
 
 Each test states its tolerance and why.  Run with
 
-    cd /work/main && .venv/bin/python -m pytest -q tests/python/test_adhesion.py --durations=10
+    .venv/bin/python -m pytest -q tests/python/test_adhesion.py --durations=10
 
 Reference values come from yadeext.analytic (jkr_*: SciPy root finding and quadrature on the
 contact-radius form of JKR, independent of the engine's closed forms in adhesion.hpp).

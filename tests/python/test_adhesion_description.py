@@ -9,7 +9,7 @@ the models are in test_adhesion.py; here every scene goes through run_native(des
 
 Run with
 
-    cd /work/main && .venv/bin/python -m pytest -q tests/python/test_adhesion_description.py
+    .venv/bin/python -m pytest -q tests/python/test_adhesion_description.py
 
 Scale: spheres R = 2^-8 m (3.9 mm), rho = 2600 kg/m^3, E = 1e7 Pa, nu = 0.3 (E* = E/(2(1 - nu^2))
 for like materials), d_a = 2^-10 m (0.98 mm); dt = 0.2 x the Rayleigh time (6.9e-5 s).

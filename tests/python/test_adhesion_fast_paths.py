@@ -10,7 +10,7 @@
 
 Each test states its tolerance and why. Never timings.
 
-Run:  cd /work/main && .venv/bin/python -m pytest -q tests/python/test_adhesion_fast_paths.py
+Run:  .venv/bin/python -m pytest -q tests/python/test_adhesion_fast_paths.py
 """
 
 import math

@@ -1,6 +1,6 @@
 """Chung & Ooi (2011), Granular Matter 13:643-656: DEM benchmark tests 1-8 run on the engine.
 
-Inputs: /work/shared/references.md section 5.  References: the closed forms in
+Inputs: ../shared/references.md section 5.  References: the closed forms in
 yadeext.analytic (Hertz impact, restitution mappings, rigid-body oblique impact) and, for the
 no-slip limit of the tangential law, an independent scipy integration of the same continuous
 model (Hertz + incremental Mindlin spring).

@@ -7,7 +7,7 @@ counts), checkpoint/restart, error reporting, STL input and VTK output.
 Every test states its tolerance and why. Units SI. The material is deliberately soft
 (E = 1e7 Pa, r = 1 cm -> dt ~ 1.8e-4 s) so that each scene needs only a few thousand steps.
 
-Run:  cd /work/main && .venv/bin/python -m pytest -q tests/python/test_engine_mechanics.py --durations=10
+Run:  .venv/bin/python -m pytest -q tests/python/test_engine_mechanics.py --durations=10
 
 Several tests here first failed on real bugs (fine-mesh candidate cap, stale wall pose with leapfrog,
 velocity-Verlet checkpoint restart, gravity lost on checkpoint, IndexError for bad wall ids); they
@@ -848,7 +848,7 @@ def test_vtk_write_step_counts(tmp_path):
     2-triangle quad) and 30 spheres: VTK's XML readers see 30 points with radius/velocity arrays in
     the .vtu and 12 points / 12 triangles with wall_id 0 x 10, 1 x 2 in the .vtp; the .pvd series
     lists both steps at their times. Coordinates equal the scene's (exact: written as float64)."""
-    vtkIOXML = pytest.importorskip("vtkmodules.vtkIOXML", reason="python3-vtk9 not installed")
+    import vtkmodules.vtkIOXML as vtkIOXML  # python3-vtk9, installed by tools/setup.sh
     from vtkmodules.util.numpy_support import vtk_to_numpy
     import xml.etree.ElementTree as ET
 

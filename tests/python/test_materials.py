@@ -22,7 +22,9 @@ if str(PYDIR) not in sys.path:
 from yadeext import materials as M  # noqa: E402
 
 CARDS = REPO / "materials"
-SEED = Path("/work/shared/seed/000_c9ba2345c0f7a36a.txt")
+# the seed text sits beside the project (../shared/seed/); the cards are also checked against numbers
+# committed here (TABLE4_MM, TABLE5, TABLE6), which need no file outside the repository
+SEED = REPO.parent / "shared" / "seed" / "000_c9ba2345c0f7a36a.txt"
 SEED_DATA_MD = REPO / "docs" / "seed_data.md"
 
 MATERIALS = {"hematite_friable", "hematite_jp", "canga", "canga_thick", "steel", "blend_hematite40_canga60"}
@@ -127,7 +129,7 @@ def _num(cell):
     return float(cell)
 
 
-@pytest.mark.skipif(not SEED.is_file(), reason="seed paper text not present")
+@pytest.mark.skipif(not SEED.is_file(), reason="seed text not beside the project (../shared/seed/); the committed tables are checked by the other tests")
 def test_cards_equal_the_tables_parsed_from_the_seed_text():
     text = SEED.read_text(encoding="utf-8")
     sub = str.maketrans("₀₁₂₃₄₅₆₇₈₉", "0123456789")

@@ -13,8 +13,9 @@ from yadeext.core.mesh_io import read_stl
 
 try:
     mc.native()
-except ImportError as exc:  # only when _meshcheck was not built (no CGAL)
-    pytest.skip(f"_meshcheck not built: {exc}", allow_module_level=True)
+except ImportError as exc:  # the README set-up builds it (libcgal-dev): missing is a failure
+    raise ImportError(f"_meshcheck not built ({exc}): run tools/setup.sh, which installs CGAL and builds it") \
+        from exc
 
 MeshError = mc.MeshError
 

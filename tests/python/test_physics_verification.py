@@ -2,7 +2,7 @@
 
 Each test states its tolerance and why.  Run with
 
-    cd /work/main && .venv/bin/python -m pytest -q tests/python/test_physics_verification.py --durations=10
+    .venv/bin/python -m pytest -q tests/python/test_physics_verification.py --durations=10
 
 1. energy conservation of an elastic, frictionless gas (1000 spheres, 1e5 velocity-Verlet steps);
 2. static/dynamic Coulomb friction of a sphere (rotation blocked) on a tilted plane;

@@ -119,7 +119,7 @@ TOY_CHECK = textwrap.dedent('''
 def _toy_module():
     """Build (if needed) the test-only module with the toy entry; its path."""
     if not os.path.isfile(os.path.join(BUILD, "CMakeCache.txt")):
-        pytest.skip("no CMake build folder (run tools/setup.sh)")
+        pytest.fail("no CMake build folder %s (run tools/setup.sh, which builds it)" % BUILD, pytrace=False)
     p = subprocess.run(["cmake", "--build", BUILD, "--target", "_yadeext_toy", "-j", "2"],
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]

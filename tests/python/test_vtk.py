@@ -16,7 +16,7 @@ if PYDIR not in sys.path:
 
 from yadeext import vtk as yvtk  # noqa: E402
 
-vtkIOXML = pytest.importorskip("vtkmodules.vtkIOXML", reason="python3-vtk9 not installed")
+import vtkmodules.vtkIOXML as vtkIOXML  # noqa: E402  (python3-vtk9, installed by tools/setup.sh)
 from vtkmodules.util.numpy_support import vtk_to_numpy  # noqa: E402
 
 RNG = np.random.default_rng(1234)
@@ -88,7 +88,7 @@ def test_spheres_roundtrip(tmp_path):
 
 
 def test_spheres_read_by_meshio(tmp_path):
-    meshio = pytest.importorskip("meshio")
+    import meshio  # python3-meshio, installed by tools/setup.sh
     pos, rad, fields = sphere_case(5)
     path = tmp_path / "s.vtu"
     yvtk.write_spheres_vtu(path, pos, rad, fields)

@@ -36,19 +36,17 @@ Known disagreements (C++, see the report in docs/validation.md):
 
 Run: .venv/bin/python -m pytest -q tests/python/test_yade_dmt_parity.py --durations=5
      (+ YADEEXT_LONG=1 / -m long for the 1500-sphere heap, ~1.5-3.5 min).
-YADE tests skip cleanly when YADE (Debian's yade-double Python module) is not installed; the
+YADE tests fail when YADE (Debian's yade-double Python module) is not installed (tools/setup.sh installs it); the
 scene-description tests at the end need no YADE.
 """
 
 import copy
 import math
-import os
-import shutil
 import threading
 
 import numpy as np
 
-from parity_frames import body_force, cached_run_yade, contact_frames, history, rel, rms_error  # noqa: F401  (shared helpers)
+from parity_frames import body_force, cached_run_yade, contact_frames, history, needs_yade, rel, rms_error  # noqa: F401  (shared helpers)
 import pytest
 
 from yadeext import parity_scenes as ps
@@ -56,11 +54,6 @@ from yadeext import scene_description as sd
 from yadeext import yade_runner
 from yadeext.core.native_runner import run_native
 
-_YADE_OK = (os.path.isfile(os.path.join(yade_runner.YADE_PYPATH, "yade", "__init__.py"))
-            and (os.path.isfile(yade_runner.YADE_PYTHON)
-                 or shutil.which(yade_runner.YADE_PYTHON) is not None))
-needs_yade = pytest.mark.skipif(not _YADE_OK, reason="YADE not installed (%s/yade missing)"
-                                % yade_runner.YADE_PYPATH)
 
 _cache = {}
 

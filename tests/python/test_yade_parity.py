@@ -14,16 +14,14 @@ Force-history error: RMS over the frames where either engine has a contact of
 peak |F_yade|.  Measured values (dt as in parity_scenes) are noted at each test.
 
 Run: .venv/bin/python -m pytest -q tests/python/test_yade_parity.py --durations=5
-Skips cleanly when YADE (Debian's yade-double Python module) is not installed.
+Fails when YADE (Debian's yade-double Python module) is not installed: tools/setup.sh installs it.
 """
 
 import math
-import os
-import shutil
 
 import numpy as np
 
-from parity_frames import body_force, contact_frames, history, rel, rms_error  # noqa: F401  (shared helpers)
+from parity_frames import body_force, cached_run_yade, contact_frames, history, rel, rms_error  # noqa: F401  (shared helpers)
 import pytest
 
 from yadeext import _yadeext
@@ -33,26 +31,12 @@ from yadeext.core.native_runner import run_native
 
 pytestmark = pytest.mark.yade
 
-_YADE_OK = (os.path.isfile(os.path.join(yade_runner.YADE_PYPATH, "yade", "__init__.py"))
-            and (os.path.isfile(yade_runner.YADE_PYTHON)
-                 or shutil.which(yade_runner.YADE_PYTHON) is not None))
-if not _YADE_OK:
-    pytest.skip("YADE not installed (%s/yade missing)" % yade_runner.YADE_PYPATH,
-                allow_module_level=True)
-
 _cache = {}
 
 
 def run_yade(desc, key):
-    """run_yade once per key for the whole module; skip (not fail) if yade cannot import."""
-    if key not in _cache:
-        try:
-            _cache[key] = yade_runner.run_yade(desc, threads=1, timeout=300)
-        except RuntimeError as e:
-            if "ModuleNotFoundError" in str(e) or "ImportError" in str(e):
-                pytest.skip("YADE is installed but does not import: %s" % str(e)[-300:])
-            raise
-    return _cache[key]
+    """run_yade once per key for the whole module; fails when YADE is missing (parity_frames)."""
+    return cached_run_yade(_cache, desc, key, 300)
 
 
 # ------------------------------------------------------------------------------ helpers

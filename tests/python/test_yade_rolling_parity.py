@@ -35,30 +35,23 @@ spheres: the mean radius; Ig2_Facet_Sphere_ScGeom(hertzian=True) gives the facet
     and the API / scene-description / runner validation.
 
 Run: .venv/bin/python -m pytest -q tests/python/test_yade_rolling_parity.py --durations=5
-YADE tests skip cleanly when YADE is not installed; (c) needs no YADE.
+YADE tests fail when YADE is not installed (tools/setup.sh installs it); (c) needs no YADE.
 """
 
 import copy
 import math
-import os
-import shutil
 import threading
 
 import numpy as np
 import pytest
 
 import yadeext as ye
-from parity_frames import cached_run_yade, contact_frames
+from parity_frames import cached_run_yade, contact_frames, needs_yade
 from yadeext import parity_scenes as ps
 from yadeext import scene_description as sd
 from yadeext import yade_runner
 from yadeext.core.native_runner import run_native
 
-_YADE_OK = (os.path.isfile(os.path.join(yade_runner.YADE_PYPATH, "yade", "__init__.py"))
-            and (os.path.isfile(yade_runner.YADE_PYTHON)
-                 or shutil.which(yade_runner.YADE_PYTHON) is not None))
-needs_yade = pytest.mark.skipif(not _YADE_OK, reason="YADE not installed (%s/yade missing)"
-                                % yade_runner.YADE_PYPATH)
 
 FACET_REF = 1e8  # YADE's hertzian facet: refR1 = 1e8 r (measured, printed by YADE 2023.02a)
 
