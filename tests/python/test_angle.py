@@ -414,3 +414,97 @@ def test_bulk_density_bad_region():
         angle.bulk_density_kg_m3(x, 0.01, 1000.0, angle.box_region((0, 0, 0), (1, -1, 1)))
     with pytest.raises(ValueError, match="density_kg_m3"):
         angle.bulk_density_kg_m3(x, 0.01, -5.0, angle.box_region((0, 0, 0), (1, 1, 1)))
+
+
+# ----------------------------------------------------------------------------- conventions
+# Each named reading (angle.CONVENTIONS) on heaps of known shape. On straight slopes all four equal
+# the slope's angle (0.5 deg, TOL_DEG). On a mound with a rounded crest and a run-out skirt they
+# differ by design; each must then equal its own definition applied to the exact surface h(r)
+# (computed here on a fine grid, independently of the measuring code), again within TOL_DEG.
+
+def _readings(res):
+    return {k: v["angle_deg"] for k, v in res.conventions.items()}
+
+
+@pytest.mark.parametrize("theta", ANGLES)
+def test_every_convention_reads_a_straight_cone(theta):
+    x, r = cone(theta, seed=int(theta))
+    got = _readings(angle.measure_cone(x, r))
+    assert set(got) == set(angle.CONVENTIONS)
+    for name, a in got.items():
+        assert abs(a - theta) < TOL_DEG, (name, got)
+
+
+def test_every_convention_reads_a_straight_crater_and_box_wedge():
+    theta = 35.0
+    xs, rs = crater(theta, seed=135)
+    got = _readings(angle.measure_crater(xs, rs, r_min_m=CRATER_RO, r_max_m=CRATER_RW))
+    assert all(abs(a - theta) < TOL_DEG for a in got.values()), got
+    x, r = box_wedge(theta, seed=235)
+    res = angle.measure_wedge(x, r, origin=(0.0, 0.0), direction=(1.0, 0.0), width_axis=(0.0, 1.0),
+                              base_z=0.0, x_range_m=(0.0, BOX_L))
+    got = _readings(res)
+    assert all(abs(a - theta) < TOL_DEG for a in got.values()), got
+    # the slope meets the gate 0.05 m above the floor: the gate's edge is the base point
+    assert all(abs(p["conventions"]["height_base"]["base_m"]) < 2 * D_MEAN for p in res.profile)
+
+
+def _mound(theta):
+    """35 deg flank from r = 0.15 to 0.40 m, a parabolic crest tangent to it, and an exponential
+    run-out skirt beyond 0.40 m (decay length = its height / tan theta)."""
+    t = math.tan(math.radians(theta))
+    H0, rc, rt = 0.55 * t, 0.15, 0.40
+    ht = H0 - rt * t
+
+    def prof(rho):
+        return np.where(rho < rc, H0 - t * (rc / 2 + rho ** 2 / (2 * rc)),
+                        np.where(rho > rt, ht * np.exp(-(rho - rt) * t / ht), H0 - rho * t))
+    return prof
+
+
+def test_conventions_on_a_mound_with_rounded_crest_and_skirt_follow_their_definitions():
+    theta = 35.0
+    prof = _mound(theta)
+    x, r = synthetic_heap(lambda a, b: prof(np.hypot(a, b)), (-0.9, -0.9), (0.9, 0.9), seed=3)
+    got = _readings(angle.measure_cone(x, r))
+    rr = np.linspace(0.0, 0.9, 200001)
+    hh = prof(rr)
+    top = hh.max()
+    # height_band: least squares over 20-80 % of the height; surface cells are uniform in area,
+    # so a cone's points weigh with r
+    sel = (hh >= 0.2 * top) & (hh <= 0.8 * top)
+    slope = np.polyfit(rr[sel], hh[sel], 1, w=np.sqrt(rr[sel]))[0]
+    expect = {"central_flank": theta, "pooled": theta, "height_band": math.degrees(math.atan(-slope))}
+    hb = angle.BASE_LEVEL_DMEAN * D_MEAN
+    r_base, r_top = rr[np.argmax(hh < hb)], rr[np.argmax(hh < top - hb)]
+    expect["height_base"] = math.degrees(math.atan((top - 2 * hb) / (r_base - r_top)))
+    for name in angle.CONVENTIONS:
+        assert abs(got[name] - expect[name]) < TOL_DEG, (name, got, expect)
+    # the readings are apart on this heap: which one a lab used matters
+    assert got["central_flank"] - got["height_base"] > 2.0
+
+
+def test_height_base_ignores_a_one_layer_skirt():
+    # a 35 deg cone of base radius 0.45 m on a one-particle layer spread to 0.85 m: labs that read
+    # the base would not call the monolayer heap; a base contour at 1 d (one layer) would land in it
+    theta = 35.0
+    t = math.tan(math.radians(theta))
+    x, r = synthetic_heap(lambda a, b: np.maximum(0.45 * t - np.hypot(a, b) * t, 0.3 * D_MEAN)
+                          * (np.hypot(a, b) < 0.85), (-0.9, -0.9), (0.9, 0.9), seed=11)
+    got = _readings(angle.measure_cone(x, r))
+    assert abs(got["height_base"] - theta) < TOL_DEG, got
+    assert abs(got["height_band"] - theta) < TOL_DEG, got
+
+
+def test_reading_names_a_convention_and_bad_convention_arguments_raise():
+    x, r = cone(35.0, seed=35)
+    res = angle.measure_cone(x, r)
+    assert res.reading("central_flank") == res.angle_deg
+    assert res.reading("pooled") == res.pooled_angle_deg
+    with pytest.raises(ValueError, match="convention must be one of"):
+        res.reading("visual")
+    with pytest.raises(ValueError, match="height_band"):
+        angle.measure_cone(x, r, height_band=(0.8, 0.2))
+    with pytest.raises(ValueError, match="base_level_dmean"):
+        angle.measure_cone(x, r, base_level_dmean=0.0)
+    json.dumps(res.to_dict())

@@ -20,6 +20,27 @@ clamped to the data limits; the band is refined until it stops changing.  Angle 
 sector = atan(|slope|); result = mean over the usable sectors, spread = their standard
 deviation (ddof=1); a fit pooled over every usable sector's band is reported too.
 
+Conventions (``CONVENTIONS``; docs/angle_measurement.md shows them side by side): labs read a heap
+in different ways and the readings differ by several degrees on the same heap (a rounded crest and a
+run-out skirt pull them apart), so every measurement reports each of them under its name and a test
+file's ``[measure] convention`` says which one is *the* angle:
+
+- ``central_flank``  the per-sector line over the central band of the slope's extent (above);
+- ``height_band``    the per-sector line over the surface points between fractions (lo, hi) of the
+                     sector's heap height (default 20-80 %: a line "over the slope", ignoring crest
+                     and toe by height rather than by extent);
+- ``height_base``    the height-base reading tan(phi) = h / r_base (heap-test standards read a height
+                     and a base diameter): the rise between two contours of the median surface
+                     profile over their horizontal distance. The base contour is where, walking
+                     from the crest towards the toe, the surface falls below ``base_level_dmean``
+                     mean diameters above the floor (1.5: past the last place more than one
+                     particle layer deep, so a one-layer skirt is not base); the top contour lies
+                     as far below the top (the apex of a cone is one or two spheres, no
+                     measurement; on a sharp cone with its apex on the axis the two-contour
+                     reading equals h / r_base). Where the slope meets a wall above the floor (box
+                     gate, orifice edge) the wall's edge is the base point, at its surface height;
+- ``pooled``         one line through the band points of every usable sector together (no spread).
+
 SI units: metres, kilograms, degrees only in names that say ``_deg``.
 """
 
@@ -42,6 +63,15 @@ MAX_REFINE_PASSES = 20
 # are left out of its fit (3: keeps 99.7 % of Gaussian roughness).
 OUTLIER_MADS = 3.0
 
+# The named readings a measurement reports, in the order reports list them; the first is the default.
+CONVENTIONS = ("central_flank", "height_band", "height_base", "pooled")
+DEFAULT_CONVENTION = CONVENTIONS[0]
+# height_band's default band: 20-80 % of the heap height
+HEIGHT_BAND = (0.2, 0.8)
+# height_base's base contour, in mean diameters of surface (sphere top) height above the floor:
+# one layer lying on the floor reads 1.0, two ~1.8
+BASE_LEVEL_DMEAN = 1.5
+
 
 @dataclass
 class AngleResult:
@@ -57,6 +87,8 @@ class AngleResult:
     clamped to the data; slope_extent_m: mean horizontal toe-to-crest length;
     method: the settings and particle counts; profile: per sector a dict with the surface
     points (coord_m, surface_z_m), the band mask and limits, the fit and why it was skipped.
+    conventions: {name: {angle_deg, spread_deg, sector_angles_deg, sectors_used, definition}} for
+    each of CONVENTIONS (angle_deg is the central_flank one; pooled has no per-sector angles).
     """
     angle_deg: float
     spread_deg: float
@@ -71,13 +103,20 @@ class AngleResult:
     slope_extent_m: float
     method: dict
     profile: list
+    conventions: dict = None
+
+    def reading(self, convention):
+        """The angle [deg] under one of CONVENTIONS (None when that reading had < 2 usable sectors)."""
+        if convention not in CONVENTIONS:
+            raise ValueError("convention must be one of %s, got %r" % (list(CONVENTIONS), convention))
+        return self.conventions[convention]["angle_deg"]
 
     def to_dict(self, include_profile=False):
         """JSON-able summary; the per-sector point arrays only with include_profile=True."""
         out = {k: plain(getattr(self, k)) for k in (
             "angle_deg", "spread_deg", "sector_angles_deg", "sector_ids_used", "sectors_used",
             "sectors_total", "fit_residual_m", "pooled_angle_deg", "heap_height_m",
-            "heap_radius_m", "slope_extent_m", "method")}
+            "heap_radius_m", "slope_extent_m", "method", "conventions")}
         arrays = ("coord_m", "surface_z_m", "in_band", "inlier")
         out["sectors"] = [{k: plain(v) for k, v in p.items()
                            if include_profile or k not in arrays} for p in self.profile]
@@ -119,14 +158,14 @@ def _count(name, v, lo=2):
     return _ARGS.integer(name, v, lo)
 
 
-def _band(band):
+def _band(band, name="band"):
     try:
         lo, hi = (float(b) for b in band)
     except (TypeError, ValueError):
-        raise ValueError(f"band must be a pair (lo, hi) with 0 <= lo < hi <= 1, got {band!r}") \
+        raise ValueError(f"{name} must be a pair (lo, hi) with 0 <= lo < hi <= 1, got {band!r}") \
             from None
     if not (0.0 <= lo < hi <= 1.0):
-        raise ValueError(f"band must be a pair (lo, hi) with 0 <= lo < hi <= 1, got {band!r}")
+        raise ValueError(f"{name} must be a pair (lo, hi) with 0 <= lo < hi <= 1, got {band!r}")
     return lo, hi
 
 
@@ -267,8 +306,103 @@ def _fit_sector(c, h, band, sign, min_rise_m):
     return info
 
 
+def _median_profile(c, h, cell_m):
+    """Median surface height per bin of width cell_m along c (non-empty bins, in order of c):
+    (bin's mean c, median h). One stray sphere does not move a median, so contours read from it
+    are not set by a lone particle on the floor or perched high."""
+    k = np.floor((c - c.min()) / cell_m).astype(np.int64)
+    cuts = np.flatnonzero(np.diff(k)) + 1  # c is sorted
+    cs = np.array([g.mean() for g in np.split(c, cuts)])
+    hs = np.array([float(np.median(g)) for g in np.split(h, cuts)])
+    return cs, hs
+
+
+def _crossing(cs, hs, start, step, level, falling):
+    """Walk the profile from index start by step until its height goes below level (falling) or
+    reaches it (not falling); the crossing's c, interpolated between the two bins, and its index.
+    (None, None) if the walk leaves the data first."""
+    i = start + step
+    while 0 <= i < len(cs):
+        if (hs[i] < level) if falling else (hs[i] >= level):
+            h0, h1 = hs[i - step], hs[i]
+            f = (level - h0) / (h1 - h0) if h1 != h0 else 1.0
+            return float(cs[i - step] + f * (cs[i] - cs[i - step])), i
+        i += step
+    return None, None
+
+
+def _height_band_reading(c, h, sign, height_band, cell_m):
+    """height_band: robust line over the points between fractions of the sector's heap height
+    (the top of its median profile, so one perched sphere does not set the height)."""
+    if len(c) < MIN_BAND_CELLS:
+        return float("nan"), "%d surface cells" % len(c)
+    top = float(np.max(_median_profile(c, h, cell_m)[1]))
+    sel = (h >= height_band[0] * top) & (h <= height_band[1] * top)
+    fit = _robust_line(c[sel], h[sel]) if sel.sum() >= MIN_BAND_CELLS else None
+    if fit is None or fit[0] * sign <= 0.0:
+        return float("nan"), "no slope of the expected sign between %g and %g of the height" % height_band
+    return math.degrees(math.atan(abs(fit[0]))), ""
+
+
+def _height_base_reading(c, h, sign, cell_m, base_level_m, min_rise_m):
+    """height_base: (h_top - h_base) / |c_top - c_base| on the sector's median profile."""
+    if len(c) < MIN_BAND_CELLS:
+        return float("nan"), "%d surface cells" % len(c), {}
+    cs, hs = _median_profile(c, h, cell_m)
+    k = int(np.argmax(hs))
+    top = float(hs[k])
+    if top - base_level_m < min_rise_m:
+        return float("nan"), "heap %.3g m above the base level (need >= %.3g m)" % (
+            top - base_level_m, min_rise_m), {}
+    toe_step = 1 if sign < 0 else -1  # from the crest towards the toe
+    c_base, i_base = _crossing(cs, hs, k, toe_step, base_level_m, falling=True)
+    h_base = base_level_m
+    if c_base is None:
+        # the slope meets a wall above the floor (box gate, orifice edge): its edge is the base
+        i_base = 0 if toe_step < 0 else len(cs) - 1
+        c_base, h_base = float(cs[i_base]), float(hs[i_base])
+    # the top contour as far below the top as the base contour is above the floor: the apex itself
+    # is one or two spheres, whose height is no measurement (on a sharp cone with its apex on the
+    # axis the secant equals h / r_base exactly)
+    h_top = top - base_level_m
+    c_top, _ = _crossing(cs, hs, i_base, -toe_step, h_top, falling=False)
+    if c_top is None:
+        return float("nan"), "no top contour", {}
+    run = abs(c_base - c_top)
+    if run <= 0.0 or h_top - h_base < min_rise_m:
+        return float("nan"), "base and top contours %.3g m apart, %.3g m high" % (run, h_top - h_base), {}
+    return (math.degrees(math.atan((h_top - h_base) / run)), "",
+            {"base_m": c_base, "base_height_m": h_base, "top_m": c_top, "top_height_m": h_top})
+
+
+def _conventions(profile, used, pooled_deg, method):
+    """{name: summary} for CONVENTIONS from the per-sector readings in profile."""
+    definitions = {
+        "central_flank": "per-sector line over the central %g-%g of the slope's toe-to-crest extent"
+                         % tuple(method["band"]),
+        "height_band": "per-sector line over %g-%g of the sector's heap height" % tuple(method["height_band"]),
+        "height_base": "per-sector (h_top - h_base) / |c_top - c_base| on the median surface profile: base "
+                       "contour %g mean diameters above the floor, top contour as far below the top"
+                       % method["base_level_dmean"],
+        "pooled": "one line through the central-flank band points of every usable sector"}
+    out = {}
+    for name in CONVENTIONS:
+        if name == "pooled":
+            out[name] = {"angle_deg": pooled_deg, "spread_deg": None, "sector_angles_deg": [],
+                         "sectors_used": len(used), "definition": definitions[name]}
+            continue
+        ok = [p for p in (used if name == "central_flank" else profile)
+              if math.isfinite(p["conventions"][name]["angle_deg"])]
+        a = [float(p["conventions"][name]["angle_deg"]) for p in ok]
+        out[name] = {"angle_deg": float(np.mean(a)) if len(a) >= 2 else None,
+                     "spread_deg": float(np.std(a, ddof=1)) if len(a) >= 2 else None,
+                     "sector_angles_deg": a, "sector_ids_used": [p["sector"] for p in ok],
+                     "sectors_used": len(a), "definition": definitions[name]}
+    return out
+
+
 def _measure(coord, u, v, group, n_groups, top_z, base_z, band, sign, cell_m, diameter_m,
-             labels, method):
+             labels, method, height_band=HEIGHT_BAND, base_level_dmean=BASE_LEVEL_DMEAN):
     """Common part: surface cells, per-group fits, aggregation."""
     cells = _surface_cells(u, v, top_z, cell_m)
     c_all, z_all, g_all = coord[cells], top_z[cells], group[cells]
@@ -279,6 +413,12 @@ def _measure(coord, u, v, group, n_groups, top_z, base_z, band, sign, cell_m, di
         order = np.argsort(c_all[m], kind="stable")
         c, z = c_all[m][order], z_all[m][order]
         info = _fit_sector(c, z - base_z, band, sign, min_rise_m)
+        hb, why_hb = _height_band_reading(c, z - base_z, sign, height_band, cell_m)
+        hbase, why_base, contours = _height_base_reading(c, z - base_z, sign, cell_m, base_level_dmean * diameter_m,
+                                                         min_rise_m)
+        info["conventions"] = {"central_flank": {"angle_deg": info["angle_deg"] if info["used"] else float("nan")},
+                               "height_band": {"angle_deg": hb, "reason": why_hb},
+                               "height_base": dict(contours, angle_deg=hbase, reason=why_base)}
         info["sector"] = k
         info["range"] = labels[k]
         info["coord_m"] = c
@@ -299,6 +439,8 @@ def _measure(coord, u, v, group, n_groups, top_z, base_z, band, sign, cell_m, di
     cb = np.concatenate([p["coord_m"][p["inlier"]] for p in used])
     hb = np.concatenate([p["surface_z_m"][p["inlier"]] for p in used])
     pooled = _line(cb, hb)
+    pooled_deg = math.degrees(math.atan(abs(pooled[0])))
+    method = dict(method, height_band=list(height_band), base_level_dmean=base_level_dmean)
     return AngleResult(
         angle_deg=float(angles.mean()),
         spread_deg=float(angles.std(ddof=1)),
@@ -307,17 +449,24 @@ def _measure(coord, u, v, group, n_groups, top_z, base_z, band, sign, cell_m, di
         sectors_used=len(used),
         sectors_total=n_groups,
         fit_residual_m=float(np.sqrt(np.mean(res ** 2))),
-        pooled_angle_deg=math.degrees(math.atan(abs(pooled[0]))),
+        pooled_angle_deg=pooled_deg,
         heap_height_m=float(max(p["surface_z_m"].max() for p in used) - base_z),
         heap_radius_m=float(np.mean([p["toe_m"] for p in used])),
         slope_extent_m=float(np.mean([abs(p["crest_m"] - p["toe_m"]) for p in used])),
         method=method,
-        profile=profile)
+        profile=profile,
+        conventions=_conventions(profile, used, pooled_deg, method))
+
+
+def _conventions_args(height_band, base_level_dmean):
+    hb = _band(height_band, "height_band")
+    return hb, _ARGS.number("base_level_dmean", base_level_dmean, 0.0, 20.0, lo_open=True)
 
 
 def _radial(kind, centers, radii, axis_xy, base_z, sectors, band, bin_width_m, r_max_m,
-            r_min_m, sign):
+            r_min_m, sign, height_band, base_level_dmean):
     x, r = _particles(centers, radii)
+    height_band, base_level_dmean = _conventions_args(height_band, base_level_dmean)
     axis = _xy("axis_xy", axis_xy)[:2]
     base_z = _finite("base_z", base_z)
     sectors = _count("sectors", sectors)
@@ -353,11 +502,12 @@ def _radial(kind, centers, radii, axis_xy, base_z, sectors, band, bin_width_m, r
               "surface": "highest sphere top z + r per square horizontal cell of bin_width_m",
               "min_band_cells": MIN_BAND_CELLS, "min_rise_m": MIN_RISE_DIAMETERS * d_m}
     return _measure(rho[keep], dx[keep], dy[keep], grp, sectors, x[keep, 2] + r[keep],
-                    base_z, band, sign, cell, d_m, labels, method)
+                    base_z, band, sign, cell, d_m, labels, method, height_band, base_level_dmean)
 
 
 def measure_cone(centers, radii, axis_xy=(0.0, 0.0), base_z=0.0, sectors=8,
-                 band=(0.25, 0.75), bin_width_m=None, r_max_m=None):
+                 band=(0.25, 0.75), bin_width_m=None, r_max_m=None, height_band=HEIGHT_BAND,
+                 base_level_dmean=BASE_LEVEL_DMEAN):
     """Angle of a conical heap around the vertical axis through axis_xy (height falls with r).
 
     centers (N, 3) [m], radii (N,) or scalar [m].  Spheres with centre below base_z (ran off
@@ -365,25 +515,28 @@ def measure_cone(centers, radii, axis_xy=(0.0, 0.0), base_z=0.0, sectors=8,
     sectors (>= 2), sector k spans azimuth [-180 + k 360/n, -180 + (k+1) 360/n) deg from +x.
     band: (lo, hi) fractions of each sector's slope extent from the toe (0) to the crest (1)
     over which the line is fitted.  bin_width_m: surface cell size (default mean diameter).
-    Raises ValueError on bad input or when fewer than 2 sectors are usable."""
+    height_band, base_level_dmean: the height_band and height_base conventions (module docstring).
+    Raises ValueError on bad input or when fewer than 2 sectors are usable (central_flank)."""
     return _radial("cone", centers, radii, axis_xy, base_z, sectors, band, bin_width_m,
-                   r_max_m, None, sign=-1.0)
+                   r_max_m, None, -1.0, height_band, base_level_dmean)
 
 
 def measure_crater(centers, radii, axis_xy=(0.0, 0.0), base_z=0.0, sectors=8,
-                   band=(0.25, 0.75), bin_width_m=None, r_max_m=None, r_min_m=None):
+                   band=(0.25, 0.75), bin_width_m=None, r_max_m=None, r_min_m=None,
+                   height_band=HEIGHT_BAND, base_level_dmean=BASE_LEVEL_DMEAN):
     """Angle of an inverted cone (drained crater) around the orifice axis (height rises with r).
 
     As measure_cone; r_min_m skips the orifice (spheres nearer the axis are ignored, as are
     those below base_z, i.e. falling through it).  The toe is where the slope meets the
     floor (or the orifice edge), the crest where it meets the fill level (or r_max_m)."""
     return _radial("crater", centers, radii, axis_xy, base_z, sectors, band, bin_width_m,
-                   r_max_m, r_min_m, sign=+1.0)
+                   r_max_m, r_min_m, +1.0, height_band, base_level_dmean)
 
 
 def measure_wedge(centers, radii, origin, direction, width_axis, base_z=0.0,
                   band=(0.25, 0.75), bin_width_m=None, strips=4, x_range_m=None,
-                  rising=True, width_range_m=None):
+                  rising=True, width_range_m=None, height_band=HEIGHT_BAND,
+                  base_level_dmean=BASE_LEVEL_DMEAN):
     """Angle of a planar slope: the box test (slope left inside the box) or a trough side.
 
     x = (p - origin) . direction (horizontal, from the gate into the box), w = (p - origin) .
@@ -394,6 +547,7 @@ def measure_wedge(centers, radii, origin, direction, width_axis, base_z=0.0,
     strips (>= 2) equal strips across width_range_m (default: the data's w range) play the
     role of sectors.  Other arguments as in measure_cone."""
     x, r = _particles(centers, radii)
+    height_band, base_level_dmean = _conventions_args(height_band, base_level_dmean)
     o = _xy("origin", origin)[:2]
     d = _horizontal_unit("direction", direction)
     wa = _horizontal_unit("width_axis", width_axis)
@@ -444,7 +598,8 @@ def measure_wedge(centers, radii, origin, direction, width_axis, base_z=0.0,
               "surface": "highest sphere top z + r per square horizontal cell of bin_width_m",
               "min_band_cells": MIN_BAND_CELLS, "min_rise_m": MIN_RISE_DIAMETERS * d_m}
     return _measure(s[keep], s[keep], w[keep], grp, strips, x[keep, 2] + r[keep], base_z,
-                    band, 1.0 if rising else -1.0, cell, d_m, labels, method)
+                    band, 1.0 if rising else -1.0, cell, d_m, labels, method, height_band,
+                    base_level_dmean)
 
 
 # ----------------------------------------------------------------------------- bulk density
