@@ -156,6 +156,7 @@ def test_cache_round_trip_and_partial_files(tmp_path):
     key = run_key(t)
     assert cache.get(key) is None and cache.keys() == []
     summary = {"test": "x", "status": "ok", "angle_of_repose_deg": 33.25, "angle_spread_deg": 1.5,
+               "angles": {"central_flank": {"mean_deg": 33.25, "sd_deg": None, "se_deg": None, "n": 1}},
                "bulk_density_kg_m3": 2100.0, "particle_count": 251, "settled": True,
                "wall_time_s": 4.0, "simulated_time_s": 2.0, "error": None, "error_kind": None,
                "code_digest": code_version()["digest"], "cached": False, "tag": "dropped"}

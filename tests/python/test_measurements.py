@@ -305,7 +305,7 @@ def test_condition_values_and_to_rows(tmp_path):
         ms.condition_values("note")
     rows = ms.to_rows()
     assert list(rows[1]) == ["id", "material", "test", "quantity", "value", "uncertainty",
-                             "min", "max", "source", "moisture_pct", "wall_material", "note"]
+                             "min", "max", "source", "convention", "moisture_pct", "wall_material", "note"]
     assert rows[1]["min"] == 47.0 and rows[1]["value"] is None and rows[2]["wall_material"] is None
 
 
@@ -422,3 +422,25 @@ def test_seed_file_round_trips(tmp_path):
     write_measurements(out, ms)
     back = load_measurements(out)
     assert all(_same(a, b) for a, b in zip(ms, back)) and len(back) == len(ms)
+
+
+def test_convention_is_a_reserved_column_never_a_condition(tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("id,material,test,quantity,value,uncertainty,source,convention,lot\n"
+                 "a,hematite_friable,cylinder_lift,angle_of_repose_deg,40,1,lab,height_base,L1\n"
+                 "b,hematite_friable,cylinder_lift,angle_of_repose_deg,41,1,lab,unknown,L2\n"
+                 "c,hematite_friable,cylinder_lift,angle_of_repose_deg,42,1,lab,,L1\n")
+    ms = load_measurements(p)
+    assert ms.condition_names == ["lot"]          # the loop sees conditions only
+    assert [m.convention for m in ms] == ["height_base", "unknown", None]
+    out = tmp_path / "back.csv"
+    write_measurements(out, ms)
+    assert [m.convention for m in load_measurements(out)] == ["height_base", "unknown", None]
+    p.write_text("id,material,test,quantity,value,uncertainty,source,convention\n"
+                 "a,hematite_friable,cylinder_lift,angle_of_repose_deg,40,1,lab,by_eye\n")
+    with pytest.raises(MeasurementFileError, match=r"row 2: field 'convention': 'by_eye' is not one of"):
+        load_measurements(p)
+    p.write_text("id,material,test,quantity,value,uncertainty,source,convention\n"
+                 "a,hematite_friable,cylinder_lift,bulk_density_kg_m3,2000,10,lab,pooled\n")
+    with pytest.raises(MeasurementFileError, match="only an angle row takes a convention"):
+        load_measurements(p)

@@ -237,6 +237,10 @@ snapshot_every_s = 0.5
      "rolling_fricton"),
     (MINIMAL.replace("lift_speed_m_s = 0.2", "lift_speed_m_s = 20.0"), "lift_speed_m_s"),
     (MINIMAL.replace("[measure]", "") + "\n[measure]\nband = [0.8, 0.2]\n", "measure.band"),
+    (MINIMAL + "\n[measure]\nconvention = \"visual\"\n", "measure.convention"),
+    (MINIMAL + "\n[measure]\nheight_band = [0.2, 1.2]\n", "measure.height_band"),
+    (MINIMAL + "\n[measure]\nbase_level_dmean = 0\n", "measure.base_level_dmean"),
+    (MINIMAL.replace("[run]", "[run]\npackings = 0"), "run.packings"),
 ])
 def test_test_file_errors_name_file_and_field(tmp_path, text, match):
     path = _write(tmp_path, text)
@@ -311,6 +315,37 @@ def test_reduced_cylinder_lift_writes_every_output(tmp_path):
     assert (out / "spheres.pvd").exists() and (out / "walls.pvd").exists()
     n_vtu = len([f for f in os.listdir(out / "vtk") if f.endswith(".vtu")])
     assert n_vtu >= 4
+    # every named convention is read; the angle is the default convention's
+    assert saved["convention"] == "central_flank" and saved["packings"] == 1
+    assert set(saved["angles"]) == {"central_flank", "height_band", "height_base", "pooled"}
+    assert saved["angles"]["central_flank"]["mean_deg"] == saved["angle_of_repose_deg"]
+    assert saved["angles"]["central_flank"]["n"] == 1
+    assert all(a["n"] <= 1 and a["sd_deg"] is None and a["se_deg"] is None for a in saved["angles"].values())
+
+
+def test_replicate_packings_give_mean_sd_se_per_convention(tmp_path):
+    text = MINIMAL.replace("[run]", "[run]\npackings = 3") + '\n[measure]\nconvention = "height_band"\n'
+    out = tmp_path / "out"
+    repose.run_test(_write(tmp_path, text), out_dir=str(out), progress=False, write_vtk=False)
+    with open(out / "result.json") as f:
+        saved = json.load(f)
+    runs = []
+    for k in range(3):
+        with open(out / ("packing_%02d" % k) / "result.json") as f:
+            runs.append(json.load(f))
+    assert [r["parameters"]["particles"]["seed"] for r in runs] == [1, 2, 3]
+    assert saved["packings"] == 3 and saved["convention"] == "height_band"
+    for name, a in saved["angles"].items():
+        vals = [r["angles"][name]["mean_deg"] for r in runs]
+        assert a["n"] == 3
+        assert a["mean_deg"] == pytest.approx(np.mean(vals), abs=1e-12)
+        assert a["sd_deg"] == pytest.approx(np.std(vals, ddof=1), abs=1e-12)
+        assert a["se_deg"] == pytest.approx(a["sd_deg"] / np.sqrt(3), abs=1e-12)
+    assert saved["angle_of_repose_deg"] == saved["angles"]["height_band"]["mean_deg"]
+    assert saved["angle_se_deg"] == saved["angles"]["height_band"]["se_deg"]
+    # packings differ (the seed reaches the packing)
+    assert len({r["angles"]["central_flank"]["mean_deg"] for r in runs}) == 3
+    assert (out / "packings.png").stat().st_size > 1000
 
 
 # ------------------------------------------------------------ rolling damping in the neutral format

@@ -65,7 +65,7 @@ _ENGINE_FILE = "_yadeext.so"
 # "run_key" and "cached" that Executor.run adds. error_kind: None (status "ok"/"no_slope"),
 # "physics" (PhysicsError), "invalid" (the test or a card is wrong: TestFileError and other
 # ValueErrors) or "transient" (anything else: never cached).
-SUMMARY_KEYS = ("test", "status", "angle_of_repose_deg", "angle_spread_deg", "bulk_density_kg_m3",
+SUMMARY_KEYS = ("test", "status", "angle_of_repose_deg", "angle_spread_deg", "angles", "bulk_density_kg_m3",
                 "particle_count", "settled", "wall_time_s", "simulated_time_s", "error", "error_kind",
                 "code_digest")
 _FINISHED = ("ok", "no_slope")

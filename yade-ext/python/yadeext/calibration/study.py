@@ -227,6 +227,15 @@ def load_data(study, data_path=None):
         if m.quantity not in QUANTITIES:
             raise StudyFileError("%s: row %d (%s): quantity %r is not one a run returns (%s)"
                                  % (path, m.row, m.id, m.quantity, list(QUANTITIES)))
+        if m.convention is not None:
+            own = study["tests"][m.test]["test"].get("measure", {}).get("convention", "central_flank")
+            if m.convention != own:
+                # the surrogates model one reading per test; a row read another way (or "unknown")
+                # needs a study whose test reads it so (docs/angle_measurement.md)
+                raise StudyFileError("%s: row %d (%s): field 'convention': the row's angle is read as %r but "
+                                     "the study's test %r reads %r ([measure] convention); calibrate such rows "
+                                     "with a test that reads them so (for 'unknown': once per convention)"
+                                     % (path, m.row, m.id, m.convention, m.test, own))
         for col in study["conditions"]:
             # a modelled condition the data has no column for is not applied (the test's own value)
             if col in data.condition_names and m.conditions.get(col) is None:

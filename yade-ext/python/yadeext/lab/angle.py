@@ -351,9 +351,8 @@ def _height_base_reading(c, h, sign, cell_m, base_level_m, min_rise_m):
     cs, hs = _median_profile(c, h, cell_m)
     k = int(np.argmax(hs))
     top = float(hs[k])
-    if top - base_level_m < min_rise_m:
-        return float("nan"), "heap %.3g m above the base level (need >= %.3g m)" % (
-            top - base_level_m, min_rise_m), {}
+    if top < min_rise_m:   # the central flank's rule: a slope rises >= MIN_RISE_DIAMETERS
+        return float("nan"), "heap %.3g m high (need >= %.3g m)" % (top, min_rise_m), {}
     toe_step = 1 if sign < 0 else -1  # from the crest towards the toe
     c_base, i_base = _crossing(cs, hs, k, toe_step, base_level_m, falling=True)
     h_base = base_level_m
@@ -369,7 +368,7 @@ def _height_base_reading(c, h, sign, cell_m, base_level_m, min_rise_m):
     if c_top is None:
         return float("nan"), "no top contour", {}
     run = abs(c_base - c_top)
-    if run <= 0.0 or h_top - h_base < min_rise_m:
+    if run <= 0.0 or h_top <= h_base:
         return float("nan"), "base and top contours %.3g m apart, %.3g m high" % (run, h_top - h_base), {}
     return (math.degrees(math.atan((h_top - h_base) / run)), "",
             {"base_m": c_base, "base_height_m": h_base, "top_m": c_top, "top_height_m": h_top})

@@ -25,14 +25,19 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from yadeext.lab.angle import CONVENTIONS
 from yadeext.util import Fields, write_text_atomic
 
 __all__ = ["MeasurementFileError", "Measurement", "MeasurementSet", "load_measurements",
            "write_measurements", "KNOWN_QUANTITIES"]
 
-# Columns with a fixed meaning. Every other column is a condition.
+# Columns with a fixed meaning. Every other column is a condition. ``convention`` (optional) says how
+# a row's angle was read (yadeext.angle.CONVENTIONS, or "unknown"): a reserved column, never a
+# condition, so the loop never flags it.
 FIXED_COLUMNS = ("id", "material", "test", "quantity", "value", "uncertainty", "min", "max",
-                 "source", "note")
+                 "source", "convention", "note")
+# what a row's convention may say; empty: the test file's [measure] convention
+ROW_CONVENTIONS = CONVENTIONS + ("unknown",)
 _ALWAYS_REQUIRED = ("material", "test", "quantity", "source")
 
 # Range checks for the quantities whose physical range is known; the unit is in the name.
@@ -51,6 +56,16 @@ _NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?\Z")
 
 class MeasurementFileError(ValueError):
     """A measurement file that cannot be used as it is; the message names file, row and field."""
+
+
+def _convention_problem(quantity, convention):
+    if convention is None:
+        return None
+    if convention not in ROW_CONVENTIONS:
+        return "%r is not one of %s (empty: the test file's convention)" % (convention, ", ".join(ROW_CONVENTIONS))
+    if not quantity.startswith("angle"):
+        return "only an angle row takes a convention (this row is %s)" % quantity
+    return None
 
 
 def _fmt(x: float) -> str:
@@ -125,6 +140,7 @@ class Measurement:
     source: str
     conditions: dict = field(default_factory=dict)
     note: str = ""
+    convention: str | None = None
 
     def __post_init__(self):
         # Normalise numbers to float so a row built from ints compares and writes like one read
@@ -142,6 +158,9 @@ class Measurement:
                              "identifier ([A-Za-z_][A-Za-z0-9_]*)")
         if not isinstance(self.note, str):
             raise ValueError(f"measurement {self.id!r}: note must be a string")
+        problem = _convention_problem(self.quantity, self.convention)
+        if problem:
+            raise ValueError(f"measurement {self.id!r}: field 'convention': {problem}")
         conds = dict(self.conditions)  # a private copy: the caller's dict may change later
         for k, v in conds.items():
             if not isinstance(k, str) or not _IDENTIFIER.match(k) or k in FIXED_COLUMNS:
@@ -297,7 +316,7 @@ class MeasurementSet(Sequence):
         for m in self._items:
             r = {"id": m.id, "material": m.material, "test": m.test, "quantity": m.quantity,
                  "value": m.value, "uncertainty": m.uncertainty, "min": m.lo, "max": m.hi,
-                 "source": m.source}
+                 "source": m.source, "convention": m.convention}
             for c in self.condition_names:
                 r[c] = m.conditions.get(c)
             r["note"] = m.note
@@ -456,12 +475,16 @@ def _parse_row(fname, row, columns, index, conditions, cells):
     if problems:
         name, msg = problems[0]
         raise MeasurementFileError(f"{fname}: row {row}: field '{name}': {msg}")
+    convention = cell("convention") or None
+    problem = _convention_problem(quantity, convention)
+    if problem:
+        raise MeasurementFileError(f"{fname}: row {row}: field 'convention': {problem}")
     return Measurement(
         id=cell("id") or f"row{row}", row=row, material=cell("material"), test=cell("test"),
         quantity=quantity, value=nums["value"], uncertainty=nums["uncertainty"],
         lo=nums["min"], hi=nums["max"], source=cell("source"),
         conditions={c: _parse_condition(cells[index[c]]) for c in conditions},
-        note=cell("note"))
+        note=cell("note"), convention=convention)
 
 
 # --------------------------------------------------------------------------- writing
@@ -529,7 +552,7 @@ def write_measurements(path, measurements, condition_names=None, comments=()):
     for m in ms:
         w.writerow([m.id, m.material, m.test, m.quantity] +
                    [_cell_text(x) for x in (m.value, m.uncertainty, m.lo, m.hi)] +
-                   [m.source] + [_cell_text(m.conditions.get(c)) for c in condition_names] +
+                   [m.source, m.convention or ""] + [_cell_text(m.conditions.get(c)) for c in condition_names] +
                    [m.note])
     write_text_atomic(os.fspath(path), buf.getvalue())
     return path

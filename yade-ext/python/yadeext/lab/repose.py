@@ -48,7 +48,7 @@ from yadeext.lab import psd as psd_mod
 from yadeext.lab import rigs, staged
 from yadeext.lab.packing import random_cloud
 from yadeext.lab.rigs import measure_angle
-from yadeext.util import Checked, Fields, or_list, read_toml, write_json_atomic
+from yadeext.util import Checked, Fields, atomic_path, or_list, read_toml, write_json_atomic
 
 __all__ = ["TestFileError", "CheckedTest", "load_test", "check_test", "checked", "build_test", "run_test",
            "measure_angle", "ENGINES", "rayleigh_time_s"]
@@ -70,8 +70,8 @@ _SECTIONS = {
     "rig": None,  # checked by the rig table (rigs.check_parameters)
     "run": {"engine", "threads", "time_step_safety", "native_damping_model", "settle_energy_ratio",
             "max_fill_s", "max_settle_s", "snapshot_every_s", "native_parity", "max_overlap_fraction",
-            "damping_stability_margin", "damping_reference_overlap"},
-    "measure": {"sectors", "strips", "band", "bin_width_dmean"},
+            "damping_stability_margin", "damping_reference_overlap", "packings"},
+    "measure": {"sectors", "strips", "band", "bin_width_dmean", "convention", "height_band", "base_level_dmean"},
 }
 _INTERACTION_KEYS = {"restitution", "friction_static", "friction_dynamic", "rolling_model",
                      "rolling_friction", "rolling_damping", "rolling_stiffness", "adhesion"}
@@ -85,10 +85,14 @@ _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  "max_overlap_fraction": 0.3,
                  # dt <= margin x the dashpots' stable step at an overlap of 5 % of r_min
                  # (yadeext/core/timestep.py); the margin covers several contacts on one sphere
-                 "damping_stability_margin": 0.7, "damping_reference_overlap": 0.05}
+                 "damping_stability_margin": 0.7, "damping_reference_overlap": 0.05,
+                 # replicate packings (particles.seed, seed + 1, ...): result.json gives mean, SD and SE
+                 "packings": 1}
 _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter_m": None,
                       "seed": 1, "fill_solid_fraction": 0.58, "size_scale": 1.0}
-_MEASURE_DEFAULTS = {"sectors": 8, "strips": 4, "band": [0.25, 0.75], "bin_width_dmean": 1.0}
+_MEASURE_DEFAULTS = {"sectors": 8, "strips": 4, "band": [0.25, 0.75], "bin_width_dmean": 1.0,
+                     "convention": angle_mod.DEFAULT_CONVENTION, "height_band": list(angle_mod.HEIGHT_BAND),
+                     "base_level_dmean": angle_mod.BASE_LEVEL_DMEAN}
 
 
 class CheckedTest(Checked):
@@ -175,6 +179,7 @@ def check_test(raw, path="<test>"):
     if r["engine"] not in ENGINES:
         f.fail("run.engine", "must be one of %s, got %r" % (list(ENGINES), r["engine"]))
     r["threads"] = f.integer("run.threads", r["threads"], 1, 1024)
+    r["packings"] = f.integer("run.packings", r["packings"], 1, 64)
     r["time_step_safety"] = f.number("run.time_step_safety", r["time_step_safety"], 0.01, 0.5)
     r["settle_energy_ratio"] = f.number("run.settle_energy_ratio", r["settle_energy_ratio"], 1e-9, 1.0)
     for k in ("max_fill_s", "max_settle_s", "snapshot_every_s"):
@@ -192,10 +197,15 @@ def check_test(raw, path="<test>"):
     raw["run"] = r
     ms = dict(_MEASURE_DEFAULTS, **raw.get("measure", {}))
     ms["sectors"] = f.integer("measure.sectors", ms["sectors"], 2, 64)
-    b = ms["band"]
-    if (not isinstance(b, list) or len(b) != 2 or not all(isinstance(x, (int, float)) for x in b)
-            or not 0.0 <= b[0] < b[1] <= 1.0):
-        f.fail("measure.band", "must be [lo, hi] with 0 <= lo < hi <= 1, got %r" % (b,))
+    for key in ("band", "height_band"):
+        b = ms[key]
+        if (not isinstance(b, list) or len(b) != 2 or not all(isinstance(x, (int, float)) for x in b)
+                or not 0.0 <= b[0] < b[1] <= 1.0):
+            f.fail("measure." + key, "must be [lo, hi] with 0 <= lo < hi <= 1, got %r" % (b,))
+    if ms["convention"] not in angle_mod.CONVENTIONS:
+        f.fail("measure.convention", "must be %s (docs/angle_measurement.md), got %r"
+               % (or_list(angle_mod.CONVENTIONS), ms["convention"]))
+    ms["base_level_dmean"] = f.number("measure.base_level_dmean", ms["base_level_dmean"], 0.0, 20.0, lo_open=True)
     ms["strips"] = f.integer("measure.strips", ms["strips"], 2, 64)
     ms["bin_width_dmean"] = f.number("measure.bin_width_dmean", ms["bin_width_dmean"], 0.2, 5.0)
     raw["measure"] = ms
@@ -417,8 +427,116 @@ def _write_vtk(out_dir, spec, res, rig):
 
 
 def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=True, write_vtk=True):
-    """Run one repose test; write its outputs into out_dir (if given); return the result dict."""
+    """Run one repose test; write its outputs into out_dir (if given); return the result dict.
+
+    With ``run.packings`` = N > 1 the test runs N times on packings of particles.seed, seed + 1, ...
+    (each into out_dir/packing_<k>/ with its own result.json, VTK and profile) and result.json gives,
+    per convention, the mean, SD and SE over the packings (``angles``); the angle is the mean of the
+    test's ``measure.convention``."""
     test = checked(test_or_path) if isinstance(test_or_path, dict) else load_test(test_or_path)
+    n_pack = test["run"]["packings"]
+    if n_pack == 1:
+        return _run_packing(test, engine, out_dir, threads, progress, write_vtk)
+    t0 = time.perf_counter()
+    if out_dir:
+        os.makedirs(out_dir, exist_ok=True)
+        _clear_outputs(out_dir)
+    runs = []
+    for k in range(n_pack):
+        one = copy.deepcopy(dict(test))
+        one["run"] = dict(one["run"], packings=1)
+        one["particles"] = dict(one["particles"], seed=test["particles"]["seed"] + k)
+        if progress:
+            import sys
+            done = time.perf_counter() - t0
+            eta = "" if not k else ", ETA %s" % _duration(done / k * (n_pack - k))
+            sys.stderr.write("[%s] packing %d of %d (seed %d)%s\n" % (test["test"]["name"], k + 1, n_pack,
+                                                                     one["particles"]["seed"], eta))
+        sub_dir = os.path.join(out_dir, "packing_%02d" % k) if out_dir else None
+        runs.append(_run_packing(check_test(one, test["_path"]), engine, sub_dir, threads, progress, write_vtk))
+    result = _replicate_summary(test, runs, time.perf_counter() - t0)
+    if out_dir:
+        result["packings_png"] = _plot_packings(result, os.path.join(out_dir, "packings.png"))
+        _atomic_json(os.path.join(out_dir, "result.json"), result)
+    return result
+
+
+def _duration(s):
+    return "%d min %02d s" % divmod(int(round(s)), 60) if s >= 60 else "%.0f s" % s
+
+
+def _angles_one(measured, convention):
+    """result.json's ``angles`` of one packing: every convention's reading (n = 1: no SD, no SE; the
+    sectors of one heap share its packing, so their spread is no standard error of the angle)."""
+    out = {}
+    for name in angle_mod.CONVENTIONS:
+        c = (measured.get("conventions") or {}).get(name) or {}
+        a = c.get("angle_deg")
+        out[name] = {"mean_deg": a, "sd_deg": None, "se_deg": None, "n": 1 if a is not None else 0,
+                     "sector_spread_deg": c.get("spread_deg")}
+    return out
+
+
+def _replicate_summary(test, runs, wall_s):
+    """The replicate set's result: the first packing's record for what they share, the statistics over
+    the packings for the angles and the bulk density, and one line per packing."""
+    conv = test["measure"]["convention"]
+    out = {k: v for k, v in runs[0].items() if k not in ("vtk_spheres", "vtk_walls", "profile_png",
+                                                          "angle_measurement", "sector_angles_deg")}
+    angles = {}
+    for name in angle_mod.CONVENTIONS:
+        vals = np.array([r["angles"][name]["mean_deg"] for r in runs if r["angles"][name]["mean_deg"] is not None])
+        n = len(vals)
+        sd = float(vals.std(ddof=1)) if n >= 2 else None
+        angles[name] = {"mean_deg": float(vals.mean()) if n else None, "sd_deg": sd,
+                        "se_deg": sd / math.sqrt(n) if sd is not None else None, "n": n}
+    bulk = [r["bulk_density_kg_m3"] for r in runs]
+    spreads = [r["angle_spread_deg"] for r in runs if r["angle_spread_deg"] is not None]
+    out.update({
+        "status": "ok" if angles[conv]["mean_deg"] is not None else "no_slope",
+        "angle_of_repose_deg": angles[conv]["mean_deg"], "angle_sd_deg": angles[conv]["sd_deg"],
+        "angle_se_deg": angles[conv]["se_deg"], "convention": conv, "angles": angles, "packings": len(runs),
+        # mean over the packings of each heap's own sector-to-sector spread
+        "angle_spread_deg": float(np.mean(spreads)) if spreads else None,
+        "bulk_density_kg_m3": float(np.mean(bulk)),
+        "bulk_density_sd_kg_m3": float(np.std(bulk, ddof=1)),
+        "wall_time_s": wall_s, "engine_wall_time_s": float(sum(r["engine_wall_time_s"] for r in runs)),
+        "particle_steps_per_s": float(np.mean([r["particle_steps_per_s"] for r in runs])),
+        "settled": all(r["settled"] for r in runs),
+        "packing_results": [{"seed": r["parameters"]["particles"]["seed"], "status": r["status"],
+                             "angle_of_repose_deg": r["angle_of_repose_deg"],
+                             "angles_deg": {k: v["mean_deg"] for k, v in r["angles"].items()},
+                             "bulk_density_kg_m3": r["bulk_density_kg_m3"], "particle_count": r["particle_count"],
+                             "folder": "packing_%02d" % k} for k, r in enumerate(runs)]})
+    return out
+
+
+def _plot_packings(result, path):
+    """Each convention's angle per packing, with the mean and +- 1 SE: packings.png."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for j, name in enumerate(angle_mod.CONVENTIONS):
+        ys = [p["angles_deg"][name] for p in result["packing_results"] if p["angles_deg"][name] is not None]
+        ax.plot([j] * len(ys), ys, "o", alpha=0.6)
+        a = result["angles"][name]
+        if a["mean_deg"] is not None:
+            se = a["se_deg"] or 0.0
+            ax.errorbar([j + 0.15], [a["mean_deg"]], yerr=[se], fmt="s", color="k", capsize=4)
+    ax.set_xticks(range(len(angle_mod.CONVENTIONS)), angle_mod.CONVENTIONS)
+    ax.set_ylabel("angle of repose [deg]")
+    ax.set_title("%s: %d packings (black: mean +- 1 SE); reported: %s" % (
+        result["test"], result["packings"], result["convention"]))
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
+
+
+def _run_packing(test, engine, out_dir, threads, progress, write_vtk):
+    """One packing of a test (run_test with run.packings = 1)."""
     spec, ctx = build_test(test, engine)
     engine = ctx["engine"]
     run = dict(test["run"])  # the test is not changed: a thread count given here goes into this run only
@@ -467,6 +585,10 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
     except ValueError as e:
         # no slope to measure (e.g. the heap flowed flat): reported, never replaced by a number
         measured, results = {"angle_deg": None, "spread_deg": None, "error": str(e)}, []
+    conv = test["measure"]["convention"]
+    angles = _angles_one(measured, conv)
+    if angles[conv]["mean_deg"] is None and not measured.get("error"):
+        measured["error"] = "the %s reading had fewer than 2 usable sectors" % conv
     # bulk density of the fill at the end of stage 1
     fill_snap = [s for s in res["snapshots"] if s["stage"] == "fill"][-1]
     fill_pos = np.asarray(fill_snap["positions"])
@@ -480,8 +602,9 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
     on_rig = int(np.sum(final[:, 2] > rig.measure.get("base_z", 0.0) - 0.5 * radii.min()))
     result = {
         "test": test["test"]["name"], "kind": test["test"]["kind"], "engine": engine,
-        "status": "ok" if measured["angle_deg"] is not None else "no_slope",
-        "angle_of_repose_deg": measured["angle_deg"], "angle_spread_deg": measured["spread_deg"],
+        "status": "ok" if angles[conv]["mean_deg"] is not None else "no_slope",
+        "angle_of_repose_deg": angles[conv]["mean_deg"], "angle_spread_deg": angles[conv]["sector_spread_deg"],
+        "angle_sd_deg": None, "angle_se_deg": None, "convention": conv, "angles": angles, "packings": 1,
         "sector_angles_deg": measured.get("sector_angles_deg"),
         "angle_fit_residual_m": measured.get("fit_residual_m"),
         "angle_measurement": measured, "measurement_error": measured.get("error"),
@@ -513,8 +636,8 @@ def run_test(test_or_path, engine=None, out_dir=None, threads=None, progress=Tru
             result["vtk_spheres"], result["vtk_walls"] = _write_vtk(out_dir, spec, res, rig)
         if results:
             png = os.path.join(out_dir, "heap_profile.png")
-            title = "%s (%s): %.1f° ± %.1f°" % (test["test"]["name"], engine, measured["angle_deg"],
-                                                measured["spread_deg"])
+            title = "%s (%s): %.1f° ± %.1f° (central flank)" % (test["test"]["name"], engine,
+                                                                measured["angle_deg"], measured["spread_deg"])
             if len(results) == 1:
                 angle_mod.plot_profile(results[0][2], png, title=title)
             else:

@@ -48,5 +48,5 @@ def measure(rig, centres, radii, settings, d_mean_m):
                               width_axis=ms["width_axis"], base_z=ms["base_z"], band=tuple(settings["band"]),
                               bin_width_m=settings["bin_width_dmean"] * d_mean_m, strips=settings["strips"],
                               x_range_m=tuple(ms["x_range_m"]), rising=True,
-                              width_range_m=(0.0, ms["width_m"]))
+                              width_range_m=(0.0, ms["width_m"]), height_band=tuple(settings["height_band"]), base_level_dmean=settings["base_level_dmean"])
     return res.to_dict(), [("", "", res)]

@@ -42,5 +42,6 @@ def measure(rig, centres, radii, settings, d_mean_m):
     ms = rig.measure
     res = angle.measure_cone(centres, radii, axis_xy=tuple(ms["axis_xy"]), base_z=ms["base_z"],
                              sectors=settings["sectors"], band=tuple(settings["band"]),
-                             bin_width_m=settings["bin_width_dmean"] * d_mean_m, r_max_m=ms["r_max_m"])
+                             bin_width_m=settings["bin_width_dmean"] * d_mean_m, r_max_m=ms["r_max_m"],
+                             height_band=tuple(settings["height_band"]), base_level_dmean=settings["base_level_dmean"])
     return res.to_dict(), [("", "", res)]

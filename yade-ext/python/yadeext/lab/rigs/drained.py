@@ -59,6 +59,22 @@ def build(p, wall_material):
                bounds=((0, 0, catch_z), (L, W, H)))
 
 
+def _merged_conventions(sides):
+    """Each convention's reading of the drained test: the mean of the sides that read it (as the
+    angle), its spread over their strips (pooled: over the sides)."""
+    out = {}
+    for name in angle.CONVENTIONS:
+        per_side = {k: r.conventions[name] for k, r in sides.items() if r.conventions[name]["angle_deg"] is not None}
+        strips = [a for c in per_side.values() for a in c["sector_angles_deg"]]
+        if name == "pooled":
+            strips = [c["angle_deg"] for c in per_side.values()]
+        out[name] = {"angle_deg": float(np.mean([c["angle_deg"] for c in per_side.values()])) if per_side else None,
+                     "spread_deg": float(np.std(strips, ddof=1)) if len(strips) >= 2 else None,
+                     "side_angles_deg": {k: c["angle_deg"] for k, c in per_side.items()},
+                     "sectors_used": len(strips), "definition": next(iter(sides.values())).conventions[name]["definition"]}
+    return out
+
+
 def measure(rig, centres, radii, settings, d_mean_m):
     """Two wedges rising away from the slot edges; the angle is the mean of the sides measured."""
     ms = rig.measure
@@ -72,14 +88,14 @@ def measure(rig, centres, radii, settings, d_mean_m):
         sides["left"] = angle.measure_wedge(centres, radii, origin=[xa, 0.0, 0.0], direction=[-1.0, 0.0, 0.0],
                                             width_axis=[0.0, 1.0, 0.0], base_z=ms["base_z"], band=band,
                                             bin_width_m=bin_w, strips=strips, x_range_m=(0.0, xa), rising=True,
-                                            width_range_m=(0.0, ms["width_m"]))
+                                            width_range_m=(0.0, ms["width_m"]), height_band=tuple(settings["height_band"]), base_level_dmean=settings["base_level_dmean"])
     except ValueError as e:
         errors["left"] = str(e)
     try:
         sides["right"] = angle.measure_wedge(centres, radii, origin=[xb, 0.0, 0.0], direction=[1.0, 0.0, 0.0],
                                              width_axis=[0.0, 1.0, 0.0], base_z=ms["base_z"], band=band,
                                              bin_width_m=bin_w, strips=strips, x_range_m=(0.0, L - xb),
-                                             rising=True, width_range_m=(0.0, ms["width_m"]))
+                                             rising=True, width_range_m=(0.0, ms["width_m"]), height_band=tuple(settings["height_band"]), base_level_dmean=settings["base_level_dmean"])
     except ValueError as e:
         errors["right"] = str(e)
     if not sides:
@@ -94,7 +110,8 @@ def measure(rig, centres, radii, settings, d_mean_m):
            "side_angles_deg": {k: float(r.angle_deg) for k, r in sides.items()},
            "sides_used": sorted(sides), "side_errors": errors,
            "sides": {k: r.to_dict() for k, r in sides.items()},
-           "fit_residual_m": float(math.sqrt(np.mean([r.fit_residual_m ** 2 for r in sides.values()])))}
+           "fit_residual_m": float(math.sqrt(np.mean([r.fit_residual_m ** 2 for r in sides.values()]))),
+           "conventions": _merged_conventions(sides)}
     # heap_profile.png is the left side, heap_profile_right.png the right (one side: just the one)
     notes = {"left": ("", " (left of slot)"), "right": ("_right", " (right of slot)")}
     return out, [notes[k] + (sides[k],) for k in ("left", "right") if k in sides]
