@@ -1,0 +1,78 @@
+"""The angle conventions side by side on the project's own heaps: the three shipped repose tests.
+
+    .venv/bin/python studies/angle_conventions/run.py [--packings 2] [--out studies/angle_conventions/results]
+
+Each shipped test (studies/repose/*.toml, hematite friable, the seed's Table 5 set) runs natively on
+PACKINGS packings; every heap is read under each of yadeext.angle.CONVENTIONS. Writes per test its
+run folder (result.json, packing_<k>/ with profiles), conventions.csv (test, convention, mean, SD, SE,
+n) and conventions.png. docs/angle_measurement.md quotes the table. No VTK (kept out of the
+repository: rerun with --vtk for ParaView).
+"""
+import argparse
+import csv
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
+
+# ---- parameters -------------------------------------------------------------------------------
+TESTS = ["cylinder_lift_hematite_friable", "box_hematite_friable", "drained_hematite_friable"]
+PACKINGS = 2        # replicate packings per test (seeds 1, 2, ...)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--packings", type=int, default=PACKINGS)
+    ap.add_argument("--out", default=os.path.join(HERE, "results"))
+    ap.add_argument("--vtk", action="store_true")
+    a = ap.parse_args()
+    sys.path.insert(0, os.path.join(ROOT, "yade-ext", "python"))
+    from yadeext.lab import angle, repose
+
+    rows = []
+    for name in TESTS:
+        test = dict(repose.load_test(os.path.join(ROOT, "studies", "repose", name + ".toml")))
+        test["run"] = dict(test["run"], packings=a.packings)
+        res = repose.run_test(test, out_dir=os.path.join(a.out, name), write_vtk=a.vtk)
+        for conv in angle.CONVENTIONS:
+            s = res["angles"][conv]
+            rows.append({"test": name, "kind": res["kind"], "convention": conv, "mean_deg": s["mean_deg"],
+                         "sd_deg": s["sd_deg"], "se_deg": s["se_deg"], "n": s["n"],
+                         "particles": res["particle_count"]})
+    os.makedirs(a.out, exist_ok=True)
+    with open(os.path.join(a.out, "conventions.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("%.2f" % v if isinstance(v, float) else v) for k, v in r.items()})
+    plot(rows, angle.CONVENTIONS, os.path.join(a.out, "conventions.png"))
+    for r in rows:
+        print("%-34s %-14s %s" % (r["test"], r["convention"],
+                                  "-" if r["mean_deg"] is None else "%.1f +- %s (n %d)" % (
+                                      r["mean_deg"], "-" if r["se_deg"] is None else "%.1f" % r["se_deg"], r["n"])))
+
+
+def plot(rows, conventions, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    tests = list(dict.fromkeys(r["kind"] for r in rows))
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    w = 0.8 / len(conventions)
+    for j, conv in enumerate(conventions):
+        sel = [next(r for r in rows if r["kind"] == t and r["convention"] == conv) for t in tests]
+        xs = [i + (j - (len(conventions) - 1) / 2) * w for i in range(len(tests))]
+        ax.bar(xs, [r["mean_deg"] or 0.0 for r in sel], w, yerr=[r["se_deg"] or 0.0 for r in sel],
+               capsize=3, label=conv)
+    ax.set_xticks(range(len(tests)), tests)
+    ax.set_ylabel("angle of repose [deg] (mean over packings, +- 1 SE)")
+    ax.set_title("One heap, four readings: the conventions on the shipped tests")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
