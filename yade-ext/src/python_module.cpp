@@ -4,7 +4,9 @@
 #include <boost/python.hpp>
 #include <boost/python/numpy.hpp>
 
+#include <cmath>
 #include <string>
+#include <vector>
 
 #include "yadeext/contact/restitution.hpp"
 #include "yadeext/engine/engine.hpp"
@@ -404,6 +406,50 @@ bp::dict stage_times(Engine& e, bool reset) {
     return d;
 }
 
+// The normal force of an adhesion model for N pairs at once, from the same kernel the engine uses
+// (contact/adhesion.hpp adhesive_normal): what the YADE extension (yadeext/yade/adhesion_extension.py)
+// asks for every pair in range at each step. Per pair: R* [m], overlap [m] (> 0 in contact), the JKR
+// "attached" flag (history, in) and m_ref [kg] (constant adhesion only). Returns new arrays (force,
+// repulsive_force, adhesive_force, pulloff_force, damping_stiffness, released, touching, interacting,
+// attached = the flag after this call); the inputs are not changed.
+bp::dict adhesive_normal_batch(const AdhesionParams& p, double effective_modulus, const bp::object& R,
+                               const bp::object& overlap, const bp::object& attached,
+                               const bp::object& reference_mass, double gravity_magnitude) {
+    if (!(effective_modulus > 0.0) || !std::isfinite(effective_modulus))
+        throw std::invalid_argument("effective_modulus must be finite and > 0 Pa");
+    np::ndarray r = as_f64(R), d = as_f64(overlap), m = as_f64(reference_mass), a = as_i64(attached);
+    const auto n = static_cast<size_t>(r.shape(0));
+    for (const np::ndarray* x : {&d, &m, &a})
+        if (x->get_nd() != 1 || static_cast<size_t>(x->shape(0)) != n)
+            throw std::invalid_argument("R, overlap, attached and reference_mass must be 1-d arrays of one length");
+    if (r.get_nd() != 1) throw std::invalid_argument("R must be a 1-d array");
+    const double* rp = reinterpret_cast<const double*>(r.get_data());
+    const double* dp = reinterpret_cast<const double*>(d.get_data());
+    const double* mp = reinterpret_cast<const double*>(m.get_data());
+    const long* ap = reinterpret_cast<const long*>(a.get_data());
+    std::vector<double> f(n), rep(n), adh(n), pull(n), damp(n), rel(n);
+    std::vector<long> touching(n), interacting(n), att(n);
+    yadeext::contact::HertzParams h;
+    h.effective_modulus = effective_modulus;
+    for (size_t k = 0; k < n; ++k) {
+        if (!(rp[k] > 0.0) || !std::isfinite(rp[k]) || !std::isfinite(dp[k]))
+            throw std::invalid_argument("R must be finite and > 0 m and overlap finite (pair " + std::to_string(k) + ")");
+        bool at = ap[k] != 0;
+        const auto res = yadeext::contact::adhesive_normal(p, h, rp[k], dp[k], mp[k], gravity_magnitude, at);
+        f[k] = res.force; rep[k] = res.repulsive_force; adh[k] = res.adhesive_force; pull[k] = res.pulloff_force;
+        damp[k] = res.damping_stiffness; rel[k] = res.released;
+        touching[k] = res.touching; interacting[k] = res.interacting; att[k] = at;
+    }
+    bp::dict out;
+    out["force"] = vec_out(f); out["repulsive_force"] = vec_out(rep); out["adhesive_force"] = vec_out(adh);
+    out["pulloff_force"] = vec_out(pull); out["damping_stiffness"] = vec_out(damp); out["released"] = vec_out(rel);
+    out["touching"] = vec_out(touching); out["interacting"] = vec_out(interacting); out["attached"] = vec_out(att);
+    return out;
+}
+
+// how far beyond contact [m] a pair of this adhesion must be tracked (contact/adhesion.hpp)
+double interaction_gap(const AdhesionParams& p, double R, double E) { return yadeext::contact::max_interaction_gap(p, R, E); }
+
 }  // namespace
 
 BOOST_PYTHON_MODULE(_yadeext) {
@@ -422,6 +468,13 @@ BOOST_PYTHON_MODULE(_yadeext) {
     bp::def("model_registry", &model_registry,
             "{family: [{name, value, parameters, summary, ...}]} for rolling, adhesion, jkr_break, damping, integrator");
     bp::def("damping_factor", &registry_damping_factor, "damping factor c / sqrt(S m*) of a damping model at restitution e");
+
+    bp::def("adhesive_normal_batch", &adhesive_normal_batch,
+            (bp::arg("adhesion"), bp::arg("effective_modulus"), bp::arg("R"), bp::arg("overlap"), bp::arg("attached"),
+             bp::arg("reference_mass"), bp::arg("gravity_magnitude")),
+            "normal force of the adhesion model for N pairs (the engine's kernel): dict of arrays");
+    bp::def("adhesion_interaction_gap", &interaction_gap, (bp::arg("adhesion"), bp::arg("R"), bp::arg("E")),
+            "how far beyond contact [m] a pair must be tracked");
 
     bp::class_<AdhesionParams>("AdhesionParams", "a pair's adhesion model and its parameters (SI)")
         .add_property("model", &adhesion_model, &set_adhesion_model)

@@ -10,7 +10,8 @@ materials with their FrictMat friction angle, the per-pair restitution and frict
 MatchMakers), the spheres, every wall as its facets, DMT's gamma and the moment law's (krot, eta).
 Nothing is decided or checked here: the caller validated the description and checked that YADE can
 run it. This module imports only the standard library, yadeext.util and YADE (absolute ``yade``,
-YADE's own module), so the compiled engine is never loaded into YADE's process.
+YADE's own module); the compiled engine is loaded into YADE's process only by the adhesion
+extension (yadeext.yade.adhesion_extension), when the scene asks for it.
 
 The output (out.json) and its conventions: see yade_runner's module docstring and CONVENTIONS.
 """
@@ -148,8 +149,19 @@ def run_in_yade(scene, threads=1):
     from yade import O
     import yade.config
     sphere_ids, wall_ids, body_map = build_scene(scene)
+    ext = None
+    if scene.get("adhesion_extension"):
+        from yadeext.yade.adhesion_extension import install
+        ext = install(scene, sphere_ids)
+
+    def frame():
+        fr = record_frame(sphere_ids, body_map)
+        if ext is not None and ext.record_forces:
+            # the force the extension added to each sphere in the step that led to this frame
+            fr["adhesion_extension_force"] = ext.last_force.tolist()
+        return fr
     steps, every = scene["run"]["steps"], scene["run"]["record_every"]
-    frames = [record_frame(sphere_ids, body_map)]
+    frames = [frame()]
     t0 = time.time()
     done = 0
     while done < steps:
@@ -157,7 +169,7 @@ def run_in_yade(scene, threads=1):
         for _ in range(k):  # O.step() is synchronous; O.run(k, True) polls (~40 ms/call)
             O.step()
         done += k
-        frames.append(record_frame(sphere_ids, body_map))
+        frames.append(frame())
     wall = time.time() - t0
     return {"engine": "yade", "yade_version": str(getattr(yade.config, "version", "?")),
             "threads": int(O.numThreads), "threads_requested": int(threads),
@@ -172,6 +184,7 @@ def run_in_yade(scene, threads=1):
                         "krot": float(O.engines[2].physDispatcher.functors[0].krot),
                         "ktwist": float(O.engines[2].physDispatcher.functors[0].ktwist),
                         "eta": float(O.engines[2].physDispatcher.functors[0].eta)},
+            "adhesion_extension": ext.summary() if ext is not None else None,
             "conventions": CONVENTIONS, "frames": frames}
 
 

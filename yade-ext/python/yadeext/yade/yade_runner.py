@@ -207,14 +207,62 @@ def run_worker(module, payload, threads=1, timeout=None, workdir=None, keep=Fals
             shutil.rmtree(workdir, ignore_errors=True)
 
 
-def run_yade(desc, threads=1, timeout=None, workdir=None, keep=False):
+# adhesion models the extension adds to YADE (yadeext.yade.adhesion_extension); DMT stays YADE's own
+EXTENSION_ADHESION_MODELS = ("jkr", "constant", "linear")
+
+
+def extension_split(desc):
+    """(the description without the adhesion the extension adds, the extension's spec) for a
+    validated description: every interaction whose adhesion block is one of
+    EXTENSION_ADHESION_MODELS gets {"model": "none"} in the first (what YADE itself runs) and an
+    entry in the second (materials, model, work of adhesion w = 2 gamma, the distance model's
+    parameters). UnsupportedPhysicsError for such adhesion on a particle-wall pair (the extension
+    handles sphere-sphere pairs only)."""
+    import copy
+    base = copy.deepcopy(desc)
+    wall_materials = {w["material"] for w in desc.get("walls", [])}
+    sphere_materials = set(desc["spheres"]["materials"])
+    pairs = []
+    for it in base["interactions"]:
+        blk = it.get("adhesion") or {"model": "none"}
+        if blk["model"] not in EXTENSION_ADHESION_MODELS:
+            continue
+        a, b = it["materials"]
+        if {a, b} & wall_materials or not {a, b} <= sphere_materials:
+            raise UnsupportedPhysicsError(
+                "interaction %s: the YADE adhesion extension handles sphere-sphere pairs only; this pair "
+                "meets a wall (%s adhesion on a particle-wall pair runs on the native engine)" % (it["materials"], blk["model"]))
+        entry = {"materials": [a, b], "model": blk["model"]}
+        if blk["model"] == "jkr":
+            entry.update(work_of_adhesion=2.0 * blk["surface_energy"], break_control="displacement")
+        else:
+            key = sd.ADHESION_FRACTION_KEYS[blk["model"]][0]
+            entry.update(adhesive_distance=blk["adhesive_distance"], **{key: blk[key]})  # AdhesionParams' names
+        pairs.append(entry)
+        it["adhesion"] = {"model": "none"}
+    return base, ({"pairs": pairs} if pairs else None)
+
+
+def run_yade(desc, threads=1, timeout=None, workdir=None, keep=False, adhesion_extension=False,
+             record_extension_forces=False):
     """Run `desc` in YADE in a subprocess; return the output dict (see the module docstring).
 
     threads: OpenMP threads (OMP_NUM_THREADS, like yade -j).  timeout: seconds or None.
     workdir: where input.json/output.json are written (a temporary folder by default, removed
     unless keep=True).  Raises ValueError for a bad description, UnsupportedPhysicsError for
     physics YADE lacks (before anything runs), WorkerError if YADE fails.
+
+    adhesion_extension=True: JKR and the adhesive-distance models run on YADE through the extension
+    (yadeext.yade.adhesion_extension, a PyRunner calling the project's kernels every step);
+    record_extension_forces adds each frame's extension force per sphere ("adhesion_extension_force").
     """
-    scene = yade_scene(sd.validated(desc))
+    desc = sd.validated(desc)
+    ext = None
+    if adhesion_extension:
+        desc, ext = extension_split(desc)
+    scene = yade_scene(desc)
+    if ext is not None:
+        ext["record_forces"] = bool(record_extension_forces)
+        scene["adhesion_extension"] = ext
     return run_worker("worker", scene, threads=threads, timeout=timeout, workdir=workdir, keep=keep,
                       on_line=None)
