@@ -2,8 +2,8 @@
 
     .venv/bin/python studies/angle_conventions/run.py [--packings 2] [--out studies/angle_conventions/results]
 
-Each shipped test (studies/repose/*.toml, hematite friable, the seed's Table 5 set) runs natively on
-PACKINGS packings; every heap is read under each of yadeext.angle.CONVENTIONS. Writes per test its
+The heaps the calibration fits (below) run natively on PACKINGS packings; every heap is read under
+each of yadeext.angle.CONVENTIONS. Writes per test its
 run folder (result.json, packing_<k>/ with profiles), conventions.csv (test, convention, mean, SD, SE,
 n) and conventions.png. docs/angle_measurement.md quotes the table. No VTK (kept out of the
 repository: rerun with --vtk for ParaView).
@@ -17,22 +17,39 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
 
 # ---- parameters -------------------------------------------------------------------------------
-TESTS = ["cylinder_lift_hematite_friable", "box_hematite_friable", "drained_hematite_friable"]
-PACKINGS = 2        # replicate packings per test (seeds 1, 2, ...)
+# The heaps the calibration fits: its reduced cylinder lift and drained rigs (the overrides of the
+# README's main job, studies/calibration/hematite_friable/study.toml), and the shipped box test
+# narrowed to 3 d_max (about 830 spheres). Friable hematite, the seed's Table 5 set.
+CALIBRATION_STUDY = os.path.join(ROOT, "studies", "calibration", "hematite_friable", "study.toml")
+BOX_TEST = os.path.join(ROOT, "studies", "repose", "box_hematite_friable.toml")
+BOX_OVERRIDES = {"rig": {"width_dmax": 3.0}, "run": {"threads": 1}, "measure": {"strips": 2}}
+PACKINGS = 3        # replicate packings per test (seeds 1, 2, 3)
+
+
+def tests():
+    """[(name, test dict)] of the three heaps."""
+    from yadeext.calibration.study import load_study
+    from yadeext.lab import repose
+    st = load_study(CALIBRATION_STUDY)
+    out = [(k, dict(st["tests"][k]["test"])) for k in ("cylinder_lift", "drained")]
+    box = dict(repose.load_test(BOX_TEST))
+    for sec, kv in BOX_OVERRIDES.items():
+        box[sec] = dict(box.get(sec, {}), **kv)
+    out.insert(1, ("box", box))
+    return out
 
 
 def main():
+    sys.path.insert(0, os.path.join(ROOT, "yade-ext", "python"))
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--packings", type=int, default=PACKINGS)
     ap.add_argument("--out", default=os.path.join(HERE, "results"))
     ap.add_argument("--vtk", action="store_true")
     a = ap.parse_args()
-    sys.path.insert(0, os.path.join(ROOT, "yade-ext", "python"))
     from yadeext.lab import angle, repose
 
     rows = []
-    for name in TESTS:
-        test = dict(repose.load_test(os.path.join(ROOT, "studies", "repose", name + ".toml")))
+    for name, test in tests():
         test["run"] = dict(test["run"], packings=a.packings)
         res = repose.run_test(test, out_dir=os.path.join(a.out, name), write_vtk=a.vtk)
         for conv in angle.CONVENTIONS:

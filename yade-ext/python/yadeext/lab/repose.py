@@ -644,7 +644,10 @@ def _run_packing(test, engine, out_dir, threads, progress, write_vtk):
                 # the rig's profiles: heap_profile.png is the first, the others carry their suffix
                 base, ext = os.path.splitext(png)
                 for suffix, note, res_k in results:
-                    angle_mod.plot_profile(res_k, base + suffix + ext, title=title + note)
+                    # each side's own reading in its title (the two-side mean is in result.json)
+                    side = "%s (%s): %.1f° ± %.1f° (central flank)%s" % (
+                        test["test"]["name"], engine, res_k.angle_deg, res_k.spread_deg, note)
+                    angle_mod.plot_profile(res_k, base + suffix + ext, title=side)
             result["profile_png"] = png
         _atomic_json(os.path.join(out_dir, "result.json"), result)
     return result
