@@ -108,6 +108,11 @@ def test_recovers_a_value_and_stops_on_the_criterion(tmp_path):
     for f in ("calibration.json", "runs.csv", "evaluations.csv", "report.md", "parity.png", "proposals.jsonl",
               "surrogate.pkl", "inputs/study.toml", "inputs/data.csv"):
         assert os.path.exists(tmp_path / "out" / f), f
+    # how many packings the row is worth: (scatter / its 0.3 deg)^2, said in the report
+    row = res["rows"][0]
+    assert row["row_sd"] == 0.3
+    assert row["packings_worth"] == pytest.approx((row["simulation_scatter_per_run"] / 0.3) ** 2)
+    assert "How many packings each row is worth" in (tmp_path / "out" / "report.md").read_text()
 
 
 def test_interval_rows_are_intervals(tmp_path):

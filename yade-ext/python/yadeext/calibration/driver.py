@@ -5,6 +5,7 @@ serial), verifies the best set at more packings, analyses the result on the fina
 (yadeext.calibration.analysis) and writes the study folder (yadeext.calibration.report):
 calibration.json, runs.csv, evaluations.csv, proposals.jsonl, surrogate.pkl, plots and report.md.
 """
+import math
 import os
 import shutil
 
@@ -12,7 +13,7 @@ from yadeext._version import __version__
 from yadeext.calibration import analysis, report
 from yadeext.calibration.executor import Executor, code_version
 from yadeext.calibration.optimise import Calibrator
-from yadeext.calibration.study import group_name, load_data
+from yadeext.calibration.study import group_name, group_of, load_data
 from yadeext.lab import materials as mat_mod
 
 __all__ = ["calibrate", "CalibrationResult"]
@@ -82,6 +83,16 @@ def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=No
     return res
 
 
+def _packings_worth(m, sigma_sim):
+    """How many packings a row is worth: n = (sigma_sim / u)^2, the number of packings whose mean
+    scatters as little as the row's own 1-sigma u (value +- u; an interval's u = width / sqrt(12), a
+    uniform distribution's SD). n < 1: one packing is already more precise than the row."""
+    u = m.uncertainty if not m.is_interval else (m.hi - m.lo) / math.sqrt(12.0)
+    n = (sigma_sim / u) ** 2 if u and u > 0 else math.inf
+    return {"row_sd": u, "simulation_scatter_per_run": sigma_sim,
+            "packings_worth": n if math.isfinite(n) else None}
+
+
 def _result_dict(study, data, model, cal, best, post, ident, sobol, data_path, ver=None):
     """ver: Calibrator.verify's result; with it the rows and the best set's errors are those of the
     mean over the verification packings (the search's single packing is kept beside them)."""
@@ -95,6 +106,7 @@ def _result_dict(study, data, model, cal, best, post, ident, sobol, data_path, v
                      "meets_criterion": v is not None and m.meets_criterion(v, study["calibration"]["criterion_relative"]),
                      "predicted_band_90": post["predicted_band_90"][m.id], "conditions": m.conditions,
                      "source": m.source})
+        rows[-1].update(_packings_worth(m, cal.sigma_sim(group_of(study, m))))
         if ver is not None:
             rows[-1].update({"simulated_first_packing": best["simulated"][i],
                              "packing_values": ver["rows"][i]["packings"],

@@ -224,6 +224,14 @@ def report_md(res):
                  "per row are in calibration.json (`packing_values`)." % (
                      "%.3g" % sp["rmse"] if sp["rmse"] is not None else "n/a",
                      "%.3g" % sp["max_abs_error"] if sp["max_abs_error"] is not None else "n/a"))
+    worth = [r for r in res["rows"] if r.get("packings_worth") is not None]
+    if worth:
+        L += ["", "How many packings each row is worth (n = (simulation scatter / the row's 1-sigma)^2: the "
+              "mean of n packings is as precise as the row; an interval's 1-sigma is its width / sqrt(12)): "
+              + ", ".join("%s %.2g (scatter %.2g, row %.2g)" % (r["id"], r["packings_worth"],
+                                                                 r["simulation_scatter_per_run"], r["row_sd"])
+                          for r in worth) + ". The errors above are of %s." % res["best"].get(
+                              "errors_are", "one packing per case")]
     L += ["", "## What the data can and cannot separate", "", res["identifiability"]["summary"] + ".", ""]
     L.append("Simulation scatter (GP white noise, floored): " + ", ".join(
         "%s %.3g" % (g, s) for g, s in res["simulation_scatter"].items()) + ".")
