@@ -145,3 +145,59 @@ def test_adhesive_particle_wall_pair_is_refused_before_running():
     # and without the extension YADE refuses JKR as before
     with pytest.raises(UnsupportedPhysicsError, match="JKR"):
         yade_runner.run_yade(_pull_scene({"model": "jkr", "surface_energy": GAMMA}, 1e-7))
+
+
+# ------------------------------------------------------------------------------ (e) adhesive heap
+# A cohesive heap on YADE + the extension against the native engine (opt-in: -m long). The scene is
+# parity_scenes.dmt_pile's column collapse (500 mobile spheres of r = 5 mm on a rough floor of fixed
+# spheres) with JKR between the spheres (per-surface gamma for a Bond number of 2 by DMT's pull-off;
+# JKR's is 3/4 of it) and a floor plane of its own material without adhesion (the extension handles
+# sphere-sphere pairs; the heap sticks to the floor through the fixed spheres). Statistical bound of
+# issue 14 item 3: the cone angle's mean over HEAP_SEEDS packings per engine, SE(diff) <= 0.75 deg,
+# |diff| <= max(1.5 deg, 2 SE(diff)). The engines differ by construction where the extension says so
+# (YADE's Coulomb load and dashpot): a miss is reported, not widened.
+HEAP_SEEDS = 8
+HEAP_SE_MAX = 0.75
+HEAP_BOUND = 1.5
+
+
+def jkr_pile(seed, n=500):
+    desc = ps.dmt_pile(n=n, seed=seed, duration=0.5)
+    mat = desc["materials"][0]
+    floor = dict(mat, name="floor")
+    gamma = desc["meta"]["gamma"]
+    it = desc["interactions"][0]
+    desc["materials"] = [mat, floor]
+    desc["interactions"] = [dict(it, adhesion={"model": "jkr", "surface_energy": gamma}),
+                            dict(it, materials=[mat["name"], "floor"], adhesion={"model": "none"})]
+    desc["walls"][0]["material"] = "floor"
+    return desc
+
+
+def _cone(out, desc):
+    n = desc["meta"]["n_mobile"]
+    f = out["frames"][-1]
+    r = np.array(desc["spheres"]["radii"])
+    return ps.heap_angle(np.array(f["positions"])[:n], r[:n], base=2.0 * float(r[n:].mean()))["cone_deg"]
+
+
+@needs_yade
+@pytest.mark.yade
+@pytest.mark.long
+def test_jkr_heap_on_yade_extension_matches_the_native_engine():
+    from yadeext.core.native_runner import run_native
+    ang = {"yade": [], "native": []}
+    cost = []
+    for seed in range(HEAP_SEEDS):
+        desc = jkr_pile(seed)
+        y = yade_runner.run_yade(desc, threads=1, timeout=3000, adhesion_extension=True)
+        ang["yade"].append(_cone(y, desc))
+        cost.append(y["adhesion_extension"]["pass_time_per_step_s"])
+        ang["native"].append(_cone(run_native(desc), desc))
+    my, mn = np.mean(ang["yade"]), np.mean(ang["native"])
+    se = math.sqrt(np.var(ang["yade"], ddof=1) / HEAP_SEEDS + np.var(ang["native"], ddof=1) / HEAP_SEEDS)
+    print("\nJKR heap, %d seeds: YADE+extension %.2f deg (SD %.2f), native %.2f deg (SD %.2f); diff %+.2f, "
+          "SE %.2f; extension %.2f ms/step" % (HEAP_SEEDS, my, np.std(ang["yade"], ddof=1), mn,
+                                               np.std(ang["native"], ddof=1), mn - my, se, 1e3 * np.mean(cost)))
+    assert se <= HEAP_SE_MAX, "under-powered: SE(diff) %.2f > %.2f deg" % (se, HEAP_SE_MAX)
+    assert abs(mn - my) <= max(HEAP_BOUND, 2 * se), ang

@@ -75,6 +75,12 @@ class AdhesionExtension:
             self.gap_max = max(self.gap_max, gap)
         # twice the gap: an attached pair that stepped past its break is still found, and detached by the kernel
         self.reach = 2.0 * r_big + 2.0 * self.gap_max
+        # spheres fixed in place (blocked in every direction, at rest) are read once, not every step
+        blocked = sp.get("blocked_dofs") or [""] * len(self.ids)
+        vel = np.asarray(sp.get("velocities") or np.zeros((len(self.ids), 3)), dtype=float)
+        self.fixed = np.array([set(b) >= set("xyz") and not np.any(v) for b, v in zip(blocked, vel)], dtype=bool)
+        self.moving = np.flatnonzero(~self.fixed)
+        self.fixed_pos = np.asarray(sp["centers"], dtype=float)
         self.attached = {}                  # (i, j) -> the JKR history flag
         self.last_force = np.zeros((len(self.ids), 3))
         self.record_forces = bool(spec.get("record_forces", False))
@@ -88,7 +94,9 @@ class AdhesionExtension:
         from yade import O, Vector3
         t0 = time.perf_counter()
         bodies = O.bodies
-        pos = np.array([tuple(bodies[b].state.pos) for b in self.ids])
+        pos = self.fixed_pos.copy()
+        if len(self.moving):
+            pos[self.moving] = [tuple(bodies[self.ids[k]].state.pos) for k in self.moving]
         cand = cKDTree(pos).query_pairs(self.reach, output_type="ndarray")
         force = np.zeros_like(pos)
         if len(cand):
