@@ -34,10 +34,13 @@ ALLOWED = {
     "entry": set(LAYERS),
 }
 # who may load the compiled modules
-COMPILED_USERS = {"core", "yadeext.models"}
+# (and the YADE adhesion extension: issue 14 asks for the project's kernels inside YADE's process; it is
+# loaded there only when a scene asks for it, never by the worker modules themselves)
+COMPILED_USERS = {"core", "yadeext.models", "yadeext.yade.adhesion_extension"}
 # the YADE side runs inside YADE's interpreter: only these of the package
-YADE_SIDE = {"yadeext.yade.worker": {"yadeext.util"},
-             "yadeext.yade.yade_staged": {"yadeext.util", "yadeext.yade.worker"}}
+YADE_SIDE = {"yadeext.yade.worker": {"yadeext.util", "yadeext.yade.adhesion_extension"},
+             "yadeext.yade.yade_staged": {"yadeext.util", "yadeext.yade.worker"},
+             "yadeext.yade.adhesion_extension": {"yadeext._yadeext"}}
 MAX_LINES = 800
 
 

@@ -19,6 +19,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 MAIN_STUDY = os.path.join(ROOT, "studies", "calibration", "hematite_friable", "study.toml")
 
 
+CONVENTION_OFFSETS = {"central_flank": 0.0, "height_band": 2.0, "height_base": 5.0, "pooled": 0.0}
+
+
 class AnalyticExecutor:
     """Executor stand-in: the 'angle' is a known function of the paths a run receives."""
 
@@ -36,8 +39,12 @@ class AnalyticExecutor:
             if not cached:
                 self.calls += 1
                 self.seen[key] = self.fn(t)
-            out.append({"status": "ok", "angle_of_repose_deg": self.seen[key], "run_key": str(hash(key)),
-                        "cached": cached, "wall_time_s": 0.0})
+            a = self.seen[key]
+            # every convention's reading (result.json's angles): central_flank and pooled read the
+            # angle, height_band 2 deg and height_base 5 deg lower (a heap with a skirt)
+            out.append({"status": "ok", "angle_of_repose_deg": a, "run_key": str(hash(key)),
+                        "cached": cached, "wall_time_s": 0.0,
+                        "angles": {c: {"mean_deg": a - CONVENTION_OFFSETS[c]} for c in CONVENTION_OFFSETS}})
         return out
 
     def close(self):
@@ -50,9 +57,8 @@ def _write(tmp_path, name, text):
     return str(p)
 
 
-def _study(tmp_path, data_rows, params, extra=""):
-    csv = _write(tmp_path, "data.csv", "id,material,test,quantity,value,uncertainty,min,max,source,moisture_pct\n"
-                 + "\n".join(data_rows) + "\n")
+def _study(tmp_path, data_rows, params, extra="", header="id,material,test,quantity,value,uncertainty,min,max,source,moisture_pct"):
+    csv = _write(tmp_path, "data.csv", header + "\n" + "\n".join(data_rows) + "\n")
     test = os.path.join(ROOT, "studies", "repose", "cylinder_lift_hematite_friable_mud.toml")
     body = """
     [study]
@@ -263,3 +269,30 @@ def test_prior_runs_that_are_samples_of_the_extended_model_are_reused(tmp_path):
     c = cal.Calibrator(st, before.calibrator.data, st["model"].extended(eff2), str(tmp_path / "x"), ex,
                        log=lambda s: None, prior_runs=prior)
     assert sum(c._reuse_prior().values()) == 0
+
+
+def test_a_row_read_under_another_convention_is_fitted_on_that_reading(tmp_path):
+    # truth mu = 0.7: central flank 37 deg, height base 32 deg; the row says it was read height-base
+    st = _study(tmp_path, ["r1,hematite_friable,cylinder_lift,angle_of_repose_deg,32.0,0.3,,,lab,10,height_base"],
+                PARAMS_MU, header="id,material,test,quantity,value,uncertainty,min,max,source,moisture_pct,convention")
+    res = cal.calibrate(st, str(tmp_path / "out"), executor=AnalyticExecutor(_angle), progress=False)
+    assert abs(res["best"]["theta"]["friction"] - 0.7) < 0.05
+    assert res["rows"][0]["simulated"] == pytest.approx(32.0, abs=1.0)
+
+
+def test_unknown_convention_reports_the_parameters_under_every_convention(tmp_path):
+    # 37 deg of unknown reading: mu = 0.7 if central flank / pooled, 0.8 if height band, 0.95 if height base
+    st = _study(tmp_path, ["r1,hematite_friable,cylinder_lift,angle_of_repose_deg,37.0,0.3,,,lab,10,unknown"],
+                PARAMS_MU, header="id,material,test,quantity,value,uncertainty,min,max,source,moisture_pct,convention")
+    ex = AnalyticExecutor(_angle)
+    res = cal.calibrate(st, str(tmp_path / "out"), executor=ex, progress=False)
+    sysd = res["convention_systematic"]
+    by = sysd["parameters"]["friction"]["by_convention"]
+    want = {"central_flank": 0.7, "pooled": 0.7, "height_band": 0.8, "height_base": 0.95}
+    for c, mu in want.items():
+        assert abs(by[c] - mu) < 0.05, (c, by)
+    assert sysd["parameters"]["friction"]["spread"] == pytest.approx(max(by.values()) - min(by.values()))
+    assert sysd["reported_pass"] == "central_flank" and res["best"]["theta"]["friction"] == by["central_flank"]
+    for c in want:
+        assert (tmp_path / "out" / ("convention_" + c) / "calibration.json").exists()
+    assert "under every angle convention" in (tmp_path / "out" / "report.md").read_text()

@@ -50,8 +50,10 @@ from yadeext.calibration.model import Effect, Model, Parameter, StudyFileError, 
 from yadeext.calibration.optimise import Calibrator
 from yadeext.calibration.report import parameter_table
 from yadeext.calibration.study import (QUANTITIES, build_run, case_of, check_study, get_path, group_of,
-                                       group_name, load_data, load_study, modelled_conditions, set_path)
+                                       group_name, load_data, load_study, modelled_conditions, reading_key,
+                                       set_path, simulated_value, test_convention)
 
 __all__ = ["StudyFileError", "Parameter", "Effect", "Model", "load_study", "check_study", "load_data",
            "calibrate", "CalibrationResult", "Calibrator", "QUANTITIES", "set_path", "get_path", "build_run",
-           "case_of", "group_of", "group_name", "modelled_conditions", "row_nll", "parameter_table"]
+           "case_of", "group_of", "group_name", "modelled_conditions", "row_nll", "parameter_table",
+           "reading_key", "simulated_value", "test_convention"]

@@ -13,8 +13,9 @@ from yadeext._version import __version__
 from yadeext.calibration import analysis, report
 from yadeext.calibration.executor import Executor, code_version
 from yadeext.calibration.optimise import Calibrator
-from yadeext.calibration.study import group_name, group_of, load_data
+from yadeext.calibration.study import group_name, group_of, load_data, test_convention
 from yadeext.lab import materials as mat_mod
+from yadeext.util import write_json_atomic, write_text_atomic
 
 __all__ = ["calibrate", "CalibrationResult"]
 
@@ -52,6 +53,13 @@ def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=No
     own = executor is None
     cache_dir = os.path.join(out_dir, "runs")
     ex = executor or Executor(cache_dir, scheduler=scheduler, n_workers=n_workers, progress=progress, label=label)
+    if any(m.convention == "unknown" for m in data):
+        try:
+            return _per_convention(study, out_dir, data, model, ex, progress, label, copy_inputs, data_path,
+                                   write_report, prior_runs, write_plots)
+        finally:
+            if own:
+                ex.close()
     try:
         if copy_inputs:
             _copy_inputs(study, data_path, out_dir)
@@ -80,6 +88,58 @@ def calibrate(study, out_dir, data=None, model=None, executor=None, scheduler=No
     res = CalibrationResult(_result_dict(study, data, model, cal, best, post, ident, sobol, data_path, ver))
     report.write_outputs(out_dir, cal, res, write_report, write_plots)
     res.calibrator = cal  # the surrogates, for the loop's held-out errors
+    return res
+
+
+def _per_convention(study, out_dir, data, model, ex, progress, label, copy_inputs, data_path, write_report,
+                    prior_runs, write_plots):
+    """Rows whose angle convention is "unknown": one calibration per convention (those rows read under
+    it, in out_dir/convention_<name>/, on one executor and run cache: a run is read under every
+    convention, so the passes share their runs), and the spread of each parameter's best value over
+    the conventions reported as a systematic uncertainty. The returned result is the pass of the
+    first study test's own convention, with ``convention_systematic`` added."""
+    import dataclasses
+    from yadeext.lab.angle import CONVENTIONS
+    from yadeext.lab.measurements import MeasurementSet
+    passes = {}
+    for conv in CONVENTIONS:
+        rows = [dataclasses.replace(m, convention=conv) if m.convention == "unknown" else m for m in data]
+        d = MeasurementSet(rows, path=data.path, condition_names=data.condition_names)
+        if progress:
+            import sys
+            sys.stderr.write("[%s] rows of unknown convention read as %s\n" % (label, conv))
+        passes[conv] = calibrate(study, os.path.join(out_dir, "convention_" + conv), data=d, model=model, executor=ex,
+                                 progress=progress, label="%s:%s" % (label, conv), copy_inputs=copy_inputs,
+                                 data_path=data_path, write_report=write_report, prior_runs=prior_runs,
+                                 write_plots=write_plots)
+    own = test_convention(study, next(m.test for m in data if m.convention == "unknown"))
+    res = passes[own]
+    names = list(res["best"]["theta"])
+    sysd = {}
+    for n in names:
+        vals = {c: r["best"]["theta"][n] for c, r in passes.items()}
+        sysd[n] = {"by_convention": vals, "spread": max(vals.values()) - min(vals.values()),
+                   "half_spread": 0.5 * (max(vals.values()) - min(vals.values()))}
+    res["convention_systematic"] = {
+        "why": "rows %s give no convention (unknown): the calibration was run once per convention; the "
+               "spread of the best values is a systematic uncertainty of the parameters"
+               % ", ".join(m.id for m in data if m.convention == "unknown"),
+        "reported_pass": own, "parameters": sysd,
+        "rmse_by_convention": {c: r["best"]["rmse"] for c, r in passes.items()},
+        "folders": {c: "convention_" + c for c in passes}}
+    write_json_atomic(os.path.join(out_dir, "calibration.json"), dict(res), indent=2)
+    if write_report:
+        L = ["# %s: parameters under every angle convention" % study["name"], "",
+             res["convention_systematic"]["why"] + ".", "",
+             "| parameter | " + " | ".join(CONVENTIONS) + " | spread |", "|---|" + "---|" * (len(CONVENTIONS) + 1)]
+        for n in names:
+            L.append("| %s | " % n + " | ".join("%.4g" % sysd[n]["by_convention"][c] for c in CONVENTIONS)
+                     + " | %.3g |" % sysd[n]["spread"])
+        L += ["", "RMSE: " + ", ".join("%s %.3g" % (c, r["best"]["rmse"]) for c, r in passes.items()
+                                        if r["best"]["rmse"] is not None) + ".",
+              "", "Each pass's study folder: convention_<name>/ (report.md, calibration.json, plots); the "
+              "top-level calibration.json is the %s pass with `convention_systematic`." % own, ""]
+        write_text_atomic(os.path.join(out_dir, "report.md"), "\n".join(L))
     return res
 
 

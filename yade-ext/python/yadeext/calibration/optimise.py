@@ -16,7 +16,7 @@ import numpy as np
 
 from yadeext.calibration.model import row_nll
 from yadeext.calibration.study import (build_run, case_of, get_path, group_name, group_of,
-                                       modelled_conditions, set_path)
+                                       modelled_conditions, reading_key, set_path, simulated_value)
 from yadeext.calibration.surrogate import Surrogate
 from yadeext.util import write_text_atomic
 
@@ -120,7 +120,7 @@ class Calibrator:
             g, inp, mod, cond = it[:4]
             self.run_log.append((g[0], t, res))
             q = g[1]
-            y = res.get(q)
+            y = simulated_value(res, q)
             sur = self._surrogate_shell(g)
             row = {"stage": tag, "group": group_name(g), "run_key": res.get("run_key"),
                    "cached": res.get("cached"), "status": res.get("status"), q: y,
@@ -147,7 +147,7 @@ class Calibrator:
         for test_name, t, res in self.prior_runs:
             for g in self.groups:
                 q = g[1]
-                y = res.get(q)
+                y = simulated_value(res, q)
                 if g[0] != test_name or res.get("status") != "ok" or y is None or not math.isfinite(y):
                     continue
                 inp = {}
@@ -315,8 +315,9 @@ class Calibrator:
         for ti, th in enumerate(thetas):
             values = []
             for i, m in enumerate(self.data):
-                res = sim[ti][(self.row_case[i], m.quantity)]
-                v = res.get(m.quantity) if res.get("status") == "ok" else None
+                q = reading_key(self.study, m)
+                res = sim[ti][(self.row_case[i], q)]
+                v = simulated_value(res, q) if res.get("status") == "ok" else None
                 values.append(v)
             ev = self._score(th, values, tag)
             ev["runs_after"] = len(self.runs)  # runs used once this batch was done (convergence plot)
@@ -421,11 +422,11 @@ class Calibrator:
         results = self._run_inputs(items, "verify")
         extra = {}
         for (key, q, seed), res in zip(index, results):
-            v = res.get(q) if res.get("status") == "ok" else None
+            v = simulated_value(res, q) if res.get("status") == "ok" else None
             extra.setdefault((key, q), []).append(v if v is not None and math.isfinite(v) else None)
         means, per_row = [], []
         for i, m in enumerate(self.data):
-            vals = [best["simulated"][i]] + extra[(self.row_case[i], m.quantity)]
+            vals = [best["simulated"][i]] + extra[(self.row_case[i], reading_key(self.study, m))]
             ok = [v for v in vals if v is not None]
             # a packing that left no slope is reported, not averaged away: the case fails when more
             # than half of its packings do

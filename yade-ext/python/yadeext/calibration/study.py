@@ -19,7 +19,8 @@ from yadeext.lab import repose
 from yadeext.util import Fields, read_toml
 
 __all__ = ["StudyFileError", "QUANTITIES", "load_study", "check_study", "load_data", "set_path", "get_path",
-           "modelled_conditions", "case_of", "group_of", "group_name", "build_run"]
+           "modelled_conditions", "case_of", "group_of", "group_name", "build_run", "reading_key",
+           "simulated_value", "test_convention"]
 
 # quantities a run returns (yadeext.executor.simulate): measurement rows must ask for one of these
 QUANTITIES = ("angle_of_repose_deg", "bulk_density_kg_m3")
@@ -227,15 +228,6 @@ def load_data(study, data_path=None):
         if m.quantity not in QUANTITIES:
             raise StudyFileError("%s: row %d (%s): quantity %r is not one a run returns (%s)"
                                  % (path, m.row, m.id, m.quantity, list(QUANTITIES)))
-        if m.convention is not None:
-            own = study["tests"][m.test]["test"].get("measure", {}).get("convention", "central_flank")
-            if m.convention != own:
-                # the surrogates model one reading per test; a row read another way (or "unknown")
-                # needs a study whose test reads it so (docs/angle_measurement.md)
-                raise StudyFileError("%s: row %d (%s): field 'convention': the row's angle is read as %r but "
-                                     "the study's test %r reads %r ([measure] convention); calibrate such rows "
-                                     "with a test that reads them so (for 'unknown': once per convention)"
-                                     % (path, m.row, m.id, m.convention, m.test, own))
         for col in study["conditions"]:
             # a modelled condition the data has no column for is not applied (the test's own value)
             if col in data.condition_names and m.conditions.get(col) is None:
@@ -257,10 +249,37 @@ def case_of(study, model, m):
     return (m.test, tuple(sorted(modelled_conditions(study, m.conditions).items())), tuple(sorted(eff_cond.items())))
 
 
+def test_convention(study, test_name):
+    """The angle convention a study's test reads ([measure] convention)."""
+    return study["tests"][test_name]["test"].get("measure", {}).get("convention", "central_flank")
+
+
+def reading_key(study, m):
+    """What a row's simulated value is read from: its quantity, or "quantity@convention" for an angle
+    row read under another convention than its test's (result.json's angles.<convention>.mean_deg).
+    A row marked "unknown" is given a convention by the driver (one calibration per convention)."""
+    if m.convention in (None, test_convention(study, m.test)):
+        return m.quantity
+    if m.convention == "unknown":
+        raise ValueError("row %s: convention 'unknown' must be resolved by calibrate() (one pass per convention)"
+                         % m.id)
+    return "%s@%s" % (m.quantity, m.convention)
+
+
+def simulated_value(res, key):
+    """A run's value for a reading_key (None when the run has none)."""
+    if "@" not in key:
+        return res.get(key)
+    _, convention = key.split("@", 1)
+    a = (res.get("angles") or {}).get(convention) or {}
+    return a.get("mean_deg")
+
+
 def group_of(study, m):
-    """Rows whose runs share a surrogate: test, quantity and the string-valued modelled conditions."""
+    """Rows whose runs share a surrogate: test, reading (quantity, convention) and the string-valued
+    modelled conditions."""
     s = tuple((c, v) for c, v in sorted(modelled_conditions(study, m.conditions).items()) if isinstance(v, str))
-    return (m.test, m.quantity, s)
+    return (m.test, reading_key(study, m), s)
 
 
 def group_name(g):

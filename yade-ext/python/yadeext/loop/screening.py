@@ -103,8 +103,8 @@ def measure_response(study, calib, best_theta, entry, eff_range, fixed, executor
     by_case = {}
     runs = []
     for (key, v), t, res in zip(index, tests, results):
-        q = [m.quantity for m, k in zip(calib.data, calib.row_case) if k == key][0]
-        y = res.get(q) if res.get("status") == "ok" else None
+        q = [cal_mod.reading_key(study, m) for m, k in zip(calib.data, calib.row_case) if k == key][0]
+        y = cal_mod.simulated_value(res, q) if res.get("status") == "ok" else None
         by_case.setdefault(key, []).append((v, y))
         runs.append((calib.cases[key]["test"], t, res))
     for key, vy in by_case.items():

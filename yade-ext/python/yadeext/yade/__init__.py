@@ -7,6 +7,7 @@ interpreter; they import YADE's own ``yade`` module by absolute import (this pac
 engine nor the model registry is loaded into YADE's process.
 
 May import: yadeext.description, the foundation (yadeext.util, yadeext.models, yadeext._version)
-and the standard library; the YADE side only yadeext.util and yadeext.yade.worker. Nothing from
-core, lab, calibration, equipment or loop.
+and the standard library; the YADE side only yadeext.util and yadeext.yade.worker, and the adhesion
+extension (yadeext.yade.adhesion_extension, imported by the worker only when a scene asks for it) the
+compiled kernels. Nothing from core, lab, calibration, equipment or loop.
 """
