@@ -11,8 +11,10 @@ the larger of the two sector spreads, whichever is larger (the issue's bound).
 * opt-in (YADEEXT_LONG=1 / -m long): the full test file (10 d_max, ~2000 spheres, 0.1 m/s); its
   figures are in docs/validation.md.
 """
+import math
 import os
 
+import numpy as np
 import pytest
 
 from yadeext import repose
@@ -58,3 +60,65 @@ def test_cylinder_lift_reduced_native_vs_yade():
 @pytest.mark.long
 def test_cylinder_lift_full_native_vs_yade():
     _check(_run_both({}))
+
+
+
+# ------------------------------------------------------------------------------ statistical parity
+# Issue 14 item 3: each rig on both engines, compared on one convention over replicate packings:
+# SE(diff) = sqrt(SE_native^2 + SE_yade^2) <= 0.75 deg (else the comparison is under-powered and the
+# test fails saying so) and |diff| <= max(1.5 deg, 2 SE(diff)). The packings per engine are fixed here
+# before the runs from the per-packing SD measured on these rigs (docs/validation.md), n >= 2 (SD /
+# 0.75)^2 with 20 % margin. Opt-in: the YADE runs take 10-40 min per rig on one core.
+SE_DIFF_MAX_DEG = 0.75
+PARITY_BOUND_DEG = 1.5
+CONVENTION = "central_flank"
+RIGS = {
+    # kind: (rig overrides on the cross-check physics, measure overrides, packings per engine)
+    "cylinder_lift": ({"inner_diameter_dmax": 5.0, "lift_speed_m_s": 0.2}, {}, 40),
+    "box": ({"length_dmax": 8.0, "width_dmax": 3.0}, {"strips": 2, "bin_width_dmean": 0.5}, 24),
+    "drained": ({"length_dmax": 16.0, "width_dmax": 3.0}, {"strips": 2, "bin_width_dmean": 0.5}, 24),
+}
+
+
+def replicate_test(kind, packings):
+    """The cross-check physics (YADE's rolling law, mu_d = mu_s, no adhesion) on a reduced rig of
+    `kind`, run on `packings` packings."""
+    import copy
+    t = copy.deepcopy(dict(repose.load_test(TEST_FILE)))
+    rig, measure, _ = RIGS[kind]
+    t["test"] = dict(t["test"], kind=kind, name="%s_crosscheck_reduced" % kind)
+    t["rig"] = dict(rig)
+    t["measure"] = dict(t["measure"], convention=CONVENTION, **measure)
+    t["run"] = dict(t["run"], packings=packings, max_fill_s=2.0, max_settle_s=2.0, threads=1)
+    return t
+
+
+def replicate_parity(kind, packings=None):
+    """(native result, YADE result, diff, SE(diff)) on the rig's replicate packings."""
+    t = replicate_test(kind, packings or RIGS[kind][2])
+    res = {e: repose.run_test(t, engine=e, progress=False, write_vtk=False) for e in ("native", "yade")}
+    a_n, a_y = res["native"]["angles"][CONVENTION], res["yade"]["angles"][CONVENTION]
+    se = math.sqrt(a_n["se_deg"] ** 2 + a_y["se_deg"] ** 2)
+    return res["native"], res["yade"], a_n["mean_deg"] - a_y["mean_deg"], se
+
+
+@pytest.mark.yade
+@pytest.mark.long
+@pytest.mark.parametrize("kind", sorted(RIGS))
+def test_rig_native_vs_yade_over_replicate_packings(kind):
+    n, y, diff, se = replicate_parity(kind)
+    print("\n%s: native %.2f (SD %.2f, n %d), YADE %.2f (SD %.2f, n %d): diff %+.2f deg, SE %.2f"
+          % (kind, n["angles"][CONVENTION]["mean_deg"], n["angles"][CONVENTION]["sd_deg"], n["packings"],
+             y["angles"][CONVENTION]["mean_deg"], y["angles"][CONVENTION]["sd_deg"], y["packings"], diff, se))
+    assert se <= SE_DIFF_MAX_DEG, "under-powered: SE(diff) %.2f > %.2f deg" % (se, SE_DIFF_MAX_DEG)
+    assert abs(diff) <= max(PARITY_BOUND_DEG, 2 * se)
+    assert n["bulk_density_kg_m3"] == pytest.approx(y["bulk_density_kg_m3"], rel=0.03)
+    if kind == "drained":
+        # the two sides of the slot agree (item 3): the mean of left - right over the packings within
+        # 2 of its SE (1 SE would fail a third of the time for a symmetric rig), on each engine
+        for r in (n, y):
+            d = [p["side_angles_deg"]["left"] - p["side_angles_deg"]["right"] for p in r["packing_results"]
+                 if p["side_angles_deg"] and len(p["side_angles_deg"]) == 2]
+            assert len(d) >= 0.8 * r["packings"]
+            m, se_lr = np.mean(d), np.std(d, ddof=1) / math.sqrt(len(d))
+            assert abs(m) <= 2 * se_lr, (r["engine"], m, se_lr)

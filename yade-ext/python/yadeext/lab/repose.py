@@ -506,6 +506,7 @@ def _replicate_summary(test, runs, wall_s):
         "packing_results": [{"seed": r["parameters"]["particles"]["seed"], "status": r["status"],
                              "angle_of_repose_deg": r["angle_of_repose_deg"],
                              "angles_deg": {k: v["mean_deg"] for k, v in r["angles"].items()},
+                             "side_angles_deg": (r.get("angle_measurement") or {}).get("side_angles_deg"),
                              "bulk_density_kg_m3": r["bulk_density_kg_m3"], "particle_count": r["particle_count"],
                              "folder": "packing_%02d" % k} for k, r in enumerate(runs)]})
     return out
