@@ -4,8 +4,10 @@ Friable hematite with the Table 5 physics YADE has (studies/repose/
 cylinder_lift_hematite_friable_crosscheck.toml: friction 0.99 / wall 0.56, restitution 0.3 / 0.1,
 YADE's rolling moment law), the same initial cloud, dt and stage criteria on both engines; the
 native engine in YADE parity mode. Granular flow is chaotic: the two heaps are different samples
-of the same physics, so the criterion is statistical -- the angles agree within 1.5 deg or within
-the larger of the two sector spreads, whichever is larger (the issue's bound).
+of the same physics. A single packing's angle difference is not a test of the physics (its sector
+spread is no standard error: issue 14), so the reduced default runs check that both engines run the
+same scene to a slope with the same bulk density, and the angles are compared over replicate
+packings with a statistical bound in the opt-in test at the end.
 
 * default suite: a reduced rig (5 d_max cylinder, ~250 spheres, lift 0.2 m/s), < 3 min;
 * opt-in (YADEEXT_LONG=1 / -m long): the full test file (10 d_max, ~2000 spheres, 0.1 m/s); its
@@ -33,22 +35,23 @@ def _run_both(overrides):
     return {e: repose.run_test(test, engine=e, progress=False, write_vtk=False) for e in ("native", "yade")}
 
 
-def _check(res):
+def _check(res, angle_bound=None):
+    """Both engines ran the same scene (particles, dt) and left a slope; the poured fill is the same
+    physics, so the bulk densities agree within 3 % (a few spheres' worth of the fill's top layer).
+    With angle_bound (the full-size opt-in test: 1.5 deg) the angles too; a single packing's sector
+    spread is no bound (issue 14): the reduced rigs' angle parity is the replicate test below."""
     n, y = res["native"], res["yade"]
     assert n["particle_count"] == y["particle_count"]
     assert n["dt_s"] == y["dt_s"]
     for r in (n, y):
         assert r["angle_of_repose_deg"] is not None, r["measurement_error"]
-    bound = max(ANGLE_BOUND_DEG, n["angle_spread_deg"], y["angle_spread_deg"])
     diff = abs(n["angle_of_repose_deg"] - y["angle_of_repose_deg"])
-    msg = ("native %.2f +- %.2f deg, YADE %.2f +- %.2f deg: |diff| %.2f > %.2f"
-           % (n["angle_of_repose_deg"], n["angle_spread_deg"], y["angle_of_repose_deg"],
-              y["angle_spread_deg"], diff, bound))
-    assert diff <= bound, msg
-    # the poured fill is the same physics too: bulk densities within 3 % (a few spheres' worth of
-    # the fill's top layer)
+    print("\nnative %.2f +- %.2f deg, YADE %.2f +- %.2f deg (sector spreads): |diff| %.2f"
+          % (n["angle_of_repose_deg"], n["angle_spread_deg"], y["angle_of_repose_deg"], y["angle_spread_deg"], diff))
+    if angle_bound is not None:
+        assert diff <= angle_bound
     assert n["bulk_density_kg_m3"] == pytest.approx(y["bulk_density_kg_m3"], rel=0.03)
-    return diff, bound
+    return diff
 
 
 @pytest.mark.yade
@@ -59,7 +62,7 @@ def test_cylinder_lift_reduced_native_vs_yade():
 @pytest.mark.yade
 @pytest.mark.long
 def test_cylinder_lift_full_native_vs_yade():
-    _check(_run_both({}))
+    _check(_run_both({}), angle_bound=ANGLE_BOUND_DEG)
 
 
 
@@ -76,8 +79,14 @@ RIGS = {
     # kind: (rig overrides on the cross-check physics, measure overrides, packings per engine)
     "cylinder_lift": ({"inner_diameter_dmax": 5.0, "lift_speed_m_s": 0.2}, {}, 40),
     "box": ({"length_dmax": 8.0, "width_dmax": 3.0}, {"strips": 2, "bin_width_dmean": 0.5}, 24),
-    "drained": ({"length_dmax": 16.0, "width_dmax": 3.0}, {"strips": 2, "bin_width_dmean": 0.5}, 24),
+    # a wider slot than the calibration's (7 vs 5 d_max) and friction 0.5: at the cross-check's 0.99
+    # with YADE's rolling law the reduced box arches over a 5 d_max slot and leaves no slope (seen:
+    # 4 of 4 packings, 430-720 of 782 spheres left in the box)
+    "drained": ({"length_dmax": 19.0, "width_dmax": 3.0, "slot_width_dmax": 7.0},
+                {"strips": 2, "bin_width_dmean": 0.5}, 24),
 }
+# friction of the rigs whose default (0.99) leaves no slope on the reduced rig
+FRICTION = {"drained": 0.5}
 
 
 def replicate_test(kind, packings):
@@ -90,6 +99,10 @@ def replicate_test(kind, packings):
     t["rig"] = dict(rig)
     t["measure"] = dict(t["measure"], convention=CONVENTION, **measure)
     t["run"] = dict(t["run"], packings=packings, max_fill_s=2.0, max_settle_s=2.0, threads=1)
+    if kind in FRICTION:
+        mu = FRICTION[kind]
+        t["interaction"] = dict(t["interaction"], particle_particle=dict(
+            t["interaction"]["particle_particle"], friction_static=mu, friction_dynamic=mu))
     return t
 
 
