@@ -84,7 +84,7 @@ def plot(rows, conventions, path):
                capsize=3, label=conv)
     ax.set_xticks(range(len(tests)), tests)
     ax.set_ylabel("angle of repose [deg] (mean over packings, +- 1 SE)")
-    ax.set_title("One heap, four readings: the conventions on the shipped tests")
+    ax.set_title("One heap, four readings: the calibration's reduced rigs (hematite friable, Table 5)")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
