@@ -2297,6 +2297,14 @@ void permute(std::vector<T>& v, const std::vector<int>& order) {
     for (size_t q = 0; q < order.size(); ++q) w[q] = v[order[q]];
     v.swap(w);
 }
+// rows `order` (old indices, increasing) of a per-sphere array of n rows; other sizes are left alone
+template <class T>
+void select_rows(std::vector<T>& v, const std::vector<int>& order, int n) {
+    if (static_cast<int>(v.size()) != n) return;
+    std::vector<T> w(order.size());
+    for (size_t q = 0; q < order.size(); ++q) w[q] = v[order[q]];
+    v.swap(w);
+}
 }  // namespace
 
 std::vector<int> Engine::spatial_sort() {
@@ -2360,6 +2368,72 @@ std::vector<int> Engine::spatial_sort() {
     wall_const_dirty_ = true;
     pair_const_dirty_ = true;
     return order;
+}
+
+std::vector<int> Engine::remove_spheres(const std::vector<unsigned char>& remove) {
+    const int n = static_cast<int>(pos.size());
+    if (static_cast<int>(remove.size()) != n) throw std::invalid_argument("remove_spheres: one flag per sphere");
+    std::vector<int> new_of(n, -1), order;
+    order.reserve(n);
+    for (int i = 0; i < n; ++i)
+        if (!remove[i]) {
+            new_of[i] = static_cast<int>(order.size());
+            order.push_back(i);
+        }
+    if (static_cast<int>(order.size()) == n) return new_of;
+    if (energy_initialised_)
+        for (int i = 0; i < n; ++i)
+            if (remove[i])
+                energy.initial_total -= 0.5 * mass[i] * norm2(vel[i]) +
+                                        0.5 * 0.4 * mass[i] * radius[i] * radius[i] * norm2(angvel[i]) -
+                                        mass[i] * dot(gravity, pos[i]);
+    // histories between kept spheres, renumbered (pending ones from a restored checkpoint too)
+    std::vector<PendingPair> pp_keep;
+    for (const PendingPair& pp : pending_pairs_)
+        if (pp.i >= 0 && pp.i < n && pp.j >= 0 && pp.j < n && new_of[pp.i] >= 0 && new_of[pp.j] >= 0)
+            pp_keep.push_back({new_of[pp.i], new_of[pp.j], pp.h});
+    std::vector<PendingWall> pw_keep;
+    for (const PendingWall& pw : pending_walls_)
+        if (pw.sphere >= 0 && pw.sphere < n && new_of[pw.sphere] >= 0) pw_keep.push_back({new_of[pw.sphere], pw.s});
+    materialize_outputs();
+    if (static_cast<int>(nl_offset_.size()) == n + 1)
+        for (int i = 0; i < n; ++i)
+            for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
+                const ContactHistory& h = nl_hist_[k];
+                if (new_of[i] < 0 || new_of[nl_j_[k]] < 0) continue;
+                if (h.flags == 0u && norm2(h.tangential_force) == 0.0 && norm2(h.rolling_torque) == 0.0 && h.jkr_root == 0.0f)
+                    continue;
+                pp_keep.push_back({new_of[i], new_of[nl_j_[k]], h});
+            }
+    if (static_cast<int>(ws_offset_.size()) == n + 1)
+        for (int i = 0; i < n; ++i)
+            if (new_of[i] >= 0)
+                for (int q = ws_offset_[i]; q < ws_offset_[i + 1]; ++q)
+                    if (ws_[q].active) pw_keep.push_back({new_of[i], ws_[q]});
+    pending_pairs_.swap(pp_keep);
+    pending_walls_.swap(pw_keep);
+    for (std::vector<Vec3>* v : {&pos, &vel, &angvel, &force, &torque}) select_rows(*v, order, n);
+    select_rows(orientation, order, n);
+    for (std::vector<double>* v : {&radius, &mass, &inv_mass, &inv_inertia}) select_rows(*v, order, n);
+    select_rows(material, order, n);
+    select_rows(blocked, order, n);
+    if (static_cast<int>(pending_build_pos_.size()) == n) select_rows(pending_build_pos_, order, n);
+    nl_offset_.clear();
+    nl_j_.clear();
+    nl_hist_.clear();
+    ws_offset_.clear();
+    ws_.clear();
+    far_offset_.clear();
+    far_j_.clear();
+    pos_at_build_.clear();
+    slot_state_ = false;
+    need_rebuild_ = true;
+    hot_dirty_ = true;
+    wall_const_dirty_ = true;
+    pair_const_dirty_ = true;
+    forces_valid_ = false;
+    validated_ = false;
+    return new_of;
 }
 
 // ---------------------------------------------------------------- export

@@ -559,6 +559,18 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def_readwrite("vectorized", &Engine::vectorized)
         .def_readwrite("profile_stages", &Engine::profile_stages)
         .def("spatial_sort", +[](Engine& e) { return vec_out(e.spatial_sort()); })
+        .def("remove_spheres", +[](Engine& e, const bp::object& ids) {
+            // ids of the spheres to remove (any order, repeats allowed); returns old -> new index (-1: removed)
+            np::ndarray a = as_i64(ids);
+            if (a.get_nd() != 1) throw std::invalid_argument("remove_spheres: ids must be a 1-d array");
+            const long* p = reinterpret_cast<const long*>(a.get_data());
+            std::vector<unsigned char> flag(e.pos.size(), 0);
+            for (long k = 0; k < a.shape(0); ++k) {
+                if (p[k] < 0 || p[k] >= static_cast<long>(flag.size())) throw std::out_of_range("sphere id out of range");
+                flag[static_cast<size_t>(p[k])] = 1;
+            }
+            return vec_out(e.remove_spheres(flag));
+        })
         .def("stage_times", &stage_times)
         .def_readwrite("dt", &Engine::dt)
         .def_readwrite("skin", &Engine::skin)

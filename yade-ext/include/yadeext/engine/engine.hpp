@@ -202,6 +202,13 @@ public:
     // It changes sphere indices (Scene does not call it) and the order of every per-sphere sum, so a sorted
     // run differs from the unsorted one in the last bits; it does not change the physics.
     std::vector<int> spatial_sort();
+    // Remove the spheres with remove[i] != 0 (an outflow sink, spheres that left the domain): every per-sphere
+    // array compacted in the old order, the histories of the pairs and wall contacts between kept spheres carried
+    // along (renumbered, matched again by the next build, as spatial_sort does). A removed sphere takes its kinetic
+    // and potential energy out of the balance (initial_total, as add_sphere puts a new one's in); the elastic
+    // energy of its contacts leaves with it (remove spheres out of contact, e.g. in free fall below an outlet, or
+    // expect that much balance error). Returns old index -> new index (-1: removed).
+    std::vector<int> remove_spheres(const std::vector<unsigned char>& remove);
     // sphere-sphere contacts on SIMD lanes (simd_contacts.hpp; the default) or through the scalar kernels one
     // at a time (the reference): the same bits either way. Can be switched between steps.
     bool vectorized = true;

@@ -201,6 +201,16 @@ class Scene:
         first = self._e.add_spheres(x, np.ascontiguousarray(r), mats, v, w)
         return np.arange(first, first + n)
 
+    def remove_spheres(self, ids):
+        """Remove spheres (an outflow sink): the others keep their order and are renumbered; their
+        contact histories are kept. Returns the new index of every old sphere (-1: removed). A removed
+        sphere takes its kinetic and potential energy out of the energy balance (Engine::remove_spheres)."""
+        ids = np.unique(np.asarray(ids, dtype=np.int64).reshape(-1))
+        n = self._e.num_spheres()
+        if ids.size and (ids[0] < 0 or ids[-1] >= n):
+            raise ValueError("sphere ids must be in [0, %d), got %s" % (n, ids[(ids < 0) | (ids >= n)][:5].tolist()))
+        return np.asarray(self._e.remove_spheres(np.ascontiguousarray(ids)), dtype=np.int64)
+
     def add_plane(self, point, normal, material):
         p, nrm = _vec3("plane point", point), _vec3("plane normal", normal)
         if np.linalg.norm(nrm) == 0:

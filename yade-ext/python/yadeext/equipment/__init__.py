@@ -1,7 +1,10 @@
 """equipment: equipment studies (chutes, transfer points, ...) on calibrated materials.
 
-Empty for now: the equipment issues add their geometry and runs here. An equipment geometry that is
-measured like a rig registers in the rig table (yadeext.lab.rigs, docs/adding_a_rig.md).
+flow      continuous flow: Inflow (mass rate, size distribution by mass, blends), Sink (removes and
+          counts), MassFlowMeter (mass through a rectangle), run_flow (engine chunks between them)
+
+The equipment issues add their geometry and runs here. An equipment geometry that is measured like a
+rig registers in the rig table (yadeext.lab.rigs, docs/adding_a_rig.md).
 
 May import: yadeext.lab and everything lab may import. Nothing from calibration or loop.
 """

@@ -81,7 +81,7 @@ class AdhesionExtension:
         self.fixed = np.array([set(b) >= set("xyz") and not np.any(v) for b, v in zip(blocked, vel)], dtype=bool)
         self.moving = np.flatnonzero(~self.fixed)
         self.fixed_pos = np.asarray(sp["centers"], dtype=float)
-        self.attached = {}                  # (i, j) -> the JKR history flag
+        self.attached = np.zeros(0, dtype=np.int64)   # sorted keys i * n + j of the attached JKR pairs
         self.last_force = np.zeros((len(self.ids), 3))
         self.record_forces = bool(spec.get("record_forces", False))
         self.released_J = 0.0
@@ -107,8 +107,10 @@ class AdhesionExtension:
             ma, mb = self.material[i], self.material[j]
             lo, hi = np.minimum(ma, mb), np.maximum(ma, mb)
             added = []
-            held = np.array([(int(p), int(q)) in self.attached for p, q in cand.tolist()], dtype=bool) \
-                if self.attached else np.zeros(len(cand), dtype=bool)
+            keys = i.astype(np.int64) * len(self.ids) + j
+            held = np.isin(keys, self.attached, assume_unique=False) if len(self.attached) \
+                else np.zeros(len(cand), dtype=bool)
+            still = []
             for (a, b), (prm, E, gap) in self.pairs.items():
                 # in range, or attached (a JKR pair just past its break must be told so by the kernel)
                 sel = np.flatnonzero((lo == a) & (hi == b) & ((overlap > -gap - 1e-15) | held))
@@ -128,18 +130,13 @@ class AdhesionExtension:
                 np.add.at(force, jj, f)
                 np.add.at(force, ii, -f)
                 self.released_J += float(res["released"].sum())
-                for p, q, a_now in zip(ii, jj, res["attached"]):
-                    if a_now:
-                        self.attached[(int(p), int(q))] = True
-                    else:
-                        self.attached.pop((int(p), int(q)), None)
+                still.append(keys[sel][np.asarray(res["attached"]) != 0])
                 added.append(len(sel))
             self.max_pairs = max(self.max_pairs, sum(added))
-            # pairs that left the search radius are no longer attached (beyond any break distance)
-            if self.attached:
-                near = set(map(tuple, cand.tolist()))
-                for key in [k for k in self.attached if k not in near]:
-                    del self.attached[key]
+            # the attached pairs now (a pair that left the search radius is beyond any break distance)
+            self.attached = np.unique(np.concatenate(still)) if still else np.zeros(0, dtype=np.int64)
+        else:
+            self.attached = np.zeros(0, dtype=np.int64)
         moving = np.flatnonzero(np.any(force != 0.0, axis=1))
         for k in moving:
             O.forces.addF(self.ids[k], Vector3(*force[k]))
@@ -154,7 +151,7 @@ class AdhesionExtension:
                 "steps": self.steps, "pass_time_s": self.pass_time_s,
                 "pass_time_per_step_s": self.pass_time_s / self.steps if self.steps else None,
                 "max_pairs_in_range": self.max_pairs, "released_J": self.released_J,
-                "attached_at_end": len(self.attached)}
+                "attached_at_end": int(len(self.attached))}
 
 
 def install(scene, sphere_ids):
