@@ -160,6 +160,14 @@ void Engine::set_rotation(int wi, const Vec3& c, const Vec3& axis, double speed,
     w.motion.rotation_window = {t0, t1};
 }
 
+void Engine::set_surface_velocity(int wi, const Vec3& v) {
+    Wall& w = wall_ref(walls, wi);
+    if (!finite(v)) throw std::invalid_argument("surface velocity must be finite");
+    if (w.type == Wall::Type::Plane && std::fabs(dot(v, w.normal0)) > 1e-9 * std::sqrt(norm2(v)))
+        throw std::invalid_argument("a plane's surface velocity must be tangent to it (perpendicular to its normal)");
+    w.surface_velocity = v;
+}
+
 void Engine::set_oscillation(int wi, const Vec3& a, double f, double phase, double t0, double t1) {
     Wall& w = wall_ref(walls, wi);
     if (!finite(a) || !(f > 0.0) || !std::isfinite(f) || !std::isfinite(phase))
@@ -289,7 +297,7 @@ void Engine::update_walls(double t) {
 }
 
 Vec3 Engine::wall_velocity_at(const Wall& w, const Vec3& p) const {
-    Vec3 v = w.linear_velocity;
+    Vec3 v = w.linear_velocity + w.surface_velocity;
     if (w.motion.rotating) v += cross(w.angular_velocity, p - (w.motion.center + w.displacement));
     return v;
 }

@@ -190,6 +190,7 @@ void set_translation(Engine& e, int w, const bp::object& v, double t0, double t1
 void set_rotation(Engine& e, int w, const bp::object& c, const bp::object& a, double s, double t0, double t1) {
     e.set_rotation(w, vec3(c), vec3(a), s, t0, t1);
 }
+void set_surface_velocity(Engine& e, int w, const bp::object& v) { e.set_surface_velocity(w, vec3(v)); }
 void set_oscillation(Engine& e, int w, const bp::object& a, double f, double ph, double t0, double t1) {
     e.set_oscillation(w, vec3(a), f, ph, t0, t1);
 }
@@ -512,6 +513,7 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def("add_mesh", &add_mesh)
         .def("set_translation", &set_translation)
         .def("set_rotation", &set_rotation)
+        .def("set_surface_velocity", &set_surface_velocity)
         .def("set_oscillation", &set_oscillation)
         .def("set_blocked", &set_blocked)
         .def("step", &step)

@@ -71,6 +71,9 @@ struct Wall {
     Vec3 point{}, normal{};
     std::vector<Vec3> vertices;
     Vec3 displacement{}, linear_velocity{}, angular_velocity{};
+    // conveyor belt: the surface moves along itself at this velocity while the wall stays in place (added to
+    // the wall's velocity at every contact point, so friction drags the particles; no displacement)
+    Vec3 surface_velocity{};
     double angle = 0.0;
     // at the last neighbour-list build
     Vec3 displacement_at_build{};
@@ -129,6 +132,7 @@ public:
     void set_translation(int wall, const Vec3& velocity, double t0, double t1);
     void set_rotation(int wall, const Vec3& center, const Vec3& axis, double angular_speed, double t0, double t1);
     void set_oscillation(int wall, const Vec3& amplitude, double frequency_hz, double phase, double t0, double t1);
+    void set_surface_velocity(int wall, const Vec3& velocity);  // a belt; a plane's must be tangent to it
     void set_blocked(int sphere, unsigned mask);  // bits 0-2: x y z translation, 3-5: rotations
 
     // --- parameters ---

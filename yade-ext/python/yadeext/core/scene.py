@@ -258,6 +258,12 @@ class Scene:
                                                axis=list(map(float, axis)), angular_speed=float(angular_speed),
                                                t_start=float(t_start), t_stop=float(t_stop))))
 
+    def set_surface_velocity(self, wall, velocity):
+        """A conveyor belt: the wall's surface moves along itself at `velocity` [m/s] while the wall stays
+        in place; friction drags what lies on it. A plane's velocity must be tangent to it."""
+        self._e.set_surface_velocity(int(wall), _vec3("velocity", velocity))
+        self._log.append(("set_surface_velocity", dict(wall=int(wall), velocity=list(map(float, velocity)))))
+
     def set_oscillation(self, wall, amplitude, frequency_hz, phase=0.0, t_start=0.0, t_stop=math.inf):
         _check_range("frequency_hz", frequency_hz, 0, None, lo_open=True, where="set_oscillation")
         self._e.set_oscillation(int(wall), _vec3("amplitude", amplitude), float(frequency_hz), float(phase),

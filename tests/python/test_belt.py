@@ -1,0 +1,88 @@
+"""Conveyor-belt surfaces (Scene.set_surface_velocity), issue 13 item 4: "belt velocity transferred to a
+resting sphere as friction predicts".
+
+A sphere (r = 10 mm) set at rest on a plane belt moving at V = 1 m/s, friction mu = 0.5, no rolling
+resistance. Rigid-body theory: it slides while kinetic friction mu m g accelerates it (a = mu g) and
+spins it backwards (alpha = 5 mu g / (2 r)), until its contact point moves with the belt at
+t* = 2 V / (7 mu g) = 58.2 ms; from then it rolls without slip at v = 2 V / 7 = 0.2857 m/s. Expected
+(fixed before the run): final velocity within 1 % of 2V/7, the time the slip ends within 5 % of t*
+(the Hertz-Mindlin tangential spring makes the end of slip gradual over a few spring periods), and the
+belt does work on the sphere (wall_work > 0) equal to its kinetic energy plus the friction loss
+(balance within 1e-3 of the work).
+"""
+import math
+
+import numpy as np
+import pytest
+
+from yadeext.core.scene import Scene
+
+V, MU, R, G = 1.0, 0.5, 0.01, 9.81
+
+
+def _run(duration=0.15):
+    s = Scene(gravity=(0, 0, -G))
+    s.add_material("ore", 2600.0, 1e8, 0.3)
+    s.add_material("belt", 1200.0, 1e8, 0.45)
+    s.set_interaction("ore", "belt", restitution=0.3, friction_static=MU)
+    s.set_interaction("ore", "ore", restitution=0.3, friction_static=MU)
+    belt = s.add_plane((0, 0, 0), (0, 0, 1), "belt")
+    s.set_surface_velocity(belt, (V, 0, 0))
+    # resting on the belt at its static overlap (placed a hair above, it settles in microseconds)
+    s.add_spheres([[0, 0, R]], R, "ore")
+    s.dt = s.rayleigh_time_step(0.2)
+    t, v = [], []
+    step = 0.001
+    while s.time < duration - 1e-12:
+        s.run(duration=step)
+        t.append(s.time)
+        v.append(s.velocities[0, 0])
+    return s, np.array(t), np.array(v)
+
+
+def test_a_belt_accelerates_a_resting_sphere_as_friction_predicts():
+    s, t, v = _run()
+    v_final, t_star = 2 * V / 7, 2 * V / (7 * MU * G)
+    assert abs(v[-1] - v_final) / v_final < 0.01, v[-1]
+    # sliding phase: a = mu g
+    early = t < 0.5 * t_star
+    a = np.polyfit(t[early], v[early], 1)[0]
+    assert abs(a - MU * G) / (MU * G) < 0.02, a
+    # end of slip: where v reaches 99 % of its final value, against the rigid-body t* (v rises linearly to it)
+    t_end = t[np.argmax(v >= 0.99 * v_final)] + 0.01 * t_star
+    assert abs(t_end - t_star) / t_star < 0.05, (t_end, t_star)
+    e = s.energy()
+    assert e["wall_work"] > 0
+    assert abs(e["balance_error"]) < 1e-3 * e["wall_work"]
+
+
+def test_surface_velocity_of_a_plane_must_be_tangent():
+    s = Scene()
+    s.add_material("belt", 1200.0, 1e8, 0.45)
+    w = s.add_plane((0, 0, 0), (0, 0, 1), "belt")
+    with pytest.raises(ValueError, match="tangent"):
+        s.set_surface_velocity(w, (0, 0, 1.0))
+
+
+def test_torque_of_a_resting_load_on_a_rotating_mesh_is_the_analytic_moment():
+    """A square plate mesh turning about the y axis through the origin (5e-4 rad/s: it turns, the load
+    stays put), a sphere resting on it at x = 0.12 m: the torque about the axis is m g x (issue 13
+    item 4, "torque of a known load on a rotating mesh vs the analytic moment"), within 1e-4."""
+    from yadeext.core.geometry_primitives import rectangle_mesh
+    s = Scene(gravity=(0, 0, -G))
+    s.add_material("ore", 2600.0, 1e8, 0.3)
+    s.add_material("steel", 7800.0, 2e9, 0.3)
+    s.set_interaction("ore", "steel", restitution=0.3, friction_static=0.8)
+    s.set_interaction("ore", "ore", restitution=0.3, friction_static=0.8)
+    v, t = rectangle_mesh((0, 0, 0), (0.2, 0, 0), (0, 0.2, 0))
+    plate = s.add_mesh(v, t, "steel")
+    s.set_rotation(plate, (0, 0, 0), (0, 1, 0), 5e-4)
+    x = 0.12
+    s.add_spheres([[x, 0, R]], R, "ore")
+    s.dt = s.rayleigh_time_step(0.2)
+    s.run(duration=0.2)
+    m = s.masses[0]
+    torque = s.wall_torque(plate)
+    assert torque[1] == pytest.approx(m * G * s.positions[0, 0], rel=1e-4)
+    assert s.positions[0, 0] == pytest.approx(x, abs=1e-4)
+    assert abs(torque[0]) < 1e-6 * m * G * x and abs(torque[2]) < 1e-6 * m * G * x
