@@ -86,3 +86,71 @@ def test_torque_of_a_resting_load_on_a_rotating_mesh_is_the_analytic_moment():
     assert torque[1] == pytest.approx(m * G * s.positions[0, 0], rel=1e-4)
     assert s.positions[0, 0] == pytest.approx(x, abs=1e-4)
     assert abs(torque[0]) < 1e-6 * m * G * x and abs(torque[2]) < 1e-6 * m * G * x
+
+
+# ------------------------------------------------------------------------------ torque-limited drives
+# A plate from the axis (y, through the origin) to x = 0.4 m, driven about -y (which lifts its free
+# end), with a sphere (rotations blocked, friction 0.9) resting on it at x = 0.3 m: a load torque
+# m g x cos(theta) against the drive. Motor: linear curve, stall torque T_s, no-load speed 1 rad/s,
+# shaft inertia 1e-4 kg m^2. Fixed before the run: with T_s = 1.05 m g x the drive runs at
+# w0 (1 - m g x / T_s) (x the load's current distance from the axis; within 2 %) and never stalls (stall
+# fraction 0.01); with T_s = 0.95 m g x it stalls (one "stall" event) and stays locked
+# (omega 0, the shaft not back-driven). The first run read 3.7 % high after 0.1 s: still in the transient,
+# because the load's own inertia m x^2 = 9.6e-4 kg m^2 makes the time constant (I + m x^2) w0 / T_s = 31 ms,
+# not the shaft's 3 ms the design assumed; the runs are 0.3 s (10 time constants), and the stall, first
+# asked within 10 ms, is asked within 0.1 s (it came at 29 ms: the drive starts at its no-load speed and
+# the load decelerates shaft and load together at m g x / (I + m x^2) = 30 rad/s^2).
+
+def _driven_plate(stall_ratio, duration=0.3):
+    from yadeext.core.geometry_primitives import rectangle_mesh
+    s = Scene(gravity=(0, 0, -G))
+    s.add_material("ore", 2600.0, 1e8, 0.3)
+    s.add_material("steel", 7800.0, 2e9, 0.3)
+    s.set_interaction("ore", "steel", restitution=0.3, friction_static=0.9)
+    s.set_interaction("ore", "ore", restitution=0.3, friction_static=0.9)
+    v, t = rectangle_mesh((0.2, 0, 0), (0.2, 0, 0), (0, 0.1, 0))
+    plate = s.add_mesh(v, t, "steel")
+    ids = s.add_spheres([[0.3, 0, R]], R, "ore")
+    s.block_dofs(ids, "XYZ")
+    s.dt = s.rayleigh_time_step(0.2)
+    s.run(duration=0.02)                                  # settle on the still plate
+    m, x = s.masses[0], s.positions[0, 0]
+    load = m * G * x
+    s.set_drive(plate, (0, 0, 0), (0, -1, 0), 1e-4, stall_ratio * load, 1.0, initial_speed_rad_s=1.0,
+                stall_speed_fraction=0.01)
+    s.run(duration=duration)
+    return s, plate, m, stall_ratio * load
+
+
+def test_a_drive_stronger_than_its_load_runs_at_the_predicted_speed():
+    s, plate, m, t_s = _driven_plate(1.05)
+    st = s.drive_state(plate)
+    theta = st["angle"]
+    # the load's moment is m g times its horizontal distance from the axis (its x now, the plate turned)
+    want = 1.0 * (1 - m * G * s.positions[0, 0] / t_s)
+    assert st["omega"] == pytest.approx(want, rel=0.02), (st, want)
+    assert -st["load_torque"] == pytest.approx(m * G * s.positions[0, 0], rel=0.02)
+    assert s.drive_events() == [] and not st["stalled"]
+    assert theta > 0.0                                    # it turned (and lifted the load)
+
+
+def test_a_drive_weaker_than_its_load_stalls_and_stays_locked():
+    s, plate, m, t_s = _driven_plate(0.95)
+    st = s.drive_state(plate)
+    ev = s.drive_events()
+    assert [e["kind"] for e in ev] == ["stall"], ev
+    assert ev[0]["time"] - 0.02 < 0.1
+    assert st["omega"] == 0.0 and st["stalled"]
+    assert -ev[0]["load_torque"] > 0.95 * m * G * 0.29
+
+
+def test_bad_drive_input_is_refused():
+    s = Scene()
+    s.add_material("steel", 7800.0, 2e9, 0.3)
+    w = s.add_plane((0, 0, 0), (0, 0, 1), "steel")
+    for kw, word in (({"inertia_kg_m2": 0.0}, "inertia"), ({"stall_torque_N_m": -1.0}, "stall_torque"),
+                     ({"initial_speed_rad_s": 5.0}, "initial_speed")):
+        args = dict(inertia_kg_m2=1.0, stall_torque_N_m=1.0, no_load_speed_rad_s=1.0)
+        args.update(kw)
+        with pytest.raises(ValueError, match=word):
+            s.set_drive(w, (0, 0, 0), (0, 1, 0), **args)

@@ -160,6 +160,54 @@ void Engine::set_rotation(int wi, const Vec3& c, const Vec3& axis, double speed,
     w.motion.rotation_window = {t0, t1};
 }
 
+void Engine::set_drive(int wi, const Vec3& c, const Vec3& axis, double inertia, double stall_torque, double no_load_speed,
+                       double initial_speed, double stall_fraction) {
+    Wall& w = wall_ref(walls, wi);
+    if (!finite(c)) throw std::invalid_argument("drive centre must be finite");
+    if (!(inertia > 0.0) || !std::isfinite(inertia)) throw std::invalid_argument("drive inertia must be finite and > 0 kg m^2");
+    if (!(stall_torque > 0.0) || !std::isfinite(stall_torque)) throw std::invalid_argument("drive stall_torque must be finite and > 0 N m");
+    if (!(no_load_speed > 0.0) || !std::isfinite(no_load_speed)) throw std::invalid_argument("drive no_load_speed must be finite and > 0 rad/s");
+    if (!(initial_speed >= 0.0) || !(initial_speed <= no_load_speed)) throw std::invalid_argument("drive initial_speed must be in [0, no_load_speed]");
+    if (!(stall_fraction > 0.0) || !(stall_fraction < 0.5)) throw std::invalid_argument("drive stall_speed_fraction must be in (0, 0.5)");
+    WallMotion& m = w.motion;
+    m.rotating = true;
+    m.center = c;
+    m.axis = unit(axis, "drive axis");
+    m.rotation_window = {0.0, kInf};
+    m.driven = true;
+    m.inertia = inertia;
+    m.stall_torque = stall_torque;
+    m.no_load_speed = no_load_speed;
+    m.stall_speed_fraction = stall_fraction;
+    m.omega = initial_speed;
+    m.angular_speed = initial_speed;
+    m.drive_angle = 0.0;
+    m.stalled = initial_speed < stall_fraction * no_load_speed;
+    any_drive_ = true;
+}
+
+// One step of every driven wall's shaft (symplectic Euler on the load of the force pass just made).
+void Engine::advance_drives(double h) {
+    for (size_t k = 0; k < walls.size(); ++k) {
+        WallMotion& m = walls[k].motion;
+        if (!m.driven) continue;
+        m.load_torque = dot(walls[k].torque, m.axis);
+        const double tm = m.omega > 0.0 ? m.stall_torque * (1.0 - m.omega / m.no_load_speed) : m.stall_torque;
+        m.omega += h * (tm + m.load_torque) / m.inertia;
+        if (m.omega < 0.0) m.omega = 0.0;  // not back-drivable
+        m.drive_angle += h * m.omega;
+        m.angular_speed = m.omega;
+        const double lo = m.stall_speed_fraction * m.no_load_speed;
+        if (!m.stalled && m.omega < lo) {
+            m.stalled = true;
+            drive_events.push_back({static_cast<int>(k), time + h, true, m.omega, m.load_torque});
+        } else if (m.stalled && m.omega > 2.0 * lo) {
+            m.stalled = false;
+            drive_events.push_back({static_cast<int>(k), time + h, false, m.omega, m.load_torque});
+        }
+    }
+}
+
 void Engine::set_surface_velocity(int wi, const Vec3& v) {
     Wall& w = wall_ref(walls, wi);
     if (!finite(v)) throw std::invalid_argument("surface velocity must be finite");
@@ -283,8 +331,13 @@ void Engine::update_walls(double t) {
         }
         w.displacement = d;
         w.linear_velocity = v;
-        w.angle = m.rotating ? m.angular_speed * m.rotation_window.elapsed(t) : 0.0;
-        w.angular_velocity = (m.rotating && m.rotation_window.active(t)) ? m.angular_speed * m.axis : Vec3{};
+        if (m.driven) {  // the shaft's state (advance_drives), not a prescribed speed
+            w.angle = m.drive_angle;
+            w.angular_velocity = m.omega * m.axis;
+        } else {
+            w.angle = m.rotating ? m.angular_speed * m.rotation_window.elapsed(t) : 0.0;
+            w.angular_velocity = (m.rotating && m.rotation_window.active(t)) ? m.angular_speed * m.axis : Vec3{};
+        }
         const bool rot = m.rotating && w.angle != 0.0;
         if (w.type == Wall::Type::Plane) {
             w.point = (rot ? rotate_about_axis(w.point0 - m.center, m.axis, w.angle) + m.center : w.point0) + d;
@@ -2266,6 +2319,7 @@ void Engine::step(long nsteps) {
             } else {
                 kick_drift(dt, true, diag);
             }
+            if (any_drive_) advance_drives(dt);
             time += dt;
             forces_valid_ = false;
         } else {
@@ -2274,6 +2328,7 @@ void Engine::step(long nsteps) {
                 compute_forces();
             }
             kick_drift(0.5 * dt, true, false);
+            if (any_drive_) advance_drives(dt);
             time += dt;
             update_walls(time);
             compute_forces(diag);

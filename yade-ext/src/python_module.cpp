@@ -191,6 +191,28 @@ void set_rotation(Engine& e, int w, const bp::object& c, const bp::object& a, do
     e.set_rotation(w, vec3(c), vec3(a), s, t0, t1);
 }
 void set_surface_velocity(Engine& e, int w, const bp::object& v) { e.set_surface_velocity(w, vec3(v)); }
+void set_drive(Engine& e, int w, const bp::object& c, const bp::object& a, double inertia, double stall_torque,
+               double no_load_speed, double initial_speed, double stall_fraction) {
+    e.set_drive(w, vec3(c), vec3(a), inertia, stall_torque, no_load_speed, initial_speed, stall_fraction);
+}
+bp::dict drive_state(const Engine& e, int w) {
+    const auto& m = e.walls.at(w).motion;
+    if (!m.driven) throw std::invalid_argument("wall " + std::to_string(w) + " has no drive (set_drive)");
+    bp::dict d;
+    d["omega"] = m.omega; d["angle"] = m.drive_angle; d["load_torque"] = m.load_torque; d["stalled"] = m.stalled;
+    d["motor_torque"] = m.omega > 0.0 ? m.stall_torque * (1.0 - m.omega / m.no_load_speed) : m.stall_torque;
+    return d;
+}
+bp::list drive_events(const Engine& e) {
+    bp::list l;
+    for (const auto& ev : e.drive_events) {
+        bp::dict d;
+        d["wall"] = ev.wall; d["time"] = ev.time; d["kind"] = ev.stall ? "stall" : "recover";
+        d["omega"] = ev.omega; d["load_torque"] = ev.load_torque;
+        l.append(d);
+    }
+    return l;
+}
 void set_oscillation(Engine& e, int w, const bp::object& a, double f, double ph, double t0, double t1) {
     e.set_oscillation(w, vec3(a), f, ph, t0, t1);
 }
@@ -514,6 +536,9 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def("set_translation", &set_translation)
         .def("set_rotation", &set_rotation)
         .def("set_surface_velocity", &set_surface_velocity)
+        .def("set_drive", &set_drive)
+        .def("drive_state", &drive_state)
+        .def("drive_events", &drive_events)
         .def("set_oscillation", &set_oscillation)
         .def("set_blocked", &set_blocked)
         .def("step", &step)

@@ -58,6 +58,15 @@ struct WallMotion {
     Vec3 amplitude{};
     double frequency_hz = 0.0, phase = 0.0;
     TimeWindow oscillation_window;
+    // Torque-limited drive (replaces an imposed rotation speed about center/axis): the shaft's speed is a state,
+    // I domega/dt = T_motor(omega) + T_load, T_motor = stall_torque (1 - omega / no_load_speed) (a linear
+    // torque-speed curve, omega >= 0; stall_torque at omega <= 0), T_load = the spheres' moment on the wall about
+    // the axis (negative when they resist). Not back-drivable: omega stays >= 0 (a locked shaft, as a jammed
+    // gear drive); below stall_speed_fraction x no_load_speed the drive is stalled (an event).
+    bool driven = false;
+    double inertia = 0.0, stall_torque = 0.0, no_load_speed = 0.0, stall_speed_fraction = 0.05;
+    double omega = 0.0, drive_angle = 0.0, load_torque = 0.0;
+    bool stalled = false;
 };
 
 struct Wall {
@@ -133,6 +142,11 @@ public:
     void set_rotation(int wall, const Vec3& center, const Vec3& axis, double angular_speed, double t0, double t1);
     void set_oscillation(int wall, const Vec3& amplitude, double frequency_hz, double phase, double t0, double t1);
     void set_surface_velocity(int wall, const Vec3& velocity);  // a belt; a plane's must be tangent to it
+    void set_drive(int wall, const Vec3& center, const Vec3& axis, double inertia, double stall_torque,
+                   double no_load_speed, double initial_speed, double stall_speed_fraction);
+    // a driven wall stalling (speed falls below its stall fraction) or recovering (back above twice that)
+    struct DriveEvent { int wall; double time; bool stall; double omega, load_torque; };
+    std::vector<DriveEvent> drive_events;
     void set_blocked(int sphere, unsigned mask);  // bits 0-2: x y z translation, 3-5: rotations
 
     // --- parameters ---
@@ -383,6 +397,8 @@ private:
     struct PendingPair { int i, j; ContactHistory h; };
     struct PendingWall { int sphere; WallContactSlot s; };
     std::vector<PendingPair> pending_pairs_;
+    bool any_drive_ = false;
+    void advance_drives(double h);
     std::vector<PendingWall> pending_walls_;
     double build_skin_ = 0.0;
     double build_time_ = 0.0;  // engine time of the last neighbour build

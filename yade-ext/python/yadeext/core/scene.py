@@ -264,6 +264,31 @@ class Scene:
         self._e.set_surface_velocity(int(wall), _vec3("velocity", velocity))
         self._log.append(("set_surface_velocity", dict(wall=int(wall), velocity=list(map(float, velocity)))))
 
+    def set_drive(self, wall, center, axis, inertia_kg_m2, stall_torque_N_m, no_load_speed_rad_s,
+                  initial_speed_rad_s=0.0, stall_speed_fraction=0.05):
+        """A torque-limited drive turning the wall about center/axis (instead of an imposed speed): the
+        shaft's speed follows I domega/dt = T_motor(omega) + T_load with a linear motor curve
+        T_motor = stall_torque (1 - omega / no_load_speed) and the spheres' moment T_load; not
+        back-drivable (omega >= 0). Below stall_speed_fraction x no_load_speed it is stalled: the
+        stall and recovery events are in drive_events(). Checkpoints do not carry the drive's state yet."""
+        self._e.set_drive(int(wall), _vec3("center", center), _vec3("axis", axis), float(inertia_kg_m2),
+                          float(stall_torque_N_m), float(no_load_speed_rad_s), float(initial_speed_rad_s),
+                          float(stall_speed_fraction))
+        self._log.append(("set_drive", dict(wall=int(wall), center=list(map(float, center)), axis=list(map(float, axis)),
+                                            inertia_kg_m2=float(inertia_kg_m2), stall_torque_N_m=float(stall_torque_N_m),
+                                            no_load_speed_rad_s=float(no_load_speed_rad_s),
+                                            initial_speed_rad_s=float(initial_speed_rad_s),
+                                            stall_speed_fraction=float(stall_speed_fraction))))
+
+    def drive_state(self, wall):
+        """{omega [rad/s], angle [rad], load_torque [N m] (the spheres' moment about the axis at the last
+        step), motor_torque [N m], stalled} of a driven wall."""
+        return dict(self._e.drive_state(int(wall)))
+
+    def drive_events(self):
+        """Stall and recovery events of every drive: [{wall, time, kind, omega, load_torque}]."""
+        return [dict(d) for d in self._e.drive_events()]
+
     def set_oscillation(self, wall, amplitude, frequency_hz, phase=0.0, t_start=0.0, t_stop=math.inf):
         _check_range("frequency_hz", frequency_hz, 0, None, lo_open=True, where="set_oscillation")
         self._e.set_oscillation(int(wall), _vec3("amplitude", amplitude), float(frequency_hz), float(phase),
