@@ -154,3 +154,109 @@ def test_bad_drive_input_is_refused():
         args.update(kw)
         with pytest.raises(ValueError, match=word):
             s.set_drive(w, (0, 0, 0), (0, 1, 0), **args)
+
+
+# ------------------------------------------------------------------------------ per-triangle loads, wear
+# Issue 13 item 4. (a) A plate of 8 triangles (a 2 x 2 grid of squares, each split in two) with a
+# column of 4 spheres standing on the centroid of 3 of them (x, y blocked, so they stand): the mean
+# normal pressure of each loaded triangle = the column's weight / its area, of the others 0 (within
+# 1e-3). (b) A plate pulled at a constant 0.2 m/s under a sphere held in x and y (free to settle in z,
+# rotations blocked so it slides): Archard's F_n s (EDEM's (K/H) F s with K/H = 1) equals m g v t within
+# 1 % (the issue's bound), and the shear work mu m g v t within 1 %. (The first run started the sphere at
+# x = 0.1 m: it slid off the plate's edge in the last steps and read -0.9 %; it starts at -0.2 m now.)
+
+def _plate_grid(n=2, half=0.1):
+    verts, tris = [], []
+    h = 2 * half / n
+    for a in range(n + 1):
+        for b in range(n + 1):
+            verts.append([-half + a * h, -half + b * h, 0.0])
+    idx = lambda a, b: a * (n + 1) + b
+    for a in range(n):
+        for b in range(n):
+            tris.append([idx(a, b), idx(a + 1, b), idx(a + 1, b + 1)])
+            tris.append([idx(a, b), idx(a + 1, b + 1), idx(a, b + 1)])
+    return np.array(verts), np.array(tris)
+
+
+def test_static_columns_press_each_triangle_with_their_weight_over_its_area():
+    s = Scene(gravity=(0, 0, -G))
+    s.add_material("ore", 2600.0, 1e8, 0.3)
+    s.add_material("steel", 7800.0, 2e9, 0.3)
+    s.set_interaction("ore", "steel", restitution=0.3, friction_static=0.5)
+    s.set_interaction("ore", "ore", restitution=0.3, friction_static=0.5)
+    v, t = _plate_grid()
+    plate = s.add_mesh(v, t, "steel")
+    cent = v[t].mean(axis=1)
+    loaded = [0, 3, 6]
+    r = 0.004
+    xs = [[cent[k, 0], cent[k, 1], r + 2 * r * j] for k in loaded for j in range(4)]
+    ids = s.add_spheres(xs, r, "ore")
+    s.block_dofs(ids, "xyXYZ")
+    s.dt = s.rayleigh_time_step(0.2)
+    s.run(duration=0.1)                       # settle
+    s.set_wall_loads(True)
+    k0 = s.steps
+    s.run(duration=0.05)
+    L = s.wall_loads(plate)
+    w = 4 * s.masses[0] * G
+    for k in range(len(t)):
+        want = w / L["area_m2"][k] if k in loaded else 0.0
+        assert L["normal_pressure_Pa"][k] == pytest.approx(want, rel=1e-3, abs=1e-9), (k, L["normal_pressure_Pa"])
+    assert L["time_s"] == pytest.approx((s.steps - k0) * s.dt, rel=1e-12)
+
+
+def test_archard_wear_of_a_sliding_sphere_is_f_times_s():
+    s = Scene(gravity=(0, 0, -G))
+    s.add_material("ore", 2600.0, 1e8, 0.3)
+    s.add_material("steel", 7800.0, 2e9, 0.3)
+    mu = 0.4
+    s.set_interaction("ore", "steel", restitution=0.3, friction_static=mu)
+    s.set_interaction("ore", "ore", restitution=0.3, friction_static=mu)
+    v, t = _plate_grid(n=4, half=0.3)
+    plate = s.add_mesh(v, t, "steel")
+    # the sphere held in x and y (rotations blocked: it slides), the plate pulled under it
+    ids = s.add_spheres([[-0.2, 0.03, R]], R, "ore")   # 0.21 m of plate pass under it: it stays on the plate
+    s.block_dofs(ids, "xyXYZ")
+    s.dt = s.rayleigh_time_step(0.2)
+    s.run(duration=0.05)
+    speed = 0.2
+    s.set_translation(plate, (-speed, 0, 0), t_start=s.time)
+    s.run(duration=0.02)                      # the tangential spring reaches sliding
+    s.set_wall_loads(True)
+    s.run(duration=1.0)
+    L = s.wall_loads(plate)
+    m = s.masses[0]
+    T = L["time_s"]
+    assert L["normal_sliding_N_m"].sum() == pytest.approx(m * G * speed * T, rel=0.01)
+    assert L["shear_work_J"].sum() == pytest.approx(mu * m * G * speed * T, rel=0.01)
+    # the path crossed several triangles, each taking its share
+    assert (L["normal_sliding_N_m"] > 0).sum() >= 3
+
+
+def test_wall_loads_reach_paraview_as_cell_data(tmp_path):
+    import vtkmodules.vtkIOXML as vtkIOXML  # python3-vtk9, installed by tools/setup.sh
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from yadeext.core import vtk as yvtk
+    s = Scene(gravity=(0, 0, -G))
+    s.add_material("ore", 2600.0, 1e8, 0.3)
+    s.add_material("steel", 7800.0, 2e9, 0.3)
+    s.set_interaction("ore", "steel", restitution=0.3, friction_static=0.5)
+    s.set_interaction("ore", "ore", restitution=0.3, friction_static=0.5)
+    v, t = _plate_grid()
+    plate = s.add_mesh(v, t, "steel")
+    s.add_plane((0, 0, -0.5), (0, 0, 1), "steel")           # a plane: no cell data of its own (zeros)
+    s.add_spheres([[v[t[0]].mean(axis=0)[0], v[t[0]].mean(axis=0)[1], R]], R, "ore")
+    s.dt = s.rayleigh_time_step(0.2)
+    s.set_wall_loads(True)
+    s.run(duration=0.05)
+    _, wall_path = yvtk.write_step(s, str(tmp_path), 0)
+    rd = vtkIOXML.vtkXMLPolyDataReader()
+    rd.SetFileName(wall_path)
+    rd.Update()
+    cd = rd.GetOutput().GetCellData()
+    p = vtk_to_numpy(cd.GetArray("normal_pressure_Pa"))
+    assert p.shape == (len(t) + 2,)
+    assert p[:len(t)] == pytest.approx(s.wall_loads(plate)["normal_pressure_Pa"])
+    assert p[0] > 0 and np.all(p[len(t):] == 0)
+    assert cd.GetArray("impacts") is not None and cd.GetArray("shear_work_J") is not None

@@ -208,6 +208,43 @@ void Engine::advance_drives(double h) {
     }
 }
 
+void Engine::set_wall_loads(bool on) {
+    if (on) {
+        for (Wall& w : walls) w.loads.assign(w.type == Wall::Type::Mesh ? w.triangles.size() : 1, TriangleLoads{});
+        wall_loads_time = 0.0;
+    }
+    wall_loads_on_ = on;
+}
+
+// Serial, after the step's force pass: each active wall contact adds its loads to its triangle. The sliding
+// speed is the contact point's tangential relative speed from the spheres' velocities after the step's kick.
+void Engine::accumulate_wall_loads(double h) {
+    for (int i = 0, n = static_cast<int>(pos.size()); i < n && static_cast<int>(ws_offset_.size()) == n + 1; ++i)
+        for (int q = ws_offset_[i]; q < ws_offset_[i + 1]; ++q) {
+            const WallContactSlot& sl = ws_[q];
+            if (!sl.active) continue;
+            Wall& w = walls[sl.wall];
+            if (w.loads.empty()) continue;
+            TriangleLoads& L = w.loads[sl.triangle >= 0 ? static_cast<size_t>(sl.triangle) : 0];
+            const Vec3 f = sl.force_on_sphere;
+            const double fn = dot(f, sl.normal);
+            const Vec3 ft = f - fn * sl.normal;
+            const Vec3 vr = vel[i] + cross(angvel[i], (-(radius[i] - sl.overlap)) * sl.normal) - wall_velocity_at(w, sl.point);
+            const double vn = dot(vr, sl.normal);
+            const double vt = norm(vr - vn * sl.normal);
+            const double fnc = fn > 0.0 ? fn : 0.0;
+            L.normal_impulse += fnc * h;
+            L.shear_impulse += norm(ft) * h;
+            L.normal_sliding += fnc * vt * h;
+            L.shear_work += norm(ft) * vt * h;
+            if (sl.fresh) {
+                L.impact_energy += 0.5 * mass[i] * vn * vn;
+                ++L.impacts;
+            }
+        }
+    wall_loads_time += h;
+}
+
 void Engine::set_surface_velocity(int wi, const Vec3& v) {
     Wall& w = wall_ref(walls, wi);
     if (!finite(v)) throw std::invalid_argument("surface velocity must be finite");
@@ -691,7 +728,7 @@ void Engine::build_wall_candidates(const CellGrid& g) {
 // overlap, the history of the best-matching old slot), the other slots cleared; returns na. Throws PhysicsError
 // before touching a slot (too many wall features, overlap limit).
 int Engine::wall_slots(int i) {
-    struct Found { int wall; Vec3 p, n; double overlap, dist; };
+    struct Found { int wall; Vec3 p, n; double overlap, dist; int tri; };
     // every touching feature is collected (a fine mesh can put dozens under one sphere) before the
     // shadow rule picks the real contacts; the buffer is reused per thread
     static thread_local std::vector<Found> found;
@@ -729,7 +766,7 @@ int Engine::wall_slots(int i) {
                 nrm = (1.0 / norm(fnrm)) * fnrm;
             }
         }
-        found.push_back({wc.wall, p, nrm, r - d, d});
+        found.push_back({wc.wall, p, nrm, r - d, d, wc.tri});
     }
     const int nf = static_cast<int>(found.size());
     // deepest first; a further contact whose point lies on or behind the tangent plane of an accepted
@@ -773,6 +810,7 @@ int Engine::wall_slots(int i) {
     union HistBuf { ContactHistory h; HistBuf() {} };
     HistBuf hist[kMaxWallContacts];
     bool used[kMaxWallContacts] = {false};
+    bool is_new[kMaxWallContacts] = {false};
     for (int a = 0; a < na; ++a) {
         int best = -1;
         double best_dot = 0.7;
@@ -783,6 +821,7 @@ int Engine::wall_slots(int i) {
         }
         if (best >= 0) { hist[a].h = ws_[best].history; used[best - s0] = true; }
         else hist[a].h = ContactHistory{};
+        is_new[a] = best < 0;
     }
     for (int a = 0; a < na; ++a) {
         WallContactSlot& sl = ws_[s0 + a];
@@ -792,6 +831,8 @@ int Engine::wall_slots(int i) {
         sl.point = acc[a].p;
         sl.overlap = acc[a].overlap;
         sl.history = hist[a].h;
+        sl.triangle = acc[a].tri;
+        sl.fresh = is_new[a] ? 1 : 0;
     }
     // inactive slots are kept all-zero
     for (int s = s0 + na; s < s1; ++s)
@@ -2320,6 +2361,7 @@ void Engine::step(long nsteps) {
                 kick_drift(dt, true, diag);
             }
             if (any_drive_) advance_drives(dt);
+            if (wall_loads_on_) accumulate_wall_loads(dt);
             time += dt;
             forces_valid_ = false;
         } else {
@@ -2329,6 +2371,7 @@ void Engine::step(long nsteps) {
             }
             kick_drift(0.5 * dt, true, false);
             if (any_drive_) advance_drives(dt);
+            if (wall_loads_on_) accumulate_wall_loads(dt);
             time += dt;
             update_walls(time);
             compute_forces(diag);

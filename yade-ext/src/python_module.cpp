@@ -203,6 +203,21 @@ bp::dict drive_state(const Engine& e, int w) {
     d["motor_torque"] = m.omega > 0.0 ? m.stall_torque * (1.0 - m.omega / m.no_load_speed) : m.stall_torque;
     return d;
 }
+// per-triangle load integrals of wall w (Engine::set_wall_loads): dict of (T,) arrays, plus the time
+bp::dict wall_loads(const Engine& e, int w) {
+    const auto& L = e.walls.at(w).loads;
+    std::vector<double> ni(L.size()), si(L.size()), ns(L.size()), sw(L.size()), ie(L.size());
+    std::vector<long> im(L.size());
+    for (size_t k = 0; k < L.size(); ++k) {
+        ni[k] = L[k].normal_impulse; si[k] = L[k].shear_impulse; ns[k] = L[k].normal_sliding;
+        sw[k] = L[k].shear_work; ie[k] = L[k].impact_energy; im[k] = L[k].impacts;
+    }
+    bp::dict d;
+    d["normal_impulse_N_s"] = vec_out(ni); d["shear_impulse_N_s"] = vec_out(si); d["normal_sliding_N_m"] = vec_out(ns);
+    d["shear_work_J"] = vec_out(sw); d["impact_energy_J"] = vec_out(ie); d["impacts"] = vec_out(im);
+    d["time_s"] = e.wall_loads_time;
+    return d;
+}
 bp::list drive_events(const Engine& e) {
     bp::list l;
     for (const auto& ev : e.drive_events) {
@@ -539,6 +554,8 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def("set_drive", &set_drive)
         .def("drive_state", &drive_state)
         .def("drive_events", &drive_events)
+        .def("set_wall_loads", +[](Engine& e, bool on) { e.set_wall_loads(on); })
+        .def("wall_loads", &wall_loads)
         .def("set_oscillation", &set_oscillation)
         .def("set_blocked", &set_blocked)
         .def("step", &step)

@@ -69,6 +69,18 @@ struct WallMotion {
     bool stalled = false;
 };
 
+// Time integrals of the contact loads on one wall triangle (Engine::accumulate_wall_loads): mean pressure =
+// normal_impulse / (area x time), Archard wear volume = (K / H) x normal_sliding (EDEM's form), Rocky's
+// shear-work form = C x shear_work; impact energy = sum of 1/2 m v_n^2 over the contacts begun on it.
+struct TriangleLoads {
+    double normal_impulse = 0.0;   // int F_n dt, N s (compressive part)
+    double shear_impulse = 0.0;    // int |F_t| dt, N s
+    double normal_sliding = 0.0;   // int F_n |v_t| dt, N m (F_n times sliding distance)
+    double shear_work = 0.0;       // int |F_t| |v_t| dt, J
+    double impact_energy = 0.0;    // J
+    long impacts = 0;
+};
+
 struct Wall {
     enum class Type { Plane, Mesh } type = Type::Plane;
     int material = 0;
@@ -89,11 +101,15 @@ struct Wall {
     double angle_at_build = 0.0;
     // resultant contact load the spheres put on the wall at the last step (about motion.center)
     Vec3 force{}, torque{};
+    // per-triangle loads accumulated over the steps since Engine::set_wall_loads (a plane: one entry)
+    std::vector<TriangleLoads> loads;
 };
 
 struct WallContactSlot {
     int wall = -1;
     int active = 0;
+    int triangle = -1;  // the mesh triangle of the contact (-1: a plane)
+    int fresh = 0;      // the contact began this step (no slot of the previous step matched it)
     Vec3 normal{}, point{};
     double overlap = 0.0, normal_force = 0.0;
     Vec3 force_on_sphere{}, torque_on_sphere{};
@@ -142,6 +158,9 @@ public:
     void set_rotation(int wall, const Vec3& center, const Vec3& axis, double angular_speed, double t0, double t1);
     void set_oscillation(int wall, const Vec3& amplitude, double frequency_hz, double phase, double t0, double t1);
     void set_surface_velocity(int wall, const Vec3& velocity);  // a belt; a plane's must be tangent to it
+    // per-triangle load accumulation on every wall (on: zeroed and started; off: stopped, kept)
+    void set_wall_loads(bool on);
+    double wall_loads_time = 0.0;  // seconds accumulated
     void set_drive(int wall, const Vec3& center, const Vec3& axis, double inertia, double stall_torque,
                    double no_load_speed, double initial_speed, double stall_speed_fraction);
     // a driven wall stalling (speed falls below its stall fraction) or recovering (back above twice that)
@@ -399,6 +418,8 @@ private:
     std::vector<PendingPair> pending_pairs_;
     bool any_drive_ = false;
     void advance_drives(double h);
+    bool wall_loads_on_ = false;
+    void accumulate_wall_loads(double h);
     std::vector<PendingWall> pending_walls_;
     double build_skin_ = 0.0;
     double build_time_ = 0.0;  // engine time of the last neighbour build

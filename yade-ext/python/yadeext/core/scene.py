@@ -285,6 +285,42 @@ class Scene:
         step), motor_torque [N m], stalled} of a driven wall."""
         return dict(self._e.drive_state(int(wall)))
 
+    def set_wall_loads(self, on=True):
+        """Start (zeroed) or stop the per-triangle load accumulation on every wall (wall_loads)."""
+        self._e.set_wall_loads(bool(on))
+
+    def wall_loads(self, wall):
+        """Per-triangle load integrals of a wall since set_wall_loads(True) (a plane: one entry):
+        normal_impulse_N_s, shear_impulse_N_s, normal_sliding_N_m (F_n x sliding distance: Archard's
+        Q = (K/H) x this, EDEM's form), shear_work_J (Rocky's form: dV = C x this), impact_energy_J
+        (1/2 m v_n^2 of each contact begun), impacts, time_s; and, for a mesh, area_m2 and the mean
+        normal_pressure_Pa and shear_stress_Pa over time_s."""
+        d = {k: (np.asarray(v) if not isinstance(v, float) else v) for k, v in dict(self._e.wall_loads(int(wall))).items()}
+        if self._e.wall_is_plane(int(wall)):
+            return d
+        v, t = np.asarray(self._e.wall_vertices(int(wall))), np.asarray(self._e.wall_triangles(int(wall)))
+        area = 0.5 * np.linalg.norm(np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]), axis=1)
+        d["area_m2"] = area
+        T = d["time_s"]
+        d["normal_pressure_Pa"] = d["normal_impulse_N_s"] / (area * T) if T > 0 else np.zeros_like(area)
+        d["shear_stress_Pa"] = d["shear_impulse_N_s"] / (area * T) if T > 0 else np.zeros_like(area)
+        return d
+
+    def wall_cell_data(self):
+        """Per wall, the accumulated loads as VTK cell data (vtk.write_step writes them with the walls):
+        {normal_pressure_Pa, shear_stress_Pa, impact_energy_J, impacts, normal_sliding_N_m, shear_work_J}
+        per triangle for a mesh once set_wall_loads(True) has accumulated time; None for planes (no
+        triangles of their own) and before that."""
+        out = []
+        for w in range(self.num_walls):
+            if self._e.wall_is_plane(w) or self._e.wall_loads(w)["time_s"] <= 0.0:
+                out.append(None)
+                continue
+            L = self.wall_loads(w)
+            out.append({k: L[k] for k in ("normal_pressure_Pa", "shear_stress_Pa", "impact_energy_J", "impacts",
+                                          "normal_sliding_N_m", "shear_work_J")})
+        return out
+
     def drive_events(self):
         """Stall and recovery events of every drive: [{wall, time, kind, omega, load_torque}]."""
         return [dict(d) for d in self._e.drive_events()]

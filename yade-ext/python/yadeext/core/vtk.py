@@ -548,7 +548,18 @@ def write_step(scene, folder, index: int) -> Tuple[str, str]:
     sph_name = f"spheres_{index:06d}.vtu"
     wall_name = f"walls_{index:06d}.vtp"
     sph_path = write_spheres_vtu(os.path.join(folder, sph_name), positions, radii, fields)
-    wall_path = write_walls_vtp(os.path.join(folder, wall_name), verts, tris, {"wall_id": wall_id})
+    cell = {"wall_id": wall_id}
+    # per-triangle loads (Scene.wall_cell_data: one dict per wall, or None where there are none)
+    get_cells = getattr(scene, "wall_cell_data", None)
+    if callable(get_cells):
+        per_wall = get_cells()
+        for name in sorted({n for d in per_wall if d for n in d}):
+            cols = []
+            for k, d in enumerate(per_wall):
+                a = None if not d else d.get(name)
+                cols.append(np.zeros(all_t[k].shape[0]) if a is None else np.asarray(a, dtype=float).reshape(-1))
+            cell[name] = np.concatenate(cols) if cols else np.zeros(0)
+    wall_path = write_walls_vtp(os.path.join(folder, wall_name), verts, tris, cell)
 
     for pvd_name, data_name in (("spheres.pvd", sph_name), ("walls.pvd", wall_name)):
         series = PvdSeries(os.path.join(folder, pvd_name))
