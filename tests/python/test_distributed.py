@@ -62,12 +62,21 @@ def _stop(p):
 
 
 def _finished_runs(out):
-    """{run key: its cached summary} of every run the driver has stored (RunCache.get: a worker's own
-    result.json is a run in progress until the driver adds the run key)."""
+    """{run key: its cached summary} of every run the driver has stored. A worker's own result.json is a
+    run still being finished (simulate adds its code digest after run_test wrote it) until the driver's
+    RunCache.put adds the run key: only files with the key count."""
     from yadeext.calibration.executor import RunCache
     cache = RunCache(out / "runs")
-    got = {k: cache.get(k) for k in cache.keys()}
-    return {k: v for k, v in got.items() if v is not None}
+    got = {}
+    for k in cache.keys():
+        try:
+            with open(os.path.join(cache.run_dir(k), "result.json")) as f:
+                stored = json.load(f).get("run_key") == k
+        except (OSError, ValueError):
+            stored = False
+        if stored:
+            got[k] = cache.get(k)
+    return got
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
