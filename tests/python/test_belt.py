@@ -10,7 +10,6 @@ t* = 2 V / (7 mu g) = 58.2 ms; from then it rolls without slip at v = 2 V / 7 = 
 belt does work on the sphere (wall_work > 0) equal to its kinetic energy plus the friction loss
 (balance within 1e-3 of the work).
 """
-import math
 
 import numpy as np
 import pytest
@@ -18,6 +17,16 @@ import pytest
 from yadeext.core.scene import Scene
 
 V, MU, R, G = 1.0, 0.5, 0.01, 9.81
+
+
+def _ore_on_steel(mu):
+    """A scene with gravity, the test ore and a steel wall material, friction mu between any two."""
+    s = Scene(gravity=(0, 0, -G))
+    s.add_material("ore", 2600.0, 1e8, 0.3)
+    s.add_material("steel", 7800.0, 2e9, 0.3)
+    s.set_interaction("ore", "steel", restitution=0.3, friction_static=mu)
+    s.set_interaction("ore", "ore", restitution=0.3, friction_static=mu)
+    return s
 
 
 def _run(duration=0.15):
@@ -69,11 +78,7 @@ def test_torque_of_a_resting_load_on_a_rotating_mesh_is_the_analytic_moment():
     stays put), a sphere resting on it at x = 0.12 m: the torque about the axis is m g x (issue 13
     item 4, "torque of a known load on a rotating mesh vs the analytic moment"), within 1e-4."""
     from yadeext.core.geometry_primitives import rectangle_mesh
-    s = Scene(gravity=(0, 0, -G))
-    s.add_material("ore", 2600.0, 1e8, 0.3)
-    s.add_material("steel", 7800.0, 2e9, 0.3)
-    s.set_interaction("ore", "steel", restitution=0.3, friction_static=0.8)
-    s.set_interaction("ore", "ore", restitution=0.3, friction_static=0.8)
+    s = _ore_on_steel(0.8)
     v, t = rectangle_mesh((0, 0, 0), (0.2, 0, 0), (0, 0.2, 0))
     plate = s.add_mesh(v, t, "steel")
     s.set_rotation(plate, (0, 0, 0), (0, 1, 0), 5e-4)
@@ -103,11 +108,7 @@ def test_torque_of_a_resting_load_on_a_rotating_mesh_is_the_analytic_moment():
 
 def _driven_plate(stall_ratio, duration=0.3):
     from yadeext.core.geometry_primitives import rectangle_mesh
-    s = Scene(gravity=(0, 0, -G))
-    s.add_material("ore", 2600.0, 1e8, 0.3)
-    s.add_material("steel", 7800.0, 2e9, 0.3)
-    s.set_interaction("ore", "steel", restitution=0.3, friction_static=0.9)
-    s.set_interaction("ore", "ore", restitution=0.3, friction_static=0.9)
+    s = _ore_on_steel(0.9)
     v, t = rectangle_mesh((0.2, 0, 0), (0.2, 0, 0), (0, 0.1, 0))
     plate = s.add_mesh(v, t, "steel")
     ids = s.add_spheres([[0.3, 0, R]], R, "ore")
@@ -180,11 +181,7 @@ def _plate_grid(n=2, half=0.1):
 
 
 def test_static_columns_press_each_triangle_with_their_weight_over_its_area():
-    s = Scene(gravity=(0, 0, -G))
-    s.add_material("ore", 2600.0, 1e8, 0.3)
-    s.add_material("steel", 7800.0, 2e9, 0.3)
-    s.set_interaction("ore", "steel", restitution=0.3, friction_static=0.5)
-    s.set_interaction("ore", "ore", restitution=0.3, friction_static=0.5)
+    s = _ore_on_steel(0.5)
     v, t = _plate_grid()
     plate = s.add_mesh(v, t, "steel")
     cent = v[t].mean(axis=1)
@@ -207,12 +204,8 @@ def test_static_columns_press_each_triangle_with_their_weight_over_its_area():
 
 
 def test_archard_wear_of_a_sliding_sphere_is_f_times_s():
-    s = Scene(gravity=(0, 0, -G))
-    s.add_material("ore", 2600.0, 1e8, 0.3)
-    s.add_material("steel", 7800.0, 2e9, 0.3)
     mu = 0.4
-    s.set_interaction("ore", "steel", restitution=0.3, friction_static=mu)
-    s.set_interaction("ore", "ore", restitution=0.3, friction_static=mu)
+    s = _ore_on_steel(mu)
     v, t = _plate_grid(n=4, half=0.3)
     plate = s.add_mesh(v, t, "steel")
     # the sphere held in x and y (rotations blocked: it slides), the plate pulled under it
@@ -238,11 +231,7 @@ def test_wall_loads_reach_paraview_as_cell_data(tmp_path):
     import vtkmodules.vtkIOXML as vtkIOXML  # python3-vtk9, installed by tools/setup.sh
     from vtkmodules.util.numpy_support import vtk_to_numpy
     from yadeext.core import vtk as yvtk
-    s = Scene(gravity=(0, 0, -G))
-    s.add_material("ore", 2600.0, 1e8, 0.3)
-    s.add_material("steel", 7800.0, 2e9, 0.3)
-    s.set_interaction("ore", "steel", restitution=0.3, friction_static=0.5)
-    s.set_interaction("ore", "ore", restitution=0.3, friction_static=0.5)
+    s = _ore_on_steel(0.5)
     v, t = _plate_grid()
     plate = s.add_mesh(v, t, "steel")
     s.add_plane((0, 0, -0.5), (0, 0, 1), "steel")           # a plane: no cell data of its own (zeros)

@@ -2396,13 +2396,6 @@ inline uint64_t spread3(uint64_t x) {
     x = (x | x << 2) & 0x1249249249249249ULL;
     return x;
 }
-template <class T>
-void permute(std::vector<T>& v, const std::vector<int>& order) {
-    if (v.size() != order.size()) return;
-    std::vector<T> w(v.size());
-    for (size_t q = 0; q < order.size(); ++q) w[q] = v[order[q]];
-    v.swap(w);
-}
 // rows `order` (old indices, increasing) of a per-sphere array of n rows; other sizes are left alone
 template <class T>
 void select_rows(std::vector<T>& v, const std::vector<int>& order, int n) {
@@ -2440,39 +2433,7 @@ std::vector<int> Engine::spatial_sort() {
         }
     for (PendingWall& pw : pending_walls_)
         if (pw.sphere >= 0 && pw.sphere < n) pw.sphere = new_of[pw.sphere];
-    materialize_outputs();
-    if (static_cast<int>(nl_offset_.size()) == n + 1)
-        for (int i = 0; i < n; ++i)
-            for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
-                const ContactHistory& h = nl_hist_[k];
-                if (h.flags == 0u && norm2(h.tangential_force) == 0.0 && norm2(h.rolling_torque) == 0.0 && h.jkr_root == 0.0f)
-                    continue;
-                pending_pairs_.push_back({new_of[i], new_of[nl_j_[k]], h});
-            }
-    if (static_cast<int>(ws_offset_.size()) == n + 1)
-        for (int i = 0; i < n; ++i)
-            for (int q = ws_offset_[i]; q < ws_offset_[i + 1]; ++q)
-                if (ws_[q].active) pending_walls_.push_back({new_of[i], ws_[q]});
-    for (std::vector<Vec3>* v : {&pos, &vel, &angvel, &force, &torque}) permute(*v, order);
-    permute(orientation, order);
-    for (std::vector<double>* v : {&radius, &mass, &inv_mass, &inv_inertia}) permute(*v, order);
-    permute(material, order);
-    permute(blocked, order);
-    if (static_cast<int>(pending_build_pos_.size()) == n) permute(pending_build_pos_, order);
-    // the lists and slots are rebuilt in the new numbering (nothing carried over by index)
-    nl_offset_.clear();
-    nl_j_.clear();
-    nl_hist_.clear();
-    ws_offset_.clear();
-    ws_.clear();
-    far_offset_.clear();
-    far_j_.clear();
-    pos_at_build_.clear();
-    slot_state_ = false;
-    need_rebuild_ = true;
-    hot_dirty_ = true;
-    wall_const_dirty_ = true;
-    pair_const_dirty_ = true;
+    renumber_spheres(order, new_of);
     return order;
 }
 
@@ -2501,6 +2462,20 @@ std::vector<int> Engine::remove_spheres(const std::vector<unsigned char>& remove
     std::vector<PendingWall> pw_keep;
     for (const PendingWall& pw : pending_walls_)
         if (pw.sphere >= 0 && pw.sphere < n && new_of[pw.sphere] >= 0) pw_keep.push_back({new_of[pw.sphere], pw.s});
+    pending_pairs_.swap(pp_keep);
+    pending_walls_.swap(pw_keep);
+    renumber_spheres(order, new_of);
+    forces_valid_ = false;
+    validated_ = false;
+    return new_of;
+}
+
+// The common part of spatial_sort and remove_spheres: the histories of the live pairs and wall contacts between
+// kept spheres queued in the new numbering (matched again by the next build), every per-sphere array reduced to
+// the rows `order` (old indices in their new order), and the lists and slots dropped for a rebuild.
+// new_of[old] = new index, -1 for a sphere that is gone.
+void Engine::renumber_spheres(const std::vector<int>& order, const std::vector<int>& new_of) {
+    const int n = static_cast<int>(new_of.size());
     materialize_outputs();
     if (static_cast<int>(nl_offset_.size()) == n + 1)
         for (int i = 0; i < n; ++i)
@@ -2509,21 +2484,20 @@ std::vector<int> Engine::remove_spheres(const std::vector<unsigned char>& remove
                 if (new_of[i] < 0 || new_of[nl_j_[k]] < 0) continue;
                 if (h.flags == 0u && norm2(h.tangential_force) == 0.0 && norm2(h.rolling_torque) == 0.0 && h.jkr_root == 0.0f)
                     continue;
-                pp_keep.push_back({new_of[i], new_of[nl_j_[k]], h});
+                pending_pairs_.push_back({new_of[i], new_of[nl_j_[k]], h});
             }
     if (static_cast<int>(ws_offset_.size()) == n + 1)
         for (int i = 0; i < n; ++i)
             if (new_of[i] >= 0)
                 for (int q = ws_offset_[i]; q < ws_offset_[i + 1]; ++q)
-                    if (ws_[q].active) pw_keep.push_back({new_of[i], ws_[q]});
-    pending_pairs_.swap(pp_keep);
-    pending_walls_.swap(pw_keep);
+                    if (ws_[q].active) pending_walls_.push_back({new_of[i], ws_[q]});
     for (std::vector<Vec3>* v : {&pos, &vel, &angvel, &force, &torque}) select_rows(*v, order, n);
     select_rows(orientation, order, n);
     for (std::vector<double>* v : {&radius, &mass, &inv_mass, &inv_inertia}) select_rows(*v, order, n);
     select_rows(material, order, n);
     select_rows(blocked, order, n);
     if (static_cast<int>(pending_build_pos_.size()) == n) select_rows(pending_build_pos_, order, n);
+    // the lists and slots are rebuilt in the new numbering (nothing carried over by index)
     nl_offset_.clear();
     nl_j_.clear();
     nl_hist_.clear();
@@ -2537,9 +2511,6 @@ std::vector<int> Engine::remove_spheres(const std::vector<unsigned char>& remove
     hot_dirty_ = true;
     wall_const_dirty_ = true;
     pair_const_dirty_ = true;
-    forces_valid_ = false;
-    validated_ = false;
-    return new_of;
 }
 
 // ---------------------------------------------------------------- export

@@ -416,6 +416,7 @@ private:
     struct PendingPair { int i, j; ContactHistory h; };
     struct PendingWall { int sphere; WallContactSlot s; };
     std::vector<PendingPair> pending_pairs_;
+    void renumber_spheres(const std::vector<int>& order, const std::vector<int>& new_of);
     bool any_drive_ = false;
     void advance_drives(double h);
     bool wall_loads_on_ = false;
