@@ -15,6 +15,7 @@ import os
 
 from yadeext.calibration.model import Model, Parameter, StudyFileError
 from yadeext.lab import measurements as meas_mod
+from yadeext.lab.angle import DEFAULT_CONVENTION
 from yadeext.lab import repose
 from yadeext.util import Fields, read_toml
 
@@ -251,7 +252,7 @@ def case_of(study, model, m):
 
 def test_convention(study, test_name):
     """The angle convention a study's test reads ([measure] convention)."""
-    return study["tests"][test_name]["test"].get("measure", {}).get("convention", "central_flank")
+    return study["tests"][test_name]["test"].get("measure", {}).get("convention", DEFAULT_CONVENTION)
 
 
 def reading_key(study, m):
