@@ -230,3 +230,38 @@ def test_yade_facet_belt_drags_a_resting_sphere_as_friction_predicts():
     print("\nYADE facet belt: final vx %.5f m/s vs 2V/7 = %.5f; z %.6f (r %.3f)" % (vx, 2 * V / 7, z, r))
     assert vx == pytest.approx(2 * V / 7, rel=0.01)
     assert z == pytest.approx(r, rel=0.01)
+
+
+@pytest.mark.yade
+def test_yade_torque_of_a_resting_load_on_a_rotating_mesh_is_the_analytic_moment():
+    """flow_worker's torque record (the YADE side of a shaft's torque: the roller screen's parity): a square
+    plate of two facets turning about the y axis through the origin under a RotationEngine (5e-4 rad/s: it
+    turns, the load stays put), a sphere resting on it at x = 0.12 m: the torque about the axis read over the
+    last chunk (every step) is m g x within 1e-4, as test_belt.py's native check."""
+    from yadeext.yade.yade_runner import run_yade_flow
+    r, x, rho = 0.01, 0.12, 2600.0
+    desc = {"gravity": [0.0, 0.0, -9.81], "dt": 1e-5,
+            "materials": [{"name": "ore", "density": rho, "young_modulus": 2e7, "poisson_ratio": 0.3},
+                          {"name": "steel", "density": 7800.0, "young_modulus": 2e8, "poisson_ratio": 0.3}],
+            "interactions": [{"materials": ["ore", "steel"], "restitution": 0.3, "friction_static": 0.8,
+                              "friction_dynamic": 0.8},
+                             {"materials": ["ore", "ore"], "restitution": 0.3, "friction_static": 0.8,
+                              "friction_dynamic": 0.8}],
+            "spheres": {"centers": [[x, 0.0, r]], "radii": [r], "materials": ["ore"]},
+            "walls": [{"type": "mesh", "vertices": [[-0.2, -0.2, 0], [0.2, -0.2, 0], [0.2, 0.2, 0], [-0.2, 0.2, 0]],
+                       "triangles": [[0, 1, 2], [0, 2, 3]], "material": "steel"}],
+            "run": {"steps": 1, "record_every": 1}}
+    flow = {"duration_s": 0.2, "chunk_steps": 100, "belts": [], "sinks": [], "hold_up_x_range": [-1.0, 1.0],
+            "rotations": [{"wall": 0, "center": [0.0, 0.0, 0.0], "axis": [0.0, 1.0, 0.0], "angular_speed_rad_s": 5e-4}],
+            "torques": [{"wall": 0, "center": [0.0, 0.0, 0.0], "axis": [0.0, 1.0, 0.0]}], "torque_every_steps": 1,
+            "schedule": {"t_s": [0.0], "centers": [[x, 0.0, r]], "radii": [r], "materials": ["ore"],
+                         "velocities": [[0.0, 0.0, 0.0]]}}
+    res = run_yade_flow(desc, flow, timeout=300)
+    m = rho * 4.0 / 3.0 * math.pi * r ** 3
+    last = res["series"][-1]
+    xf = res["final"]["positions"][0][0]
+    print("\nYADE torque: %.6e N m vs m g x = %.6e (x %.5f m, %d readings)"
+          % (last["torque_N_m"]["0"], m * 9.81 * xf, xf, last["torque_readings"]))
+    assert last["torque_readings"] == 100 and res["torque_readings"] == res["steps"]
+    assert last["torque_N_m"]["0"] == pytest.approx(m * 9.81 * xf, rel=1e-4)
+    assert xf == pytest.approx(x, abs=1e-4)

@@ -28,6 +28,11 @@ input.json: {"scene": a resolved scene (yade_runner.yade_scene) whose spheres ar
   most omega x half a panel, V pi / 240);
 * ``sinks``: boxes; after every chunk every sphere whose centre is inside is erased and recorded
   (time, mass, diameter, material);
+* ``torques``: walls whose torque about an axis is recorded ({"wall", "center", "axis"}): every
+  ``torque_every_steps`` steps (default 1) the sum over the wall's facets of (pos - centre) x F + T
+  (O.forces after the step: the forces of that step), dotted with the unit axis; each chunk's sample
+  carries the mean of that chunk's readings (``torque_N_m``: wall -> value) and the output the number
+  of readings. The native side samples Scene.wall_torque at the same steps (an imposed-speed shaft);
 * ``chunk_steps``, ``duration_s``; ``hold_up_x_range``: the hold-up is the mass with x inside it.
 
 The output also has the final state of the spheres left (positions, leapfrog mid-step velocities,
@@ -81,6 +86,25 @@ def run(spec, threads=1, quiet=False):
            for r in flow.get("rotations", [])]
     if rot:  # before NewtonIntegrator, which moves the facets with the velocity the engine gives them
         O.engines = O.engines[:-1] + rot + O.engines[-1:]
+    torques = []
+    for r in flow.get("torques", []):
+        a = Vector3(*r["axis"])
+        torques.append((r["wall"], list(wall_ids[r["wall"]]), Vector3(*r["center"]), a / a.norm()))
+    torque_every = int(flow.get("torque_every_steps", 1))
+    if torque_every < 1:
+        raise ValueError("flow.torque_every_steps must be >= 1, got %d" % torque_every)
+    torque_sum = {w: 0.0 for w, _, _, _ in torques}
+    torque_n = [0, 0]            # readings in this chunk, in the whole run
+
+    def read_torques():
+        for w, ids, c, a in torques:
+            tot = 0.0
+            for fid in ids:
+                tot += ((O.bodies[fid].state.pos - c).cross(O.forces.f(fid)) + O.forces.t(fid)).dot(a)
+            torque_sum[w] += tot
+        torque_n[0] += 1
+        torque_n[1] += 1
+
     sch = flow["schedule"]
     order = sorted(range(len(sch["t_s"])), key=lambda i: sch["t_s"][i])
     nxt = 0
@@ -154,8 +178,16 @@ def run(spec, threads=1, quiet=False):
                                % (O.iter, O.time))
         m = np.array([info[i][0] for i in spheres]) if spheres else np.zeros(0)
         hold = float(m[(x[:, 0] > x_lo) & (x[:, 0] < x_hi)].sum()) if len(m) else 0.0
-        return {"t_s": float(t), "mass_fed_kg": fed[0], "removed_kg": {s["name"]: float(sum(s["m"])) for s in sinks},
-                "hold_up_kg": hold, "mass_in_system_kg": float(m.sum()), "particles": len(spheres)}
+        out = {"t_s": float(t), "mass_fed_kg": fed[0], "removed_kg": {s["name"]: float(sum(s["m"])) for s in sinks},
+               "hold_up_kg": hold, "mass_in_system_kg": float(m.sum()), "particles": len(spheres)}
+        if torques:
+            k = torque_n[0]
+            out["torque_N_m"] = {w: (torque_sum[w] / k if k else None) for w in torque_sum}
+            out["torque_readings"] = k
+            for w in torque_sum:
+                torque_sum[w] = 0.0
+            torque_n[0] = 0
+        return out
 
     insert(O.time)
     series = []
@@ -169,6 +201,8 @@ def run(spec, threads=1, quiet=False):
             for st, p, q in belts:   # the belt stays in place; its velocity is its surface's
                 st.pos = p
                 st.ori = q
+            if torques and O.iter % torque_every == 0:
+                read_torques()
         psteps += n * k_chunk
         t = O.time
         apply_sinks(t)
@@ -186,6 +220,7 @@ def run(spec, threads=1, quiet=False):
             "particle_steps": psteps, "particle_steps_per_s": psteps / wall if wall > 0 else None,
             "seconds_per_step": wall / O.iter if O.iter else None, "inserted": nxt,
             "scheduled": len(order), "insertion_overlap_max_fraction": max_overlap[0], "series": series,
+            "torque_readings": torque_n[1], "torque_every_steps": torque_every,
             "final": {"positions": positions().tolist(),
                       "velocities": [list(O.bodies[i].state.vel) for i in spheres],
                       "angular_velocities": [list(O.bodies[i].state.angVel) for i in spheres]},

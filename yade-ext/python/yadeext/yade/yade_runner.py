@@ -272,13 +272,13 @@ def run_yade_flow(desc, flow, threads=1, timeout=None, workdir=None, keep=False,
     """Run a continuous-flow scene in YADE (yadeext.yade.flow_worker): the description's walls and
     contact laws, its spheres inserted by ``flow["schedule"]`` (the description lists them so that
     their materials are checked and the pairs that can meet are known; none is present at t = 0),
-    belts, imposed rotations, turning surfaces and sinks as flow_worker's docstring says. Raises ValueError for a bad
+    belts, imposed rotations, turning surfaces, torque records and sinks as flow_worker's docstring says. Raises ValueError for a bad
     description, UnsupportedPhysicsError for physics YADE lacks (before anything runs), WorkerError
     if YADE fails. Returns the worker's output (per-chunk series, sink records, cost)."""
     desc = sd.validated(desc)
     scene = yade_scene(desc)
     n_walls = len(scene["walls"])
-    for key in ("belts", "rotations", "surface_rotations"):
+    for key in ("belts", "rotations", "surface_rotations", "torques"):
         for b in flow.get(key, []):
             if not (isinstance(b.get("wall"), int) and 0 <= b["wall"] < n_walls):
                 raise ValueError("flow.%s: wall %r is not a wall index of the description (0..%d)"
