@@ -547,15 +547,6 @@ struct Engine::CellGrid {
     uint64_t tsize = 1, mask = 0;
     std::vector<int64_t> cx, cy, cz;
     std::vector<int> cell_start, sorted;
-    // the de-duplicated buckets of the 27 cells around (ix, iy, iz), sorted; returns their count
-    int buckets_of(int64_t ix, int64_t iy, int64_t iz, uint64_t* out) const {
-        int m = 0;
-        for (int dx = -1; dx <= 1; ++dx)
-            for (int dy = -1; dy <= 1; ++dy)
-                for (int dz = -1; dz <= 1; ++dz) out[m++] = cell_hash(ix + dx, iy + dy, iz + dz, mask);
-        std::sort(out, out + 27);
-        return static_cast<int>(std::unique(out, out + 27) - out);
-    }
 };
 
 // A checkpoint's last build replayed: spheres and walls as they were then, then back to now, with the
@@ -650,7 +641,7 @@ void Engine::build_pair_lists(const CellGrid& g) {
     const std::vector<int>& cell_start = g.cell_start;
     const std::vector<int>& sorted = g.sorted;
 
-    // pass 1: count, pass 2: fill (both per sphere, deterministic). A pair is listed within its own
+    // Deterministic per sphere (see the blocks below). A pair is listed within its own
     // material pair's reach (r_i + r_j + skin + its interaction gap). An adhesive-distance pair whose gap
     // is at least the skin cannot touch before the next rebuild (that comes before any pair distance has
     // changed by more than the skin): it goes to the far list, in the rows of both spheres, the others
@@ -659,54 +650,70 @@ void Engine::build_pair_lists(const CellGrid& g) {
     const double* const pgap = pair_gap_.data();
     const unsigned char* const pfar = pair_far_.data();
     const bool use_far = any_far_ && far_pair_list_;
-    std::vector<int> count(n + 1, 0), fcount(n + 1, 0);
+    // One search per sphere: each thread takes a contiguous block of rows (in order) and appends them to its
+    // own buffers; the blocks joined in thread order are the CSR rows (the same lists, in the same order, as
+    // a count pass followed by a fill pass, at half the searching).
     std::vector<int> new_offset(n + 1, 0), new_far_offset(n + 1, 0);
     std::vector<int> new_j, new_far_j;
-    for (int pass = 0; pass < 2; ++pass) {
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
-        for (int i = 0; i < n; ++i) {
-            uint64_t b[27];
-            const int nb = g.buckets_of(cx[i], cy[i], cz[i], b);
-            int c = 0, cf = 0;
-            int* out = pass == 1 ? new_j.data() + new_offset[i] : nullptr;
-            int* fout = pass == 1 ? new_far_j.data() + new_far_offset[i] : nullptr;
+    const int nthreads = std::max(1, threads);
+    std::vector<std::vector<int>> block_j(nthreads), block_far_j(nthreads);
+    std::vector<int> block_used(nthreads, 0);
+#pragma omp parallel num_threads(nthreads)
+    {
+#ifdef _OPENMP
+        const int tid = omp_get_thread_num(), nt = omp_get_num_threads();
+#else
+        const int tid = 0, nt = 1;
+#endif
+        const int lo = static_cast<int>(static_cast<int64_t>(n) * tid / nt);
+        const int hi = static_cast<int>(static_cast<int64_t>(n) * (tid + 1) / nt);
+        std::vector<int>& out = block_j[tid];
+        std::vector<int>& fout = block_far_j[tid];
+        block_used[tid] = 1;
+        for (int i = lo; i < hi; ++i) {
+            const size_t c0 = out.size(), f0 = fout.size();
             const int mi = material[i] * nm;
-            for (int q = 0; q < nb; ++q)
-                for (int s = cell_start[b[q]]; s < cell_start[b[q] + 1]; ++s) {
-                    const int j = sorted[s];
-                    if (j <= i) continue;
-                    const int mp = mi + material[j];
-                    const double rs = radius[i] + radius[j];
-                    const double reach = rs + skin + pgap[mp];
-                    const double d2 = norm2(pos[i] - pos[j]);
-                    if (!(d2 < reach * reach)) continue;
-                    if (use_far && pfar[mp]) {
-                        const double near = rs + skin * (1.0 + 1e-6) + 1e-9 * rs;
-                        if (d2 >= near * near) {
-                            if (fout) fout[cf] = j;
-                            ++cf;
-                            continue;
+            // the 27 cells around i's, each by its own coordinates: a bucket shared by several cells (a hash
+            // collision) is read once per cell and yields only that cell's spheres, so nothing is met twice
+            for (int64_t dx = -1; dx <= 1; ++dx)
+                for (int64_t dy = -1; dy <= 1; ++dy)
+                    for (int64_t dz = -1; dz <= 1; ++dz) {
+                        const int64_t kx = cx[i] + dx, ky = cy[i] + dy, kz = cz[i] + dz;
+                        const uint64_t h = cell_hash(kx, ky, kz, g.mask);
+                        for (int s = cell_start[h]; s < cell_start[h + 1]; ++s) {
+                            const int j = sorted[s];
+                            if (j <= i || cx[j] != kx || cy[j] != ky || cz[j] != kz) continue;
+                            const int mp = mi + material[j];
+                            const double rs = radius[i] + radius[j];
+                            const double reach = rs + skin + pgap[mp];
+                            const double d2 = norm2(pos[i] - pos[j]);
+                            if (!(d2 < reach * reach)) continue;
+                            if (use_far && pfar[mp]) {
+                                const double near = rs + skin * (1.0 + 1e-6) + 1e-9 * rs;
+                                if (d2 >= near * near) {
+                                    fout.push_back(j);
+                                    continue;
+                                }
+                            }
+                            out.push_back(j);
                         }
                     }
-                    if (out) out[c] = j;
-                    ++c;
-                }
-            if (pass == 0) {
-                count[i] = c;
-                fcount[i] = cf;
-            } else {
-                std::sort(out, out + c);
-                std::sort(fout, fout + cf);
-            }
+            std::sort(out.begin() + c0, out.end());
+            std::sort(fout.begin() + f0, fout.end());
+            new_offset[i + 1] = static_cast<int>(out.size() - c0);
+            new_far_offset[i + 1] = static_cast<int>(fout.size() - f0);
         }
-        if (pass == 0) {
-            for (int i = 0; i < n; ++i) {
-                new_offset[i + 1] = new_offset[i] + count[i];
-                new_far_offset[i + 1] = new_far_offset[i] + fcount[i];
-            }
-            new_j.assign(new_offset[n], 0);
-            new_far_j.assign(new_far_offset[n], 0);
-        }
+    }
+    for (int i = 0; i < n; ++i) {
+        new_offset[i + 1] += new_offset[i];
+        new_far_offset[i + 1] += new_far_offset[i];
+    }
+    new_j.reserve(new_offset[n]);
+    new_far_j.reserve(new_far_offset[n]);
+    for (int t = 0; t < nthreads; ++t) {
+        if (!block_used[t]) continue;
+        new_j.insert(new_j.end(), block_j[t].begin(), block_j[t].end());
+        new_far_j.insert(new_far_j.end(), block_far_j[t].begin(), block_far_j[t].end());
     }
     // far list: CSR by i (j > i), its reverse index (entries where a sphere is j, by i), per-row material
     far_offset_.swap(new_far_offset);
