@@ -430,3 +430,55 @@ def test_card_folders_in_a_study_override_are_relative_to_the_study(tmp_path):
     assert t.cards.particle.path == sdir / "cards" / "my_ore.toml"
     assert t["materials"]["card_folders"] == [str(sdir / "cards")]
     assert t.interactions["particle_particle"][0]["friction_static"] == 0.6
+
+
+@pytest.mark.parametrize("file_rig,study_rig,quick_rig", [
+    ("inner_diameter_m = 0.13", "inner_diameter_dmax = 6.0", "inner_diameter_m = 0.1625"),
+    ("inner_diameter_dmax = 4.0", "inner_diameter_m = 0.195", "inner_diameter_dmax = 5.0")])
+def test_a_study_override_replaces_a_size_given_in_the_other_unit(tmp_path, file_rig, study_rig, quick_rig):
+    """A test file in metres reduced by a study in d_max (the shipped studies' way), or the other way
+    round, and a [quick] override in the other unit again: the override replaces the size (merged as
+    they are, the file's and the study's would be 'both given'), and the report's overrides table shows
+    the file's own value under its own field. Giving one size twice in one table is still refused."""
+    from yadeext.calibration import report
+    from yadeext.calibration.study import override_rows
+    d = _cards(tmp_path / "cards")
+    (tmp_path / "t.toml").write_text(_test_text(rig=file_rig))
+    (tmp_path / "data.csv").write_text("id,material,test,quantity,value,uncertainty,min,max,source\n"
+                                       "r1,my_ore,cylinder_lift,angle_of_repose_deg,35.0,1.0,,,lab sheet 3\n")
+    body = textwrap.dedent('''
+    [study]
+    name = "own"
+    data = "data.csv"
+    [tests.cylinder_lift]
+    file = "t.toml"
+    overrides = { rig = { %s } }
+    [parameters.friction]
+    range = [0.3, 0.6]
+    sets = ["interaction.particle_particle.friction_static", "interaction.particle_particle.friction_dynamic"]
+    [quick.tests.cylinder_lift]
+    overrides = { rig = { %s } }
+    ''') % (study_rig, quick_rig)
+    (tmp_path / "study.toml").write_text(body)
+    (file_name, file_value), (study_name, study_value), (quick_name, quick_value) = [
+        (s.split(" = ")[0], float(s.split(" = ")[1])) for s in (file_rig, study_rig, quick_rig)]
+
+    def dmax(name, value):
+        return value / D_MAX if name.endswith("_m") else value
+
+    for quick, name, value in ((False, study_name, study_value), (True, quick_name, quick_value)):
+        st = calibration.load_study(tmp_path / "study.toml", quick=quick, card_folders=[d])
+        t = st["tests"]["cylinder_lift"]["test"]
+        assert t.rig_parameters["inner_diameter_dmax"] == pytest.approx(dmax(name, value), rel=1e-12)
+        assert t.rig_parameters["sizes_given_in"]["inner_diameter_dmax"] == ("m" if name.endswith("_m") else "dmax")
+        (row,) = [o for o in override_rows(st)["cylinder_lift"] if o["path"] == "rig." + name]
+        assert row["value"] == value and row["in_file"] and row["file_value"] == file_value
+        assert row["file_path"] == "rig." + file_name
+        table = "\n".join(report.overrides_table({"tests": {"cylinder_lift": {"overrides": [row]}}}))
+        own = "" if file_name == name else " (as `rig.%s`)" % file_name
+        assert "| cylinder_lift | `rig.%s` | %g | %g%s |" % (name, value, file_value, own) in table
+    # one size twice in the study's own override: refused, naming both fields
+    (tmp_path / "study.toml").write_text(body.replace(study_rig, "inner_diameter_m = 0.195, inner_diameter_dmax = 6.0"))
+    with pytest.raises(calibration.StudyFileError, match=r"field 'rig.inner_diameter_m': and rig.inner_diameter_dmax "
+                                                         r"are both given"):
+        calibration.load_study(tmp_path / "study.toml", card_folders=[d])

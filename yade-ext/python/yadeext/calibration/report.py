@@ -327,9 +327,11 @@ def overrides_table(res):
     L = ["| test | setting | study's value | test file's value |", "|---|---|---|---|"]
     for name, t in (res.get("tests") or {}).items():
         for o in t["overrides"]:
+            own = o.get("file_path", o["path"])
             L.append("| %s | `%s` | %s | %s |" % (name, o["path"], _value(o["value"]),
-                                                 _value(o["file_value"]) if o["in_file"] else
-                                                 "not set (default %s)" % _value(o["file_value"])))
+                                                 (_value(o["file_value"]) + ("" if own == o["path"] else
+                                                                             " (as `%s`)" % own))
+                                                 if o["in_file"] else "not set (default %s)" % _value(o["file_value"])))
         if not t["overrides"]:
             L.append("| %s | (none: the test file as it is) | | |" % name)
     return L

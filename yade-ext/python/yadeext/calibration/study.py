@@ -18,7 +18,7 @@ from yadeext.lab import materials as mat_mod
 from yadeext.lab import measurements as meas_mod
 from yadeext.lab.angle import DEFAULT_CONVENTION
 from yadeext.lab import repose
-from yadeext.lab.rigs import RIG_DEFAULTS
+from yadeext.lab.rigs import RIG_DEFAULTS, other_unit, without_resized
 from yadeext.util import Fields, read_toml
 
 __all__ = ["StudyFileError", "QUANTITIES", "load_study", "check_study", "load_data", "set_path", "get_path",
@@ -90,6 +90,15 @@ def _merge(a, b):
     return out
 
 
+def _merge_overrides(base, ov):
+    """_merge of overrides onto a test (or of [quick]'s onto the study's): a rig size the overrides give
+    in the other unit (metres or d_max) replaces the base's (rigs.without_resized)."""
+    if isinstance(base, dict) and isinstance(ov, dict) and isinstance(base.get("rig"), dict) \
+            and isinstance(ov.get("rig"), dict):
+        base = dict(base, rig=without_resized(base["rig"], ov["rig"]))
+    return _merge(base, ov)
+
+
 def _check_settable(path, field, target):
     if not isinstance(target, str) or not any(target == p.rstrip(".") or target.startswith(p)
                                                for p in _SETTABLE_PREFIXES):
@@ -126,7 +135,12 @@ def check_study(raw, path="<study>", quick=False, card_folders=()):
             if k not in ("calibration", "tests"):
                 _fail(path, "quick." + k, "unknown key (allowed: calibration, tests)")
         raw["calibration"] = _merge(raw.get("calibration", {}), q.get("calibration", {}))
-        raw["tests"] = _merge(raw.get("tests", {}), q.get("tests", {}))
+        tests = raw.get("tests", {})
+        for name, qt in (q.get("tests") or {}).items():
+            ov = tests.get(name, {}).get("overrides") if isinstance(tests.get(name), dict) else None
+            if isinstance(qt, dict) and isinstance(ov, dict) and isinstance(qt.get("overrides"), dict):
+                tests[name]["overrides"] = _merge_overrides(ov, qt["overrides"])
+        raw["tests"] = _merge(tests, q.get("tests", {}))
     st = raw.get("study", {})
     for k in st:
         if k not in ("name", "description", "data", "select"):
@@ -159,7 +173,7 @@ def check_study(raw, path="<study>", quick=False, card_folders=()):
         # overrides if there are any, and the test file)
         try:
             raw_test = read_toml(tfile, "test file", repose.TestFileError)
-            merged = repose.check_test(dict(_merge(raw_test, ov), _path=tfile), card_folders=card_folders)
+            merged = repose.check_test(dict(_merge_overrides(raw_test, ov), _path=tfile), card_folders=card_folders)
         except repose.TestFileError as e:
             raise StudyFileError("%s: %s: %s" % (path, f + (".overrides" if ov else ".file"), e)) from None
         checked_tests[name] = {"file": tfile, "test": merged, "overrides": ov}
@@ -335,8 +349,9 @@ def _flatten(d, prefix=""):
 
 def override_rows(study, model=None):
     """What the study changes in its test files ([tests.<test>] overrides, after --quick, and [fixed]):
-    {test: [{"path", "value", "file_value", "in_file"}]}; file_value is the test file's own value, or
-    the default check_test fills in when the file does not set it (in_file False). The report prints
+    {test: [{"path", "value", "file_value", "in_file", "file_path"}]}; file_value is the test file's own
+    value (file_path: its field, the same size in the other unit where the file gives it so), or the
+    default check_test fills in when the file does not set it (in_file False). The report prints
     it, so a reduced rig is never silent."""
     out = {}
     for name, t in study["tests"].items():
@@ -351,6 +366,13 @@ def override_rows(study, model=None):
         for pth, v in changes.items():
             missing = object()
             fv = get_path(raw, pth, missing)
+            file_path = pth
+            if fv is missing and pth.startswith("rig.") and other_unit(pth[4:]):
+                # the file gives this size in the other unit (metres or d_max): the override replaced it
+                file_path = "rig." + other_unit(pth[4:])
+                fv = get_path(raw, file_path, missing)
+                if fv is missing:
+                    file_path = pth
             in_file = fv is not missing
             if in_file:
                 default = fv
@@ -360,6 +382,6 @@ def override_rows(study, model=None):
                 if default is None and pth.startswith("rig.") and kind in RIG_DEFAULTS:
                     # a rig parameter the file leaves to its rig's parameter file (geometry/<kind>.toml)
                     default = RIG_DEFAULTS[kind].get(pth[4:], (None,))[0]
-            rows.append({"path": pth, "value": v, "in_file": in_file, "file_value": default})
+            rows.append({"path": pth, "value": v, "in_file": in_file, "file_value": default, "file_path": file_path})
         out[name] = rows
     return out

@@ -24,7 +24,8 @@ from yadeext.lab.rigs.base import (GEOMETRY_DIR, Rig, RigKind, WallHeight, load_
 from yadeext.util import Fields
 
 __all__ = ["RIGS", "RIG_KINDS", "RIG_DEFAULTS", "Rig", "RigKind", "WallHeight", "GEOMETRY_DIR", "build_rig",
-           "build", "rig_parameters", "check_parameters", "metre_alternatives", "measure_angle", "load_parameter_file", "tube_mesh",
+           "build", "rig_parameters", "check_parameters", "metre_alternatives", "other_unit", "without_resized",
+           "measure_angle", "load_parameter_file", "tube_mesh",
            "mesh_wall", "plane_wall", "rectangle_wall"]
 
 RIGS = {
@@ -74,6 +75,29 @@ RIG_DEFAULTS = _Defaults()
 def metre_alternatives(kind):
     """{"<size>_m": "<size>_dmax"}: the sizes of a kind that may be given in metres."""
     return {name[:-len("_dmax")] + "_m": name for name in _table(kind) if name.endswith("_dmax")}
+
+
+def other_unit(name):
+    """The same rig size in the other unit: ``<size>_m`` <-> ``<size>_dmax`` (any kind's sizes, as
+    metre_alternatives gives them); None for a name that is not such a size."""
+    for kind in RIGS:
+        for m_name, d_name in metre_alternatives(kind).items():
+            if name == m_name:
+                return d_name
+            if name == d_name:
+                return m_name
+    return None
+
+
+def without_resized(rig, resizing):
+    """``rig`` (a test file's [rig] table) without the sizes ``resizing`` (a study's or a [quick]
+    override of it) gives in the other unit: a size given as ``<size>_m`` there drops the table's
+    ``<size>_dmax`` and the other way round, so an override replaces a size whichever unit each side
+    uses (merged as they are, the two would be refused as given twice). The other entries are kept."""
+    if not isinstance(rig, Mapping) or not isinstance(resizing, Mapping):
+        return rig
+    drop = {other_unit(k) for k in resizing} - {None}
+    return {k: v for k, v in rig.items() if k not in drop}
 
 
 def check_parameters(kind, overrides=None, fields=None, prefix="", d_max_m=None):
