@@ -234,3 +234,120 @@ def test_report_end_to_end_a_well_fitted_row_passes(tmp_path):
     assert "| cylinder_lift | (none: the test file as it is) | | |" in md
     # the seed's conflict 1, as the test file reads it
     assert "conflict 1); these runs read it as: cylinder_lift `dynamic_friction`" in md
+
+
+def _figures(monkeypatch):
+    """{png name: the matplotlib figure report.py saved under it}."""
+    figs = {}
+    save = report._save
+
+    def keep(fig, path):
+        figs[os.path.basename(path)] = fig
+        return save(fig, path)
+    monkeypatch.setattr(report, "_save", keep)
+    return figs
+
+
+def _labelled(ax, label):
+    return [ln for ln in ax.get_lines() if ln.get_label() == label]
+
+
+def test_the_plots_show_error_bars_labels_runs_and_the_simulated_sets(tmp_path, monkeypatch):
+    """Issue 18, item 1's plots, read off the figures report.py saves: the parity plot has each row's
+    measured uncertainty and the mean's SE as error bars, each packing as a dot and each row's id as its
+    label, and labelled axes; the convergence plot is over the run index with every simulated set and
+    the best so far; the posterior plot draws every simulated set (design runs, proposals), the best
+    set and the posterior mean on the parameters' plane."""
+    import csv as csv_mod
+    offsets = {1: 0.0, 2: -4.0, 3: 4.0}
+
+    def angle(t):
+        return _angle(t) + offsets[int(t["particles"]["seed"])]
+
+    figs = _figures(monkeypatch)
+    rows = ["r1,hematite_friable,cylinder_lift,angle_of_repose_deg,37.0,0.3,,,lab,10",
+            "r2,hematite_friable,cylinder_lift,angle_of_repose_deg,,,36.0,39.0,lab,10"]
+    st = _study(tmp_path, rows, PARAMS_MU_MR, extra="verify_packings = 3")
+    out = tmp_path / "out"
+    res = cal.calibrate(st, str(out), executor=AnalyticExecutor(angle), progress=False)
+    assert {"parity.png", "convergence.png", "posterior.png"} <= set(figs)
+
+    # parity: per row an error bar x = the row's uncertainty (interval: half its range), y = the SE used
+    (ax,) = figs["parity.png"].axes
+    bars = [c for c in ax.containers if c.has_xerr and c.has_yerr]
+    assert len(bars) == len(res["rows"])
+    texts = {t.get_text(): t.xy for t in ax.texts}
+    for r, c in zip(res["rows"], bars):
+        (xseg,), (yseg,) = [lc.get_segments() for lc in c.lines[2]]
+        half_x = 0.3 if r["id"] == "r1" else 1.5
+        assert xseg[1][0] - xseg[0][0] == pytest.approx(2 * half_x)
+        assert yseg[1][1] - yseg[0][1] == pytest.approx(2 * r["standard_error_used"])
+        assert yseg[0][1] + r["standard_error_used"] == pytest.approx(r["simulated"])
+        assert texts[r["id"]][1] == pytest.approx(r["simulated"])   # each point labelled with its row
+    dots = _labelled(ax, "one packing") + [ln for ln in ax.get_lines() if ln.get_label().startswith("_")
+                                           and ln.get_marker() == "."]
+    plotted = sorted(v for ln in dots for v in ln.get_ydata())
+    assert plotted == pytest.approx(sorted(v for r in res["rows"] for v in r["packing_values"]))
+    assert "measured angle_of_repose_deg" in ax.get_xlabel() and "simulated" in ax.get_ylabel()
+
+    # convergence: the run index on x, every simulated set's largest error, the best so far
+    (ax,) = figs["convergence.png"].axes
+    assert ax.get_xlabel().startswith("run index")
+    with open(out / "evaluations.csv", newline="") as f:
+        ev = [e for e in csv_mod.DictReader(f) if e["stage"] != "verify" and e["max_relative_error"]]
+    (sets,) = _labelled(ax, "simulated set (one packing)")
+    assert sorted(sets.get_ydata()) == pytest.approx(sorted(100 * float(e["max_relative_error"]) for e in ev))
+    xs = list(sets.get_xdata())
+    assert xs == sorted(xs) and xs[-1] <= res["runs"]
+    (best,) = _labelled(ax, "best so far")
+    ys = list(best.get_ydata())
+    assert all(b <= a for a, b in zip(ys, ys[1:])) and min(ys) == pytest.approx(min(sets.get_ydata()))
+    (verified,) = _labelled(ax, "best set, mean of 3 packings")
+    assert verified.get_ydata()[0] == pytest.approx(100 * res["best"]["max_relative_error"])
+
+    # posterior: the friction-rolling friction plane with every simulated set, the best and the mean
+    ax = figs["posterior.png"].axes[2]          # row 1, column 0 of the 2 x 2 grid
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("friction", "rolling_friction")
+    (prop,) = _labelled(ax, "simulated: proposal")
+    got = sorted(zip(prop.get_xdata(), prop.get_ydata()))
+    want = sorted((float(e["friction"]), float(e["rolling_friction"])) for e in ev)
+    assert got == pytest.approx(want)
+    with open(out / "runs.csv", newline="") as f:
+        design = [r for r in csv_mod.DictReader(f) if r["stage"] == "design"]
+    (des,) = _labelled(ax, "simulated: design run")
+    assert len(des.get_xdata()) == len(design) > 0
+    (b,) = _labelled(ax, "best simulated")
+    assert (b.get_xdata()[0], b.get_ydata()[0]) == pytest.approx(
+        (res["best"]["theta"]["friction"], res["best"]["theta"]["rolling_friction"]))
+    (pm,) = _labelled(ax, "posterior mean")
+    post = res["posterior"]["parameters"]
+    assert (pm.get_xdata()[0], pm.get_ydata()[0]) == pytest.approx(
+        (post["friction"]["mean"], post["rolling_friction"]["mean"]))
+    assert ax.get_xlim() == pytest.approx(tuple(post["friction"]["prior_range"]))
+
+
+def test_the_caveats_say_the_seed_targets_are_rocky_results(tmp_path):
+    """Issue 18, item 1: a row taken from materials/measurements/seed_carajas.csv (the seed's numbers,
+    Rocky DEM results) is said to be one in report.md's caveats, and a lab row is not."""
+    import csv as csv_mod
+    seed_csv = os.path.join(os.path.dirname(MAIN_STUDY), "..", "..", "..", "materials", "measurements",
+                            "seed_carajas.csv")
+    with open(seed_csv, newline="") as f:
+        seed = [r for r in csv_mod.DictReader(ln for ln in f if not ln.startswith("#"))
+                if r["test"] == "cylinder_lift" and r["material"] == "hematite_friable"]
+    assert len(seed) == 1, seed
+    r = seed[0]
+    header = "id,material,test,quantity,value,uncertainty,min,max,source,moisture_pct,note"
+
+    def q(s):
+        return '"%s"' % s.replace('"', '""')
+    rows = [",".join([r["id"], r["material"], r["test"], r["quantity"], r["value"], r["uncertainty"], r["min"],
+                      r["max"], q(r["source"]), r["moisture_pct"], q(r["note"])]),
+            "lab1,hematite_friable,cylinder_lift,angle_of_repose_deg,37.0,0.3,,,our lab book 3,10,mean of 5 heaps"]
+    st = _study(tmp_path, rows, PARAMS_MU, header=header)
+    cal.calibrate(st, str(tmp_path / "out"), executor=AnalyticExecutor(_angle), progress=False, write_plots=False)
+    md = (tmp_path / "out" / "report.md").read_text()
+    caveats = md[md.index("## Caveats"):md.index("## What the data can and cannot separate")]
+    lines = {ln.split("`")[1]: ln for ln in caveats.splitlines() if ln.startswith("* `")}
+    assert "a Rocky DEM result of the seed paper, not a laboratory measurement" in lines[r["id"]]
+    assert "Rocky" not in lines["lab1"] and "our lab book 3" in lines["lab1"]
