@@ -62,6 +62,17 @@ def test_the_issues_drained_packings_are_not_decided():
     assert r["packings_needed"] == math.ceil((verdict.Z90 * sd / margin) ** 2)
 
 
+def test_a_heap_whose_sides_disagree_is_named():
+    # the issue's drained heap: sides 10-12 deg apart, the criterion's 5 % of the interval's centre 2.6 deg
+    runs = [{"packing": 1, "side_angles_deg": {"left": 48.9, "right": 59.1}},
+            {"packing": 2, "side_angles_deg": {"left": 44.0, "right": 45.0}},
+            {"packing": 3, "side_angles_deg": None}]
+    (d,) = verdict.side_disagreements(dict(DRAINED, packing_runs=runs), 0.05)
+    assert d["packing"] == 1 and d["difference"] == pytest.approx(10.2)
+    assert d["tolerance"] == pytest.approx(0.05 * 0.5 * (47.07 + 55.5))
+    assert verdict.side_disagreements(dict(DRAINED, packing_runs=runs[1:]), 0.05) == []
+
+
 def test_a_bare_number_without_any_scatter_estimate_is_not_a_pass():
     r = verdict.row_verdict(_row(DRAINED, [51.0], None), 0.05)
     assert r["verdict"] == verdict.NOT_DECIDED and "no scatter estimate" in r["reason"]
@@ -204,6 +215,10 @@ def test_report_end_to_end_scattered_packings_are_not_decided(tmp_path):
     for v in r["packing_values"]:
         assert "%.3g" % v in md
     assert "left %.1f / right %.1f" % (r["packing_values"][0] - 5.0, r["packing_values"][0] + 5.0) in md
+    # sides 10 deg apart, more than the 5 % of 37 deg a row may be off: said beside the verdict
+    assert [d["packing"] for d in r["side_disagreements"]] == [1, 2, 3]
+    assert "The sides of packing 1's heap differ by 10.0° (left %.1f / right %.1f), more than the 5 %% " \
+           "criterion's 1.9° at this row" % (r["packing_values"][0] - 5.0, r["packing_values"][0] + 5.0) in md
     pics = [p for e in r["packing_runs"] for p in e["pictures"]]
     assert len(pics) == 6 and all((out / p).exists() for p in pics)  # each run's and its inner packing's
     a0 = r["packing_values"][0]

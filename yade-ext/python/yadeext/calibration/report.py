@@ -284,7 +284,7 @@ def _value(v):
     return "%g" % v if isinstance(v, float) else str(v)
 
 
-def _row_section(r):
+def _row_section(r, criterion):
     """One row: every packing's value (with its run's heap pictures), the mean ± SE, the bands and the
     verdict with its reason."""
     L = ["### %s (%s, %s reading)" % (r["id"], r["test"], r.get("convention") or "the test's"), "",
@@ -319,6 +319,12 @@ def _row_section(r):
               _band(r.get("gp_band_90")), _band((r.get("predicted_band_90") or [None, None, None])[0::2]
                                                 if r.get("predicted_band_90") else None)), "",
           "**Verdict: %s** — %s." % (verdict.VERDICT_TEXT[r["verdict"]], r["reason"]), ""]
+    for d in r.get("side_disagreements") or []:
+        L += ["The sides of packing %d's heap differ by %.1f° (%s), more than the %g %% criterion's %.2g° at this "
+              "row: its angle is the mean of readings that disagree by more than the row may be off (an asymmetric "
+              "heap; docs/calibration.md, \"Reading the report\")." % (
+                  d["packing"], d["difference"], " / ".join("%s %.1f" % kv for kv in d["sides"].items()),
+                  100 * criterion, d["tolerance"]), ""]
     return L
 
 
@@ -431,7 +437,7 @@ def report_md(res):
             verdict.VERDICT_TEXT[r["verdict"]]))
     L.append("")
     for r in res["rows"]:
-        L += _row_section(r)
+        L += _row_section(r, res["criterion_relative"])
     L.append("Errors of the mean (zero inside an interval): RMSE %s, largest |error| %s (%s)." % (
         _g(res["best"]["rmse"]), _g(res["best"]["max_abs_error"]), res["best"].get("errors_are", "one packing per case")))
     sp = res["best"].get("single_packing")

@@ -20,7 +20,7 @@ from yadeext.calibration.analysis import POORLY_CONSTRAINED_BAND_FRACTION
 
 __all__ = ["Z90", "BAND_FRACTION_UNDETERMINED", "BAND_FRACTION_LOOSE", "SOBOL_TOTAL_UNDETERMINED", "EDGE_FRACTION", "PASS",
            "NOT_DECIDED", "FAIL", "VERDICT_TEXT", "criterion_band", "row_verdict", "predicted_verdict",
-           "parameter_statement", "set_choice", "verdict_summary", "judge"]
+           "parameter_statement", "set_choice", "verdict_summary", "side_disagreements", "judge"]
 
 Z90 = 1.6448536269514722          # half-width of a two-sided 90 % normal band, in standard deviations
 # posterior 90 % band wider than this fraction of the range: the data have hardly narrowed the prior
@@ -133,6 +133,23 @@ def row_verdict(row, criterion_relative):
     out.update(verdict=PASS, reason="%s, is inside the criterion band %s%s%s" % (
         what, _span(band), ", and %s lie%s inside it" % (" and ".join(nm % _span(b) for nm, b in zip(checked, bands)),
                                                           "" if len(checked) > 1 else "s"), scatter))
+    return out
+
+
+def side_disagreements(row, criterion_relative):
+    """The packings of a row whose heap's sides (a drained heap's left and right slope, the sectors'
+    readings of result.json's side_angles_deg) differ by more than the criterion's tolerance at the
+    row's measured centre (c |value|, or c |centre| of an interval): [{"packing", "sides",
+    "difference"}]. Such a heap's angle is the mean of readings that disagree by more than a row may
+    be off; the report says so beside the verdict (it does not change it)."""
+    centre = row["measured"] if row.get("measured") is not None else 0.5 * (row["min"] + row["max"])
+    tol = criterion_relative * abs(centre)
+    out = []
+    for e in row.get("packing_runs") or []:
+        sides = {k: v for k, v in (e.get("side_angles_deg") or {}).items() if _finite(v)}
+        if len(sides) > 1 and max(sides.values()) - min(sides.values()) > tol:
+            out.append({"packing": e["packing"], "sides": sides, "difference": max(sides.values()) - min(sides.values()),
+                        "tolerance": tol})
     return out
 
 
@@ -256,6 +273,7 @@ def judge(res):
     c = res["criterion_relative"]
     for r in res["rows"]:
         r.update(row_verdict(r, c))
+        r["side_disagreements"] = side_disagreements(r, c)
     pm = res.get("posterior_mean_set")
     if pm and pm.get("gp"):
         by_id = {r["id"]: r for r in res["rows"]}
