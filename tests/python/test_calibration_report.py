@@ -343,7 +343,8 @@ def test_the_plots_show_error_bars_labels_runs_and_the_simulated_sets(tmp_path, 
 
 def test_the_caveats_say_the_seed_targets_are_rocky_results(tmp_path):
     """Issue 18, item 1: a row taken from materials/measurements/seed_carajas.csv (the seed's numbers,
-    Rocky DEM results) is said to be one in report.md's caveats, and a lab row is not."""
+    Rocky DEM results) is said to be one in report.md's caveats, and a lab row is not, even when its
+    note mentions Rocky."""
     import csv as csv_mod
     seed_csv = os.path.join(os.path.dirname(MAIN_STUDY), "..", "..", "..", "materials", "measurements",
                             "seed_carajas.csv")
@@ -358,11 +359,12 @@ def test_the_caveats_say_the_seed_targets_are_rocky_results(tmp_path):
         return '"%s"' % s.replace('"', '""')
     rows = [",".join([r["id"], r["material"], r["test"], r["quantity"], r["value"], r["uncertainty"], r["min"],
                       r["max"], q(r["source"]), r["moisture_pct"], q(r["note"])]),
-            "lab1,hematite_friable,cylinder_lift,angle_of_repose_deg,37.0,0.3,,,our lab book 3,10,mean of 5 heaps"]
+            "lab1,hematite_friable,cylinder_lift,angle_of_repose_deg,37.0,0.3,,,our lab book 3,10,"
+            "mean of 5 heaps (our Rocky model of the same test read 35 deg)"]
     st = _study(tmp_path, rows, PARAMS_MU, header=header)
     cal.calibrate(st, str(tmp_path / "out"), executor=AnalyticExecutor(_angle), progress=False, write_plots=False)
     md = (tmp_path / "out" / "report.md").read_text()
     caveats = md[md.index("## Caveats"):md.index("## What the data can and cannot separate")]
     lines = {ln.split("`")[1]: ln for ln in caveats.splitlines() if ln.startswith("* `")}
     assert "a Rocky DEM result of the seed paper, not a laboratory measurement" in lines[r["id"]]
-    assert "Rocky" not in lines["lab1"] and "our lab book 3" in lines["lab1"]
+    assert "Rocky DEM result" not in lines["lab1"] and "our lab book 3" in lines["lab1"]

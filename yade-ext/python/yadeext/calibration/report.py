@@ -358,7 +358,9 @@ def _caveats(res):
     for r in res["rows"]:
         note = r.get("note") or ""
         txt = "* `%s`: %s." % (r["id"], r.get("source") or "no source given")
-        if "Rocky" in note or "Rocky" in (r.get("source") or ""):
+        # a seed row (materials/measurements/seed_carajas.csv: its source cites the seed, its note says the
+        # range is the seed's Rocky result); a row of one's own that merely mentions Rocky is not one
+        if (r.get("source") or "").lower().startswith("seed") and "Rocky" in note + (r.get("source") or ""):
             txt += (" This target is itself a Rocky DEM result of the seed paper, not a laboratory measurement "
                     "(docs/measurements.md): matching it checks this engine against Rocky with the seed's "
                     "parameters, not against the ore.")
