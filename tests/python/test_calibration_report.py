@@ -129,6 +129,7 @@ def test_which_set_to_use():
     assert verdict.set_choice(res([P, P], [N, P]))["use"] == "best_simulated"
     c = verdict.set_choice(res([P, N], [P, P]))
     assert c["use"] == "posterior_mean_after_check" and "not a simulation" in c["text"]
+    assert "`yadeext export <this folder> --set posterior_mean`" in c["text"]   # how to check it
     c = verdict.set_choice(res([F, N], [N, P], determined=False))
     assert c["use"] == "none_established"
     assert "friction is not determined by these tests" in c["text"]

@@ -248,7 +248,8 @@ def set_choice(res):
         use = "posterior_mean_after_check"
         text = ("No simulated set passes every row. The surrogates predict that the posterior mean passes every "
                 "row, but that is a surrogate estimate, not a simulation: simulate it at %d or more packings per "
-                "test (`yadeext run` with these values) before using it. Until then the best simulated set is the "
+                "test (`yadeext export <this folder> --set posterior_mean` writes it as a test file; `yadeext run` it "
+                "at as many `particles.seed` values) before using it. Until then the best simulated set is the "
                 "only one with simulated evidence." % max(n, 3))
     else:
         use = "none_established"
