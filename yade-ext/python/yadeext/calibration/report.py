@@ -284,7 +284,7 @@ def _value(v):
     return "%g" % v if isinstance(v, float) else str(v)
 
 
-def _row_section(r):
+def _row_section(r, criterion):
     """One row: every packing's value (with its run's heap pictures), the mean ± SE, the bands and the
     verdict with its reason."""
     L = ["### %s (%s, %s reading)" % (r["id"], r["test"], r.get("convention") or "the test's"), "",
@@ -319,6 +319,12 @@ def _row_section(r):
               _band(r.get("gp_band_90")), _band((r.get("predicted_band_90") or [None, None, None])[0::2]
                                                 if r.get("predicted_band_90") else None)), "",
           "**Verdict: %s** — %s." % (verdict.VERDICT_TEXT[r["verdict"]], r["reason"]), ""]
+    for d in r.get("side_disagreements") or []:
+        L += ["The sides of packing %d's heap differ by %.1f° (%s), more than the %g %% criterion's %.2g° at this "
+              "row: its angle is the mean of readings that disagree by more than the row may be off (an asymmetric "
+              "heap; docs/calibration.md, \"Reading the report\")." % (
+                  d["packing"], d["difference"], " / ".join("%s %.1f" % kv for kv in d["sides"].items()),
+                  100 * criterion, d["tolerance"]), ""]
     return L
 
 
@@ -327,9 +333,11 @@ def overrides_table(res):
     L = ["| test | setting | study's value | test file's value |", "|---|---|---|---|"]
     for name, t in (res.get("tests") or {}).items():
         for o in t["overrides"]:
+            own = o.get("file_path", o["path"])
             L.append("| %s | `%s` | %s | %s |" % (name, o["path"], _value(o["value"]),
-                                                 _value(o["file_value"]) if o["in_file"] else
-                                                 "not set (default %s)" % _value(o["file_value"])))
+                                                 (_value(o["file_value"]) + ("" if own == o["path"] else
+                                                                             " (as `%s`)" % own))
+                                                 if o["in_file"] else "not set (default %s)" % _value(o["file_value"])))
         if not t["overrides"]:
             L.append("| %s | (none: the test file as it is) | | |" % name)
     return L
@@ -350,7 +358,9 @@ def _caveats(res):
     for r in res["rows"]:
         note = r.get("note") or ""
         txt = "* `%s`: %s." % (r["id"], r.get("source") or "no source given")
-        if "Rocky" in note or "Rocky" in (r.get("source") or ""):
+        # a seed row (materials/measurements/seed_carajas.csv: its source cites the seed, its note says the
+        # range is the seed's Rocky result); a row of one's own that merely mentions Rocky is not one
+        if (r.get("source") or "").lower().startswith("seed") and "Rocky" in note + (r.get("source") or ""):
             txt += (" This target is itself a Rocky DEM result of the seed paper, not a laboratory measurement "
                     "(docs/measurements.md): matching it checks this engine against Rocky with the seed's "
                     "parameters, not against the ore.")
@@ -429,7 +439,7 @@ def report_md(res):
             verdict.VERDICT_TEXT[r["verdict"]]))
     L.append("")
     for r in res["rows"]:
-        L += _row_section(r)
+        L += _row_section(r, res["criterion_relative"])
     L.append("Errors of the mean (zero inside an interval): RMSE %s, largest |error| %s (%s)." % (
         _g(res["best"]["rmse"]), _g(res["best"]["max_abs_error"]), res["best"].get("errors_are", "one packing per case")))
     sp = res["best"].get("single_packing")
