@@ -27,7 +27,8 @@ CARDS = REPO / "materials"
 SEED = REPO.parent / "shared" / "seed" / "000_c9ba2345c0f7a36a.txt"
 SEED_DATA_MD = REPO / "docs" / "seed_data.md"
 
-MATERIALS = {"hematite_friable", "hematite_jp", "canga", "canga_thick", "steel", "blend_hematite40_canga60"}
+MATERIALS = {"hematite_friable", "hematite_jp", "canga", "canga_thick", "steel", "blend_hematite40_canga60",
+             "blend_hematite40_canga60_top80"}
 PAIRS = {("hematite_friable", "hematite_friable"), ("hematite_friable", "steel"),
          ("canga", "hematite_friable"), ("canga", "canga"), ("canga", "steel")}
 

@@ -20,7 +20,7 @@ import time
 
 from yadeext.core import vtk as vtk_mod
 from yadeext.equipment import blockage as blockage_mod
-from yadeext.equipment import transfer_chute
+from yadeext.equipment import roller_screen, transfer_chute
 from yadeext.equipment.flow import run_flow
 from yadeext.equipment import scene_setup
 from yadeext.equipment.scene_setup import StudyError
@@ -34,7 +34,7 @@ G = 9.81
 
 
 # kind -> module with parameters(overrides, where) and build_device(study, point) (one entry per kind)
-EQUIPMENT = {"transfer_chute": transfer_chute}
+EQUIPMENT = {"transfer_chute": transfer_chute, "roller_screen": roller_screen}
 
 _TOP = {"study", "geometry", "feed", "interactions", "run", "blockage", "sweep", "redesign", "quick"}
 _RUN_DEFAULTS = {"duration_s": 4.0, "chunk_s": 0.005, "time_step_safety": 0.2, "damping_stability_margin": 0.7,

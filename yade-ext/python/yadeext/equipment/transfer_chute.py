@@ -33,8 +33,7 @@ import numpy as np
 from yadeext.core import crmath
 
 from yadeext.equipment.trajectory import discharge, trajectory_z
-from yadeext.lab.rigs.base import GEOMETRY_DIR, load_parameter_file
-from yadeext.util import Fields
+from yadeext.lab.rigs.base import GEOMETRY_DIR, checked_parameters
 
 __all__ = ["PARAMETER_FILE", "ChuteGeometry", "parameters", "build_geometry", "arc_strip", "cylinder_strip"]
 
@@ -44,14 +43,7 @@ PARAMETER_FILE = os.path.join(GEOMETRY_DIR, "transfer_chute.toml")
 def parameters(overrides=None, where="geometry"):
     """The chute's parameters: defaults from geometry/transfer_chute.toml, overridden and checked
     (unknown names and values outside the range are errors naming `where` and the field)."""
-    table = load_parameter_file(PARAMETER_FILE)
-    f = Fields(where)
-    overrides = dict(overrides or {})
-    unknown = sorted(set(overrides) - set(table))
-    if unknown:
-        raise ValueError("%s: unknown field %r (allowed: %s)" % (where, unknown[0], sorted(table)))
-    return {name: f.number(name, overrides.get(name, d), lo, hi, allowed="[%g, %g] (%s)" % (lo, hi, doc))
-            for name, (d, (lo, hi), doc) in table.items()}
+    return checked_parameters(PARAMETER_FILE, overrides, where)
 
 
 def arc_strip(center_xz, radius, theta0_deg, theta1_deg, half_width, segments):

@@ -16,7 +16,7 @@ from yadeext.core import crmath
 from yadeext.core.geometry_primitives import rectangle_mesh
 from yadeext.util import Fields, read_toml
 
-__all__ = ["Rig", "RigKind", "WallHeight", "GEOMETRY_DIR", "load_parameter_file", "heights", "mesh_wall",
+__all__ = ["Rig", "RigKind", "WallHeight", "GEOMETRY_DIR", "load_parameter_file", "checked_parameters", "heights", "mesh_wall",
            "plane_wall", "rectangle_wall", "tube_mesh"]
 
 # Rig parameters live in geometry/<kind>.toml, so the folder holds the rigs' numbers and the rig
@@ -88,6 +88,21 @@ def load_parameter_file(path):
         fields.number(f + ".default", entry["default"], lo_hi[0], lo_hi[1])
         table[name] = (entry["default"], (float(lo_hi[0]), float(lo_hi[1])), str(entry["doc"]))
     return table
+
+
+def checked_parameters(path, overrides=None, where="geometry", integers=()):
+    """The parameters of a parameter file (load_parameter_file), overridden and checked: unknown names
+    and values outside the range are errors naming `where`, the field and its allowed range (with the
+    file's doc line); names in `integers` must be whole numbers. Used by every equipment kind."""
+    table = load_parameter_file(path)
+    f = Fields(where)
+    overrides = dict(overrides or {})
+    unknown = sorted(set(overrides) - set(table))
+    if unknown:
+        raise ValueError("%s: unknown field %r (allowed: %s)" % (where, unknown[0], sorted(table)))
+    return {name: f.number(name, overrides.get(name, d), lo, hi, integer=name in integers,
+                           allowed="[%g, %g] (%s)" % (lo, hi, doc))
+            for name, (d, (lo, hi), doc) in table.items()}
 
 
 def heights(p, size_m, wall_ratio):
