@@ -88,6 +88,7 @@ SCENE_MODULES = [
     "yade-ext/python/yadeext/calibration/model.py", "yade-ext/python/yadeext/calibration/forms.py",
     "yade-ext/python/yadeext/loop/effects.py",
     "yade-ext/python/yadeext/equipment/transfer_chute.py", "yade-ext/python/yadeext/equipment/hopper.py",
+    "yade-ext/python/yadeext/equipment/roller_screen.py", "yade-ext/python/yadeext/equipment/shared.py",
     "yade-ext/python/yadeext/equipment/flow.py", "yade-ext/python/yadeext/equipment/scene_setup.py",
     "yade-ext/python/yadeext/description/scene_description.py",
     "studies/loop_synthetic/make_data.py", "studies/loop_discovery/make_data.py",

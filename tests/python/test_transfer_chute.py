@@ -39,6 +39,7 @@ import pytest
 
 from yadeext.core.scene import Scene
 from yadeext.equipment import blockage, transfer_chute as tc
+from yadeext.equipment.shared import axis_rectangle
 from yadeext.equipment.flow import FeedComponent, Inflow, Sink, run_flow
 from yadeext.equipment.trajectory import discharge, trajectory_z
 from yadeext.lab import psd as psd_mod
@@ -72,7 +73,7 @@ def test_sphere_leaves_the_head_pulley_on_the_cema_trajectory(turning, segments)
     s.add_material("belt", 1200.0, 2e7, 0.4)
     s.set_interaction("ore", "ore", restitution=0.3, friction_static=0.5)
     s.set_interaction("ore", "belt", restitution=0.3, friction_static=0.8)
-    belt = s.add_mesh(*tc._rect((-0.8, -0.1, 0.0), (0.0, 0.1, 0.0), 2), "belt")
+    belt = s.add_mesh(*axis_rectangle((-0.8, -0.1, 0.0), (0.0, 0.1, 0.0), 2), "belt")
     s.set_surface_velocity(belt, (V, 0.0, 0.0))
     pulley = s.add_mesh(*tc.cylinder_strip((0.0, -Rp), Rp, 0.1, segments), "belt")
     if turning:

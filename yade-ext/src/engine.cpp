@@ -1763,14 +1763,22 @@ void Engine::finish_pass(const EnergyTally& et, long far_touch, bool want_energy
         far_touch_ += far_touch;
         need_rebuild_ = true;
     }
-    // wall resultants (serial, fixed order: slots are stored by sphere)
+    // wall resultants (serial, fixed order: slots are stored by sphere). The moment on the wall is minus the
+    // contact's moment on the sphere: the force at the contact point and the pure couple the sphere gets
+    // beside its friction moment, i.e. the rolling resistance's M_r = torque_on_sphere - (p - x_i) x F with
+    // p - x_i = -(r - overlap) n (a shaft's drive feels the rolling couples of what rolls on it)
     for (Wall& w : walls) { w.force = {}; w.torque = {}; }
-    for (const WallContactSlot& sl : ws_) {
-        if (!sl.active) continue;
-        Wall& w = walls[sl.wall];
-        w.force -= sl.force_on_sphere;
-        w.torque -= cross(sl.point - (w.surface_rotating ? w.surface_center : w.motion.center + w.displacement),
-                          sl.force_on_sphere);
+    const int n_sph = static_cast<int>(pos.size());
+    for (int i = 0; i < n_sph && !ws_offset_.empty(); ++i) {
+        for (int s = ws_offset_[i]; s < ws_offset_[i + 1]; ++s) {
+            const WallContactSlot& sl = ws_[s];
+            if (!sl.active) continue;
+            Wall& w = walls[sl.wall];
+            w.force -= sl.force_on_sphere;
+            const Vec3 couple = sl.torque_on_sphere + (radius[i] - sl.overlap) * cross(sl.normal, sl.force_on_sphere);
+            w.torque -= cross(sl.point - (w.surface_rotating ? w.surface_center : w.motion.center + w.displacement),
+                              sl.force_on_sphere) + couple;
+        }
     }
     // pair and wall sums apart, then added (as the pass has always booked them)
     const double el = et.elastic + et.wall_elastic, dd = et.damping + et.wall_damping;

@@ -305,7 +305,7 @@ def _cmd_study(a):
     n = res["nominal"]
     print("%s: %d particles, %.2f s simulated, in %.1f kg, out %.1f kg, %s -> %s"
           % (st["name"], n["particles"], n["simulated_s"], n["mass_in_kg"], n["mass_out_kg"],
-             ("BLOCKED from %.2f s" % n["blockage_onset_s"]) if n["blocked"] else "no blockage", out))
+             eq.EQUIPMENT[st["kind"]].headline(n), out))
     print(json.dumps({k: res[k] for k in keys}))
     return EXIT_OK
 

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from yadeext.core import crmath
-from yadeext.equipment.transfer_chute import _mpl, _rect, _save
+from yadeext.equipment.shared import axis_rectangle, pyplot, save_figure
 from yadeext.lab.rigs.base import GEOMETRY_DIR, checked_parameters
 
 __all__ = ["PARAMETER_FILE", "OUTPUT_KEYS", "ScreenGeometry", "parameters", "build_geometry", "disc_mesh",
@@ -69,9 +69,10 @@ def spacing(p):
     return D + g, g + t, 0.0
 
 
-def _ring(n, radius, phase=0.0):
-    """(cos, sin) x radius of n polygon corners whose inscribed circle has `radius`."""
-    th = phase + 2.0 * np.pi * np.arange(n) / n
+def _ring(n, radius):
+    """(cos, sin) x radius of n polygon corners whose inscribed circle has `radius`; a panel is centred
+    on the top (+z), as cylinder_strip's."""
+    th = 0.5 * np.pi + np.pi / n + 2.0 * np.pi * np.arange(n) / n
     rc = radius / crmath.cos(np.pi / n)
     return rc * crmath.cos(th), rc * crmath.sin(th)
 
@@ -118,8 +119,9 @@ class ScreenGeometry:
     points: dict = field(default_factory=dict)
 
 
-def build_geometry(p, d_max_m):
-    """The screen of checked parameters `p` (parameters()) for particles up to d_max_m."""
+def build_geometry(p, d_max_m, where="geometry"):
+    """The screen of checked parameters `p` (parameters()) for particles up to d_max_m; an error names
+    `where` (the study file's geometry) and the fields."""
     S, pitch, offset = spacing(p)
     g, t, D, dh = p["gap_m"], p["disc_thickness_m"], p["disc_diameter_m"], p["hub_diameter_m"]
     n, seg = int(p["n_shafts"]), int(p["disc_segments"])
@@ -149,24 +151,25 @@ def build_geometry(p, d_max_m):
     v = np.array([[xa, -d_max_m, za], [xb, -d_max_m, zb], [xb, W + d_max_m, zb], [xa, W + d_max_m, za]])
     walls.append(("feed_chute", v, np.array([[0, 1, 2], [0, 2, 3]])))
     top = za + p["inflow_height_m"] + 2.0 * d_max_m
-    v, tr = _rect((xa, -d_max_m, za - d_max_m), (xa, W + d_max_m, top), 0)
+    v, tr = axis_rectangle((xa, -d_max_m, za - d_max_m), (xa, W + d_max_m, top), 0)
     walls.append(("chute_back_plate", v, tr))
     # the dam under the chute's end: g upstream of the first discs, down past the sinks' top
-    v, tr = _rect((xb, -d_max_m, z_sink - 0.5), (xb, W + d_max_m, zb), 0)
+    v, tr = axis_rectangle((xb, -d_max_m, z_sink - 0.5), (xb, W + d_max_m, zb), 0)
     walls.append(("dam", v, tr))
     # the splitter under the last shaft's axis: upstream of it undersize, downstream overflow
-    v, tr = _rect((x_last, -d_max_m, z_sink - 0.5), (x_last, W + d_max_m, -0.5 * dh - 0.25 * d_max_m), 0)
+    v, tr = axis_rectangle((x_last, -d_max_m, z_sink - 0.5), (x_last, W + d_max_m, -0.5 * dh - 0.25 * d_max_m), 0)
     walls.append(("splitter", v, tr))
     gap_box = 0.5 * d_max_m
     inflow = ((xa + gap_box, gap_box, za + gap_box),
               (xa + p["inflow_length_m"], W - gap_box, za + p["inflow_height_m"]))
     if inflow[1][0] <= inflow[0][0] + d_max_m or inflow[1][2] <= inflow[0][2] + d_max_m or \
             inflow[1][1] <= inflow[0][1] + d_max_m:
-        raise ValueError("geometry: the inflow box (inflow_length_m, inflow_height_m, slice_width_slots) must hold a "
-                         "%.3f m particle" % d_max_m)
+        raise ValueError("%s: fields 'inflow_length_m', 'inflow_height_m', 'slice_width_slots': the inflow box "
+                         "(%.3f x %.3f x %.3f m) must hold a %.3f m particle with half of it to spare on every side"
+                         % (where, p["inflow_length_m"], W, p["inflow_height_m"], d_max_m))
     if p["inflow_length_m"] >= L:
-        raise ValueError("geometry: field 'inflow_length_m' = %g must be below feed_chute_length_m = %g"
-                         % (p["inflow_length_m"], L))
+        raise ValueError("%s: field 'inflow_length_m': must be below feed_chute_length_m = %g, got %g"
+                         % (where, L, p["inflow_length_m"]))
     vf = p["feed_velocity_m_s"]
     vel = (vf * crmath.cos(beta), 0.0, -vf * crmath.sin(beta))
     big = 50.0
@@ -265,7 +268,11 @@ class Device:
         self.scene, comps, liner, sources = ss.build_scene(study)
         d_max = max(float(c.psd.d_max_m) for c, _ in comps)
         self.d_max = d_max
-        self.geo = g = build_geometry(p, d_max)
+        from yadeext.equipment.scene_setup import StudyError
+        try:
+            self.geo = g = build_geometry(p, d_max, where="%s: geometry" % study["path"])
+        except ValueError as e:
+            raise StudyError(str(e)) from None
         s = self.scene
         a = crmath.radians(p["deck_slope_deg"])
         s.gravity = (G * crmath.sin(a), 0.0, -G * crmath.cos(a))
@@ -441,10 +448,17 @@ def build_device(study):
     return Device(study)
 
 
+def headline(nominal):
+    """The nominal run's figures in a few words (the CLI's summary line)."""
+    rec = nominal["undersize_recovery"]
+    return "undersize recovery %s, p99 shaft torque %s N m, %s locking events" % (
+        "n/a" if rec is None else "%.2f" % rec, _fmt(nominal["torque_p99_max_N_m"]), _fmt(nominal["locking_events"]))
+
+
 # ------------------------------------------------------------------------------------ plots
 
 def plot_flows(path, series, summary, study):
-    plt = _mpl()
+    plt = pyplot()
     t = np.array([r["t_s"] for r in series])
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for key, lab in (("mass_fed_kg", "fed"), ("mass_undersize_kg", "undersize (through the deck)"),
@@ -455,13 +469,13 @@ def plot_flows(path, series, summary, study):
     ax.set_title("%s (%s, %s)" % (study["name"], summary["arrangement"], summary["drives"]))
     ax.legend(loc="upper left")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
 def plot_partition(path, labelled):
     """Partition curves [(label, summary)] against the size relative to the cut size."""
-    plt = _mpl()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for label, sm in labelled:
         rows = [r for r in sm["partition_curve"] if r["partition_to_overflow"] is not None]
@@ -475,12 +489,12 @@ def plot_partition(path, labelled):
     ax.legend(fontsize=8)
     ax.set_title("partition curve (steady window)")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
 def plot_torques(path, series, summary):
-    plt = _mpl()
+    plt = pyplot()
     t = np.array([r["t_s"] for r in series])
     n = len(summary["shafts"])
     fig, ax = plt.subplots(2, 1, figsize=(9, 7))
@@ -495,12 +509,12 @@ def plot_torques(path, series, summary):
     ax[1].set_xlabel("shaft")
     ax[1].legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
 def plot_side_view(path, dev, summary):
-    plt = _mpl()
+    plt = pyplot()
     s, g = dev.scene, dev.geo
     fig, ax = plt.subplots(figsize=(10, 5))
     R = 0.5 * g.parameters["disc_diameter_m"]
@@ -517,7 +531,7 @@ def plot_side_view(path, dev, summary):
     ax.set_ylabel("z normal to the deck [m]")
     ax.set_title("side view at t = %.2f s (colour: diameter in mm)" % summary["simulated_s"])
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
@@ -581,7 +595,7 @@ def sweep_summary(study, table):
 
 
 def sweep_plots(out_dir, study, table):
-    plt = _mpl()
+    plt = pyplot()
     designs = sorted({r["design"] for r in table})
     keys = [("torque_p99_max_N_m", "p99 shaft torque (largest shaft) [N m]"),
             ("bearing_load_p99_max_N", "p99 bearing load (largest shaft) [N]"),
@@ -598,7 +612,7 @@ def sweep_plots(out_dir, study, table):
         ax.set_xticklabels(designs)
         ax.set_title(lab, fontsize=9)
     fig.tight_layout()
-    _save(fig, os.path.join(out_dir, "designs.png"))
+    save_figure(fig, os.path.join(out_dir, "designs.png"))
     plt.close(fig)
 
 

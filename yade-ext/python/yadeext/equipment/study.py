@@ -33,7 +33,8 @@ __all__ = ["EQUIPMENT", "StudyError", "load_study", "run_study", "run_point", "s
 G = 9.81
 
 
-# kind -> module with parameters(overrides, where) and build_device(study, point) (one entry per kind)
+# kind -> module with parameters(overrides, where), build_device(study), OUTPUT_KEYS, headline(nominal), sweep_table,
+# sweep_summary, sweep_plots and report (one entry per kind)
 EQUIPMENT = {"transfer_chute": transfer_chute, "roller_screen": roller_screen}
 
 _TOP = {"study", "geometry", "feed", "interactions", "run", "blockage", "sweep", "redesign", "quick"}

@@ -32,6 +32,7 @@ import numpy as np
 
 from yadeext.core import crmath
 
+from yadeext.equipment.shared import axis_rectangle, pyplot, save_figure
 from yadeext.equipment.trajectory import discharge, trajectory_z
 from yadeext.lab.rigs.base import GEOMETRY_DIR, checked_parameters
 
@@ -68,19 +69,6 @@ def cylinder_strip(center_xz, radius, half_width, segments):
     return v, t
 
 
-def _rect(lo, hi, axis):
-    """An axis-aligned rectangle (two triangles) in the plane axis = lo[axis] (= hi[axis])."""
-    a, b = [k for k in range(3) if k != axis]
-    c = np.array(lo, float)
-    corners = []
-    for ua, ub in ((0, 0), (1, 0), (1, 1), (0, 1)):
-        p = c.copy()
-        p[a] = lo[a] if ua == 0 else hi[a]
-        p[b] = lo[b] if ub == 0 else hi[b]
-        corners.append(p)
-    return np.array(corners), np.array([[0, 1, 2], [0, 2, 3]])
-
-
 @dataclass
 class ChuteGeometry:
     parameters: dict
@@ -112,10 +100,10 @@ def build_geometry(p, burden_centre_height_m, d_max_m):
     walls, vel = [], {}
     # feeding belt, its end plate, the pulley
     L = p["feed_length_m"]
-    v, t = _rect((-L, -hw, 0.0), (0.0, hw, 0.0), 2)
+    v, t = axis_rectangle((-L, -hw, 0.0), (0.0, hw, 0.0), 2)
     walls.append(("feed_belt", v, t, "belt"))
     vel["feed_belt"] = (V, 0.0, 0.0)
-    v, t = _rect((-L, -hw, 0.0), (-L, hw, p["inflow_height_m"] + 2 * d_max_m), 0)
+    v, t = axis_rectangle((-L, -hw, 0.0), (-L, hw, p["inflow_height_m"] + 2 * d_max_m), 0)
     walls.append(("feed_end_plate", v, t, "side"))
     v, t = cylinder_strip((0.0, -Rp), Rp, hw, int(p["pulley_segments"]))
     walls.append(("head_pulley", v, t, "pulley"))
@@ -152,13 +140,13 @@ def build_geometry(p, burden_centre_height_m, d_max_m):
     lip_x, lip_z = scx + Rs * crmath.cos(crmath.radians(th_end)), scz + Rs * crmath.sin(crmath.radians(th_end))
     # a back plate from the spoon's entry up to the hood's exit height keeps what the hood sends back
     # inside the spoon (it starts where the spoon does: behind it the receiving belt catches carry-back)
-    v, t = _rect((s0x, -hw, s0z), (s0x, hw, max(ze, s0z + 0.5 * Rs)), 0)
+    v, t = axis_rectangle((s0x, -hw, s0z), (s0x, hw, max(ze, s0z + 0.5 * Rs)), 0)
     walls.append(("back_plate", v, t, "liner"))
     # receiving belt
     z_rb = lip_z - p["exit_gap_m"]
     x_rb0 = min(s0x, -Rp) - 0.2
     x_rb1 = lip_x + p["receiving_length_m"]
-    v, t = _rect((x_rb0, -hw, z_rb), (x_rb1, hw, z_rb), 2)
+    v, t = axis_rectangle((x_rb0, -hw, z_rb), (x_rb1, hw, z_rb), 2)
     walls.append(("receiving_belt", v, t, "belt"))
     vel["receiving_belt"] = (p["receiving_belt_speed_m_s"], 0.0, 0.0)
     # side walls over everything, in three sections: over the feeding belt and over the receiving belt past
@@ -173,7 +161,7 @@ def build_geometry(p, burden_centre_height_m, d_max_m):
     for sgn, side in ((-1, "left"), (1, "right")):
         for name, x0, x1, sv in sections:
             label = "side_wall_%s_%s" % (name, side)
-            v, t = _rect((x0, sgn * hw, z_lo), (x1, sgn * hw, z_hi), 1)
+            v, t = axis_rectangle((x0, sgn * hw, z_lo), (x1, sgn * hw, z_hi), 1)
             walls.append((label, v, t, "side"))
             if sv is not None and sv[0] != 0.0:
                 vel[label] = sv
@@ -393,24 +381,15 @@ def build_device(study):
     return Device(study)
 
 
+def headline(nominal):
+    """The nominal run's verdict in a few words (the CLI's summary line)."""
+    return ("BLOCKED from %.2f s" % nominal["blockage_onset_s"]) if nominal["blocked"] else "no blockage"
+
+
 # ------------------------------------------------------------------------------------ plots
 
-def _mpl():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def _save(fig, path):
-    from yadeext.util import atomic_path
-    with atomic_path(path, ".png") as tmp:
-        fig.savefig(tmp, dpi=110)
-    fig.clf()
-
-
 def plot_flows(path, series, summary, study):
-    plt = _mpl()
+    plt = pyplot()
     t = np.array([r["t_s"] for r in series])
     fig, ax = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
     ax[0].plot(t, [r["mass_fed_kg"] for r in series], label="fed (inflow)")
@@ -434,12 +413,12 @@ def plot_flows(path, series, summary, study):
         for a in ax:
             a.axvline(summary["blockage_onset_s"], color="r", ls="--")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
 def plot_side_view(path, dev, summary):
-    plt = _mpl()
+    plt = pyplot()
     s, g = dev.scene, dev.geo
     fig, ax = plt.subplots(figsize=(9, 7))
     for label, v, t, role in g.walls:
@@ -461,12 +440,12 @@ def plot_side_view(path, dev, summary):
     ax.set_title("side view at t = %.2f s (all y)" % summary["simulated_s"])
     ax.legend(loc="lower left")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
 def plot_liner_loads(path, dev):
-    plt = _mpl()
+    plt = pyplot()
     s, g = dev.scene, dev.geo
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for label, v, t, role in g.walls:
@@ -485,7 +464,7 @@ def plot_liner_loads(path, dev):
         a.legend()
     ax[0].set_title("liner loads (per triangle; relative wear between designs, no sourced K)")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
@@ -546,7 +525,7 @@ def sweep_summary(study, table):
 
 
 def sweep_plots(out_dir, study, table):
-    plt = _mpl()
+    plt = pyplot()
     designs = sorted({r["design"] for r in table})
     fig, axes = plt.subplots(1, len(designs), figsize=(6 * len(designs), 4.5), squeeze=False)
     for ax, design in zip(axes[0], designs):
@@ -567,7 +546,7 @@ def sweep_plots(out_dir, study, table):
         ax.set_ylim(0, 1.2)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, os.path.join(out_dir, "sweep_blockage.png"))
+    save_figure(fig, os.path.join(out_dir, "sweep_blockage.png"))
     plt.close(fig)
 
 
