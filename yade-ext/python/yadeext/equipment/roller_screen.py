@@ -16,9 +16,10 @@ deck slope, g = 9.81 (sin a, 0, -cos a), so the geometry stays axis-aligned.
   arrangements (a disc's or a slot's mid-plane), frictionless by default (they stand for the rest of the
   width: the engine has no periodic boundary); a disc centred on a side plane is kept whole, its outer
   half never touched;
-* feed chute: a plate at feed_chute_angle_deg to the deck ending above the first shaft's upstream side,
-  a back plate at its top, the inflow box over its upper end (particles start down the chute at
-  feed_velocity_m_s), a dam under the chute's end a gap g upstream of the first shaft's discs;
+* feed chute: a plate at feed_chute_angle_deg to the deck ending above the first shaft's axis, a back
+  plate at its top, the inflow box over its upper end (particles start down the chute at
+  feed_velocity_m_s), a dam from the chute's end down to the first shaft's axis, in its plane (nothing
+  passes upstream of the first shaft);
 * sinks: under the deck (z below the discs by 2 d_max), split at the last shaft's axis by a plate: what
   falls upstream of it is the undersize (through the deck), downstream of it the overflow (off the deck's
   end).
@@ -143,9 +144,9 @@ def build_geometry(p, d_max_m, where="geometry"):
     x_last = (n - 1) * S
     z_sink = -R - 2.0 * d_max_m
     walls = []
-    # feed chute: its end B above the first shaft's upstream side, rising backwards at the chute angle
+    # feed chute: its end B above the first shaft's axis, rising backwards at the chute angle
     beta = crmath.radians(p["feed_chute_angle_deg"])
-    xb, zb = -(R + g), R + 0.5 * d_max_m
+    xb, zb = 0.0, R + 0.5 * d_max_m
     L = p["feed_chute_length_m"]
     xa, za = xb - L * crmath.cos(beta), zb + L * crmath.sin(beta)
     v = np.array([[xa, -d_max_m, za], [xb, -d_max_m, zb], [xb, W + d_max_m, zb], [xa, W + d_max_m, za]])
@@ -153,8 +154,12 @@ def build_geometry(p, d_max_m, where="geometry"):
     top = za + p["inflow_height_m"] + 2.0 * d_max_m
     v, tr = axis_rectangle((xa, -d_max_m, za - d_max_m), (xa, W + d_max_m, top), 0)
     walls.append(("chute_back_plate", v, tr))
-    # the dam under the chute's end: g upstream of the first discs, down past the sinks' top
-    v, tr = axis_rectangle((xb, -d_max_m, z_sink - 0.5), (xb, W + d_max_m, zb), 0)
+    # the dam under the chute's end: in the first shaft's axis plane, from the axis up to the chute, so that
+    # nothing passes upstream of the first shaft (a dam a gap g before the first discs left an opening of
+    # R + g - d_h/2 = 97 mm beside the hub between them: 18 % of a first undersize was coarse). The first
+    # shaft's upstream half turns behind it; its surface leaves the dam at the top (moving +x: no nip) and
+    # enters it at the axis inside the hub
+    v, tr = axis_rectangle((xb, -d_max_m, 0.0), (xb, W + d_max_m, zb), 0)
     walls.append(("dam", v, tr))
     # the splitter under the last shaft's axis: upstream of it undersize, downstream overflow
     v, tr = axis_rectangle((x_last, -d_max_m, z_sink - 0.5), (x_last, W + d_max_m, -0.5 * dh - 0.25 * d_max_m), 0)
@@ -173,7 +178,7 @@ def build_geometry(p, d_max_m, where="geometry"):
     vf = p["feed_velocity_m_s"]
     vel = (vf * crmath.cos(beta), 0.0, -vf * crmath.sin(beta))
     big = 50.0
-    under = ((xb - big, -big, z_sink - big), (x_last, W + big, z_sink))
+    under = ((-R - big, -big, z_sink - big), (x_last, W + big, z_sink))
     over = ((x_last, -big, z_sink - big), (x_last + big, W + big, z_sink))
     spill = ((xa - big, -big, za - big), (xa - d_max_m, W + big, top + big))
     planes = [((0.0, 0.0, 0.0), (0.0, 1.0, 0.0)), ((0.0, W, 0.0), (0.0, -1.0, 0.0))]
