@@ -336,6 +336,12 @@ void Engine::restore_wall_resultant(int wi, const Vec3& f, const Vec3& t) {
     w.torque = t;
 }
 
+void Engine::restore_wall_impulse(int wi, const Vec3& fi, const Vec3& ti) {
+    Wall& w = wall_ref(walls, wi);
+    w.force_impulse = fi;
+    w.torque_impulse = ti;
+}
+
 void Engine::restore_wear(int wi, const std::vector<Vec3>& v0, const std::vector<double>& vol, const std::vector<double>& pend) {
     Wall& w = wall_ref(walls, wi);
     if (w.type != Wall::Type::Mesh || v0.size() != w.vertices0.size() || vol.size() != w.triangles.size() ||
@@ -2530,6 +2536,7 @@ void Engine::step(long nsteps) {
                 kick_drift(dt, true, diag);
             }
             if (any_drive_) advance_drives(dt);
+            for (Wall& w : walls) { w.force_impulse += dt * w.force; w.torque_impulse += dt * w.torque; }
             if (wall_loads_on_ || any_wear_) accumulate_wall_loads(dt);
             if (any_wear_) wear_due(steps_done + 1);
             time += dt;
@@ -2541,6 +2548,7 @@ void Engine::step(long nsteps) {
             }
             kick_drift(0.5 * dt, true, false);
             if (any_drive_) advance_drives(dt);
+            for (Wall& w : walls) { w.force_impulse += dt * w.force; w.torque_impulse += dt * w.torque; }
             if (wall_loads_on_ || any_wear_) accumulate_wall_loads(dt);
             if (any_wear_) wear_due(steps_done + 1);  // before the end-of-step forces, which see the new shape
             time += dt;

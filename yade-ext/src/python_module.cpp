@@ -510,6 +510,13 @@ void restore_build_state(Engine& e, double t, const bp::object& x) {
 
 np::ndarray wall_force(const Engine& e, int w) { return vec3_out(e.walls.at(w).force); }
 np::ndarray wall_torque(const Engine& e, int w) { return vec3_out(e.walls.at(w).torque); }
+bp::tuple wall_impulse(const Engine& e, int w) {
+    const yadeext::engine::Wall& x = e.walls.at(w);
+    return bp::make_tuple(vec3_out(x.force_impulse), vec3_out(x.torque_impulse));
+}
+void restore_wall_impulse(Engine& e, int w, const bp::object& f, const bp::object& t) {
+    e.restore_wall_impulse(w, vec3(f), vec3(t));
+}
 np::ndarray wall_vertices(const Engine& e, int w) { return rows_out(e.walls.at(w).vertices); }
 np::ndarray wall_triangles(const Engine& e, int w) {
     const auto& t = e.walls.at(w).triangles;
@@ -710,6 +717,7 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def("wall_build_state", &wall_build_state)
         .def("restore_wall_build_state", &Engine::restore_wall_build_state)
         .def("restore_wall_resultant", &restore_wall_resultant)
+        .def("restore_wall_impulse", &restore_wall_impulse)
         .def("set_wear", &set_wear)
         .def("wear_state", &wear_state)
         .def("restore_wear", &restore_wear)
@@ -745,6 +753,7 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def("restore_build_state", &restore_build_state)
         .def("wall_force", &wall_force)
         .def("wall_torque", &wall_torque)
+        .def("wall_impulse", &wall_impulse)
         .def("wall_vertices", &wall_vertices)
         .def("wall_triangles", &wall_triangles)
         .def("wall_is_plane", &wall_is_plane)

@@ -110,6 +110,9 @@ struct Wall {
     double angle_at_build = 0.0;
     // resultant contact load the spheres put on the wall at the last step (about motion.center)
     Vec3 force{}, torque{};
+    // their integrals over every step since the scene began (N s, N m s; checkpointed): a time mean over any
+    // window is the difference of two readings over its length, however seldom they are read
+    Vec3 force_impulse{}, torque_impulse{};
     // per-triangle loads accumulated over the steps since Engine::set_wall_loads (a plane: one entry)
     std::vector<TriangleLoads> loads;
     // Archard wear with geometry update (Engine::set_wear, a mesh only): every wear_interval steps each vertex
@@ -195,6 +198,7 @@ public:
     void restore_drive(int wall, double omega, double angle, double load_torque, bool stalled);
     void restore_wall_build_state(int wall, double angle_at_build, double wear_shift_since_build);
     void restore_wall_resultant(int wall, const Vec3& f, const Vec3& t);
+    void restore_wall_impulse(int wall, const Vec3& force_impulse, const Vec3& torque_impulse);
     void restore_wall_loads(bool on, double time_s) { wall_loads_on_ = on; wall_loads_time = time_s; }
     // a worn mesh's reference pose and wear books (checkpoint restore); the current pose follows
     void restore_wear(int wall, const std::vector<Vec3>& vertices0, const std::vector<double>& volume,

@@ -598,6 +598,13 @@ class Scene:
     def wall_torque(self, wall):
         return self._e.wall_torque(int(wall))
 
+    def wall_impulse(self, wall):
+        """The integrals over every step since the scene began of the wall's resultant force and torque
+        (wall_force, wall_torque): {"force_N_s": (3,), "torque_N_m_s": (3,)}. The time mean over a window is
+        the difference of two readings over its length, however seldom it is read (carried by checkpoints)."""
+        f, t = self._e.wall_impulse(int(wall))
+        return {"force_N_s": np.asarray(f), "torque_N_m_s": np.asarray(t)}
+
     def wall_meshes(self, plane_half_size=None):
         """Current wall geometry as a list of (vertices, triangles); planes as a square of
         2 * plane_half_size (default: the spheres' extent)."""
@@ -643,14 +650,16 @@ class Scene:
                 np.savez(f, **arrays)
 
     def _wall_checkpoint_arrays(self):
-        """The walls' run state: per wall the resultant of the last step, the build state (drive angle at
+        """The walls' run state: per wall the resultant of the last step and its integrals, the build state (drive angle at
         the last neighbour build, wear shift since), a drive's shaft state; the drive events; the load
         accumulation; a worn mesh's reference pose and wear books."""
         walls = []
         arrays = {}
         for w in range(self.num_walls):
             angle_at_build, wear_shift = self._e.wall_build_state(w)
+            imp = self.wall_impulse(w)
             rec = dict(force=np.asarray(self.wall_force(w)).tolist(), torque=np.asarray(self.wall_torque(w)).tolist(),
+                       force_impulse=imp["force_N_s"].tolist(), torque_impulse=imp["torque_N_m_s"].tolist(),
                        angle_at_build=float(angle_at_build), wear_shift_since_build=float(wear_shift))
             try:
                 st = self._e.drive_state(w)
@@ -695,6 +704,9 @@ class Scene:
             raise ValueError("%s: walls_state has %d walls, the scene %d" % (path, len(st["walls"]), self.num_walls))
         for w, rec in enumerate(st["walls"]):
             self._e.restore_wall_resultant(w, np.asarray(rec["force"], dtype=float), np.asarray(rec["torque"], dtype=float))
+            if "force_impulse" in rec:   # files written before the impulses were saved: counted from the restore
+                self._e.restore_wall_impulse(w, np.asarray(rec["force_impulse"], dtype=float),
+                                             np.asarray(rec["torque_impulse"], dtype=float))
             if "drive" in rec:
                 d = rec["drive"]
                 self._e.restore_drive(w, d["omega"], d["angle"], d["load_torque"], d["stalled"])

@@ -1,0 +1,136 @@
+"""The roller screen at reduced size on both engines with imposed shaft speeds (issue 16 item 5):
+throughput and mean shaft torque, native vs YADE.
+
+Design (written before the recorded runs; docs/validation.md, "The roller screen on both engines"):
+
+* Rig: studies/equipment/roller_screen/parity.toml: three shafts of the interleaved screen (D 0.25 m, hub
+  0.12 m, t 0.02 m, 60 rpm, 10 deg deck) in a 0.225 m slice between frictionless planes, the 60/40
+  canga/friable-hematite blend (Table 4 sizes, 20-50 mm) at 8 kg/s, Hertz-Mindlin with mu_d = mu_s (0.5
+  between particles, 0.56 on steel), e 0.3, no rolling, no adhesion: physics YADE 2023.02a runs; the native
+  engine in YADE parity mode (damping "yade", leapfrog, R* = r on walls). The gap is 0.05 m = the largest
+  lump: with imposed speeds nothing stalls, so a lump nipped between a disc's tip and the next hub is
+  squeezed without limit (a first try at the study's 0.032 m gap stopped on the overlap guard at 0.76 s);
+  with no lump above the gap none can be nipped, so nearly all of the feed passes (the check is of the
+  engines, not of the cut).
+* Feed: per realisation one schedule (equipment/yade_screen.feed_schedule, seed = realisation), replayed on
+  both engines after the same steps (paired realisations).
+* Quantities over the window [T0, T] = [1.5, 3.0] s (a first native run of seed 1 at this rate: the mass
+  in the system is flat, 2.4-2.8 kg, from ~0.8 s): Q = the mass both sinks removed / (T - T0) per engine and
+  realisation; M = the sum over the three shafts of the mean resisting torque (native: the time integral of
+  every step, Scene.wall_impulse; YADE: the torque read every 10 steps by the flow worker, its mean).
+* Bounds, stated before the runs: with paired differences Delta_r (YADE - native), mean and SE =
+  sd / sqrt(R): |mean Delta_Q| <= max(0.05 x mean Q_native, 2 SE) (as the chute's parity check);
+  |mean Delta_M| <= max(0.10 x mean M_native, 2 SE): 10 % because the engines' one known difference (YADE
+  gives a sphere one contact per facet it touches on a shared edge of the discs' and hub's 24-gon panels,
+  this engine one) acts directly on the contact forces the torque sums, while the throughput feels it only
+  through the trajectories. Each engine: fed exactly the schedule, mass balance to 1e-9 kg, no new sphere
+  overlapping an old one by more than 1 % of its radius, outflow within 10 % of the feed over the window.
+* Cost: YADE's seconds per step and particle-steps per second are printed (docs/equipment.md records them).
+
+Default: R = 3 realisations of T = 3.0 s. Long (@pytest.mark.long): R = 8.
+"""
+import math
+import os
+
+import numpy as np
+import pytest
+
+from yadeext.equipment import study as eq
+from yadeext.equipment import yade_screen as ys
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+STUDY = os.path.join(ROOT, "studies", "equipment", "roller_screen", "parity.toml")
+T0_S, T_S = 1.5, 3.0
+
+
+def _pair(seed):
+    st = eq.load_study(STUDY)
+    st["run"]["duration_s"] = T_S
+    st["feed"]["seed"] = seed
+    dev = ys.parity_device(st)
+    sched = ys.feed_schedule(st, dev)
+    nat = ys.run_point_native(st, sched, dev)
+    yad = ys.run_point_yade(st, sched, ys.parity_device(st), timeout=1800)
+    return sched, nat, yad
+
+
+def _check(seeds):
+    rows = []
+    for seed in seeds:
+        sched, nat, yad = _pair(seed)
+        fed = sum(sched["masses_kg"])
+        figs = []
+        for res in (nat, yad):
+            assert res["mass_in_kg"] == pytest.approx(fed, rel=1e-12), res["engine"]
+            assert abs(res["mass_balance_error_kg"]) < 1e-9, res["engine"]
+            assert res["insertion_overlap_max_fraction"] <= 0.01, res["engine"]
+            f = ys.window_figures(res["series"], T0_S, T_S, 3)
+            assert abs(f["outflow_kg_s"] / f["feed_kg_s"] - 1.0) <= 0.10, (res["engine"], f)
+            figs.append(f)
+        assert figs[0]["feed_kg_s"] == pytest.approx(figs[1]["feed_kg_s"], rel=1e-12)
+        rows.append((seed, figs[0], figs[1], nat, yad))
+    q_n = np.array([r[1]["outflow_kg_s"] for r in rows])
+    q_y = np.array([r[2]["outflow_kg_s"] for r in rows])
+    m_n = np.array([r[1]["torque_total_mean_N_m"] for r in rows])
+    m_y = np.array([r[2]["torque_total_mean_N_m"] for r in rows])
+    print("\nroller screen parity, T = %.1f s, window [%.1f, %.1f] s" % (T_S, T0_S, T_S))
+    for seed, fn, fy, nat, yad in rows:
+        print("  seed %d: Q native %.3f yade %.3f (feed %.3f) kg/s; undersize native %.3f yade %.3f; torque per shaft "
+              "native %s yade %s N m | YADE %.3g s/step %.3g p-steps/s, native %.3g s/step %.3g p-steps/s (max %d)"
+              % (seed, fn["outflow_kg_s"], fy["outflow_kg_s"], fn["feed_kg_s"], fn["undersize_kg_s"],
+                 fy["undersize_kg_s"], ["%.3f" % v for v in fn["torque_mean_N_m"]],
+                 ["%.3f" % v for v in fy["torque_mean_N_m"]], yad["seconds_per_step"], yad["particle_steps_per_s"],
+                 nat["seconds_per_step"], nat["particle_steps_per_s"], yad["particles"]))
+    out = {}
+    for name, a, b, rel in (("outflow", q_n, q_y, 0.05), ("torque", m_n, m_y, 0.10)):
+        d = b - a
+        se = float(np.std(d, ddof=1) / math.sqrt(len(d)))
+        bound = max(rel * abs(float(a.mean())), 2.0 * se)
+        print("  %s: native %.4f yade %.4f, mean Delta %.4f (%.1f %% of native), SE %.4f, bound %.4f"
+              % (name, a.mean(), b.mean(), d.mean(), 100 * d.mean() / a.mean(), se, bound))
+        out[name] = (float(d.mean()), bound)
+    for name, (dm, bound) in out.items():
+        assert abs(dm) <= bound, name
+
+
+@pytest.mark.yade
+def test_screen_throughput_and_torque_native_vs_yade():
+    _check((1, 2, 3))
+
+
+@pytest.mark.yade
+@pytest.mark.long
+def test_screen_throughput_and_torque_native_vs_yade_long():
+    _check((1, 2, 3, 4, 5, 6, 7, 8))
+
+
+def test_schedule_is_clear_in_free_flight_and_at_the_rate():
+    """The feed schedule (no engine): every sphere inside the inflow box, none overlapping another when the
+    later one is inserted (positions of the earlier ones in free flight), the fed mass within one particle
+    per component of rate x time at every chunk, and each component's mass share within 5 % of its fraction."""
+    st = eq.load_study(STUDY)
+    st["run"]["duration_s"] = 1.0
+    dev = ys.parity_device(st)
+    s = ys.feed_schedule(st, dev)
+    t, x, r = np.asarray(s["t_s"]), np.asarray(s["centers"]), np.asarray(s["radii"])
+    lo, hi = (np.asarray(b) for b in dev.geo.inflow_box)
+    assert np.all((x - r[:, None] >= lo - 1e-12) & (x + r[:, None] <= hi + 1e-12))
+    v, g = np.asarray(dev.geo.inflow_velocity), np.asarray(dev.scene.gravity)
+    for k in np.unique(t):
+        now = t == k
+        old = t <= k
+        tau = (k - t[old])[:, None]
+        p = x[old] + v * tau + 0.5 * g * tau * tau
+        for i in np.flatnonzero(now):
+            d = np.sqrt(((p - x[i]) ** 2).sum(axis=1))
+            j = np.flatnonzero(old)
+            others = j != i
+            assert np.all(d[others] >= r[j][others] + r[i] - 1e-12)
+    m = np.asarray(s["masses_kg"])
+    mmax = float(m.max())
+    for k in np.unique(t):
+        assert abs(m[t <= k].sum() - s["mass_rate_kg_s"] * k) <= 2 * mmax + 1e-12
+    mats = np.asarray(s["materials"])
+    for c in st["feed"]["components"]:
+        share = m[mats == c["material"]].sum() / m.sum()
+        assert abs(share - c["mass_fraction"]) <= 0.05 * c["mass_fraction"]
