@@ -93,6 +93,47 @@ def test_torque_of_a_resting_load_on_a_rotating_mesh_is_the_analytic_moment():
     assert abs(torque[0]) < 1e-6 * m * G * x and abs(torque[2]) < 1e-6 * m * G * x
 
 
+
+def test_wall_impulse_is_the_time_integral_of_the_resultant_and_survives_a_checkpoint(tmp_path):
+    """Scene.wall_impulse (the roller screen's time-mean shaft torque): a sphere resting on a plate turning
+    slowly about y (as the torque test above) for 0.2 s after 0.05 s of settling: the impulse gained is
+    m g (0, 0, -1) x 0.2 s in force and m g x 0.2 s in torque about the axis, within 1e-4; a run split by a
+    checkpoint gives the same impulses to the last bit as one unbroken run."""
+    from yadeext.core.geometry_primitives import rectangle_mesh
+
+    def scene():
+        s = _ore_on_steel(0.8)
+        v, t = rectangle_mesh((0, 0, 0), (0.2, 0, 0), (0, 0.2, 0))
+        plate = s.add_mesh(v, t, "steel")
+        s.set_rotation(plate, (0, 0, 0), (0, 1, 0), 5e-4)
+        s.add_spheres([[0.12, 0, R]], R, "ore")
+        s.dt = s.rayleigh_time_step(0.2)
+        return s, plate
+    s, plate = scene()
+    s.run(duration=0.05)
+    a = s.wall_impulse(plate)
+    t0 = s.time
+    s.run(duration=0.2)
+    b = s.wall_impulse(plate)
+    span = s.time - t0
+    m = s.masses[0]
+    df = b["force_N_s"] - a["force_N_s"]
+    dt_ = b["torque_N_m_s"] - a["torque_N_m_s"]
+    assert df[2] == pytest.approx(-m * G * span, rel=1e-4)
+    assert abs(df[0]) < 1e-4 * m * G * span and abs(df[1]) < 1e-4 * m * G * span   # the plate tilts 1e-4 rad
+    assert dt_[1] == pytest.approx(m * G * 0.12 * span, rel=1e-3)
+    # a checkpoint in the middle: the same impulses bit for bit
+    s1, p1 = scene()
+    s1.run(duration=0.1)
+    path = str(tmp_path / "c.npz")
+    s1.save_checkpoint(path)
+    s2 = Scene.load_checkpoint(path)
+    s2.run(duration=0.15)
+    s3, p3 = scene()
+    s3.run(duration=0.25)
+    for k in ("force_N_s", "torque_N_m_s"):
+        assert np.array_equal(s2.wall_impulse(p1)[k], s3.wall_impulse(p3)[k]), k
+
 # ------------------------------------------------------------------------------ torque-limited drives
 # A plate from the axis (y, through the origin) to x = 0.4 m, driven about -y (which lifts its free
 # end), with a sphere (rotations blocked, friction 0.9) resting on it at x = 0.3 m: a load torque
