@@ -336,6 +336,12 @@ void Engine::restore_wall_resultant(int wi, const Vec3& f, const Vec3& t) {
     w.torque = t;
 }
 
+void Engine::restore_wall_impulse(int wi, const Vec3& fi, const Vec3& ti) {
+    Wall& w = wall_ref(walls, wi);
+    w.force_impulse = fi;
+    w.torque_impulse = ti;
+}
+
 void Engine::restore_wear(int wi, const std::vector<Vec3>& v0, const std::vector<double>& vol, const std::vector<double>& pend) {
     Wall& w = wall_ref(walls, wi);
     if (w.type != Wall::Type::Mesh || v0.size() != w.vertices0.size() || vol.size() != w.triangles.size() ||
@@ -1770,14 +1776,22 @@ void Engine::finish_pass(const EnergyTally& et, long far_touch, bool want_energy
         far_touch_ += far_touch;
         need_rebuild_ = true;
     }
-    // wall resultants (serial, fixed order: slots are stored by sphere)
+    // wall resultants (serial, fixed order: slots are stored by sphere). The moment on the wall is minus the
+    // contact's moment on the sphere: the force at the contact point and the pure couple the sphere gets
+    // beside its friction moment, i.e. the rolling resistance's M_r = torque_on_sphere - (p - x_i) x F with
+    // p - x_i = -(r - overlap) n (a shaft's drive feels the rolling couples of what rolls on it)
     for (Wall& w : walls) { w.force = {}; w.torque = {}; }
-    for (const WallContactSlot& sl : ws_) {
-        if (!sl.active) continue;
-        Wall& w = walls[sl.wall];
-        w.force -= sl.force_on_sphere;
-        w.torque -= cross(sl.point - (w.surface_rotating ? w.surface_center : w.motion.center + w.displacement),
-                          sl.force_on_sphere);
+    const int n_sph = static_cast<int>(pos.size());
+    for (int i = 0; i < n_sph && !ws_offset_.empty(); ++i) {
+        for (int s = ws_offset_[i]; s < ws_offset_[i + 1]; ++s) {
+            const WallContactSlot& sl = ws_[s];
+            if (!sl.active) continue;
+            Wall& w = walls[sl.wall];
+            w.force -= sl.force_on_sphere;
+            const Vec3 couple = sl.torque_on_sphere + (radius[i] - sl.overlap) * cross(sl.normal, sl.force_on_sphere);
+            w.torque -= cross(sl.point - (w.surface_rotating ? w.surface_center : w.motion.center + w.displacement),
+                              sl.force_on_sphere) + couple;
+        }
     }
     // pair and wall sums apart, then added (as the pass has always booked them)
     const double el = et.elastic + et.wall_elastic, dd = et.damping + et.wall_damping;
@@ -2522,6 +2536,7 @@ void Engine::step(long nsteps) {
                 kick_drift(dt, true, diag);
             }
             if (any_drive_) advance_drives(dt);
+            for (Wall& w : walls) { w.force_impulse += dt * w.force; w.torque_impulse += dt * w.torque; }
             if (wall_loads_on_ || any_wear_) accumulate_wall_loads(dt);
             if (any_wear_) wear_due(steps_done + 1);
             time += dt;
@@ -2533,6 +2548,7 @@ void Engine::step(long nsteps) {
             }
             kick_drift(0.5 * dt, true, false);
             if (any_drive_) advance_drives(dt);
+            for (Wall& w : walls) { w.force_impulse += dt * w.force; w.torque_impulse += dt * w.torque; }
             if (wall_loads_on_ || any_wear_) accumulate_wall_loads(dt);
             if (any_wear_) wear_due(steps_done + 1);  // before the end-of-step forces, which see the new shape
             time += dt;
