@@ -79,6 +79,22 @@ def test_partition_curve_of_a_synthetic_stream_is_exact():
         == (1.0, 0.0, 0.0)
 
 
+def test_the_design_comparison_applies_the_pre_registered_2_se_rule():
+    def rows(design, torques):
+        return [dict({k: None for k in rs._TABLE_KEYS}, design=design, realisation=i + 1, failed="",
+                     torque_p99_max_N_m=v, bearing_load_p99_max_N=2.0 * v, locking_events_per_t=0.0,
+                     undersize_recovery=0.9) for i, v in enumerate(torques)]
+    study = {"sweep": {"realisations": 3}}
+    c = rs.sweep_summary(study, rows("nominal", [10.0, 11.0, 12.0]) + rows("redesign", [5.0, 5.5, 6.0]))
+    t = c["redesign_vs_nominal"]["torque_p99_max_N_m"]
+    # means 11 and 5.5, SEs 1/sqrt(3) and 0.5/sqrt(3): the difference -5.5, its SE sqrt(1.25/3) = 0.6455
+    assert t["difference"] == pytest.approx(-5.5) and t["difference_se"] == pytest.approx(np.sqrt(1.25 / 3.0))
+    assert t["verdict_2se"] == "lower" and t["relative_change"] == pytest.approx(-0.5)
+    assert c["redesign_vs_nominal"]["locking_events_per_t"]["verdict_2se"] == "no difference"   # 0 vs 0
+    c = rs.sweep_summary(study, rows("nominal", [10.0, 11.0, 12.0]) + rows("redesign", [10.0, 10.5, 11.0]))
+    assert c["redesign_vs_nominal"]["torque_p99_max_N_m"]["verdict_2se"] == "no difference"   # -0.5 vs 2 x 0.65
+
+
 def test_cut_size_is_the_gap_in_both_arrangements():
     for inter in (1, 0):
         p = rs.parameters({"interleaved": inter})

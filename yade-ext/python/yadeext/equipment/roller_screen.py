@@ -592,7 +592,17 @@ def sweep_summary(study, table):
                                                                     + ((b["se"] / b["mean"]) * (b["se"] / b["mean"])
                                                                        if b["mean"] else 0.0)))
                     se = ch_se
+            # the pre-registered reading: lower / higher when the difference of the means exceeds twice its
+            # standard error (independent feeds per design), else no difference
+            diff = dse = None
+            verdict = "n/a"
+            if a["mean"] is not None and b["mean"] is not None:
+                diff = b["mean"] - a["mean"]
+                if a["se"] is not None and b["se"] is not None:
+                    dse = float(np.sqrt(a["se"] * a["se"] + b["se"] * b["se"]))
+                    verdict = ("lower" if diff < -2.0 * dse else "higher" if diff > 2.0 * dse else "no difference")
             comp[k] = {"nominal": a["mean"], "redesign": b["mean"], "relative_change": ch, "relative_change_se": se,
+                       "difference": diff, "difference_se": dse, "verdict_2se": verdict,
                        "seed_relative_change": seed}
     failed = [{k: r[k] for k in ("design", "realisation", "failed")} for r in table if r["failed"]]
     return {"by_design": by, "redesign_vs_nominal": comp, "failed": failed,
@@ -676,13 +686,14 @@ def report(study, summary):
             lines.append("| %s | %s |" % (k, " | ".join(
                 "%s ± %s" % (_fmt(v[k]["mean"]), _fmt(v[k]["se"])) for v in sw["by_design"].values())))
         if sw["redesign_vs_nominal"]:
-            lines += ["", "| metric | nominal | redesign | change | SE of the change | the seed's change |",
-                      "|---|---|---|---|---|---|"]
+            lines += ["", "| metric | nominal | redesign | change | SE of the change | redesign vs nominal (2 SE rule) "
+                      "| the seed's change |", "|---|---|---|---|---|---|---|"]
             for k, c in sw["redesign_vs_nominal"].items():
-                lines.append("| %s | %s | %s | %s | %s | %s |" % (
+                lines.append("| %s | %s | %s | %s | %s | %s | %s |" % (
                     k, _fmt(c["nominal"]), _fmt(c["redesign"]),
                     "n/a" if c["relative_change"] is None else "%+.0f %%" % (100 * c["relative_change"]),
                     "n/a" if c["relative_change_se"] is None else "%.0f %%" % (100 * c["relative_change_se"]),
+                    c.get("verdict_2se", "n/a"),
                     "n/a" if c["seed_relative_change"] is None else "%+.0f %%" % (100 * c["seed_relative_change"])))
             lines += ["", "The seed's figures are plant records (locking/overload events, loads 'captured by the DEM "
                       "model') of a redesign whose geometry is not public; this compares two assumed geometries with "
