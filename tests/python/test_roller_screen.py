@@ -279,6 +279,10 @@ def test_yadeext_study_on_a_tiny_screen(tmp_path):
     for f in ("nominal/timeseries.csv", "nominal/flows.png", "nominal/partition.png", "nominal/shaft_torques.png",
               "nominal/side_view.png", "report.md"):
         assert (out / f).is_file(), f
+    # the report rebuilt from the stored points (nothing run): the same nominal figures
+    from yadeext.equipment import study as eq
+    again = eq.rebuild_report(eq.load_study(p), str(out))
+    assert again["nominal"] == n and again["rebuilt_from_stored_points"]
     head = (out / "nominal" / "timeseries.csv").read_text().splitlines()[0]
     assert "torque_shaft_2_N_m" in head and "bearing_load_shaft_0_N" in head
     bad = tmp_path / "bad.toml"

@@ -28,7 +28,7 @@ from yadeext.lab import materials as mat_mod
 from yadeext.lab import psd as psd_mod
 from yadeext.util import Fields, ProgressLine, plain, read_toml, write_json_atomic, write_rows_csv, write_text_atomic
 
-__all__ = ["EQUIPMENT", "StudyError", "load_study", "run_study", "run_point", "sweep_points"]
+__all__ = ["EQUIPMENT", "StudyError", "load_study", "run_study", "run_point", "sweep_points", "rebuild_report"]
 
 G = 9.81
 
@@ -412,6 +412,39 @@ def _run_sweep_point(args):
         os.makedirs(d, exist_ok=True)
         write_json_atomic(os.path.join(d, "failed.json"), rec, indent=1)
         return rec
+
+
+def rebuild_report(study, out_dir, engine="native"):
+    """summary.json, sweep.csv, the sweep's plots and report.md of out_dir made again from the points
+    stored there (nominal/summary.json, sweep/<point>/summary.json or failed.json) with the current code's
+    summary and report, running nothing: for a report whose summary code changed after the run (the
+    points' own summaries, made by the code that ran them, are read as they are). Returns the summary."""
+    with open(os.path.join(out_dir, "nominal", "summary.json")) as fh:
+        nominal = json.load(fh)
+    summary = {k: nominal[k] for k in ("particles", "simulated_s", "particle_steps_per_s", "mass_in_kg", "mass_out_kg",
+                                       "mass_flow_in_kg_s", "mass_flow_out_kg_s")}
+    summary.update({"study": study["name"], "kind": study["kind"], "engine": engine, "quick": study["quick"],
+                    "nominal": nominal, "outputs": EQUIPMENT[study["kind"]].OUTPUT_KEYS,
+                    "rebuilt_from_stored_points": True})
+    points = sweep_points(study)
+    if points:
+        rows = []
+        for design, fr, g, k in points:
+            d = _point_dir(out_dir, design, fr, g, k)
+            for name in ("summary.json", "failed.json"):
+                if os.path.isfile(os.path.join(d, name)):
+                    with open(os.path.join(d, name)) as fh:
+                        rows.append(json.load(fh))
+                    break
+            else:
+                raise StudyError("%s: no stored result for the point %s (run the study first)" % (out_dir, d))
+        table = EQUIPMENT[study["kind"]].sweep_table(rows)
+        summary["sweep"] = EQUIPMENT[study["kind"]].sweep_summary(study, table)
+        write_rows_csv(os.path.join(out_dir, "sweep.csv"), table)
+        EQUIPMENT[study["kind"]].sweep_plots(out_dir, study, table)
+    write_json_atomic(os.path.join(out_dir, "summary.json"), summary, indent=1)
+    write_text_atomic(os.path.join(out_dir, "report.md"), EQUIPMENT[study["kind"]].report(study, summary))
+    return summary
 
 
 def run_study(study, out_dir, engine="native", progress=True, workers=1):
