@@ -52,7 +52,7 @@ from yadeext.lab import materials as mat_mod
 from yadeext.lab import psd as psd_mod
 
 __all__ = ["feed_schedule", "ScheduledInflow", "chute_description", "check_yade_runnable",
-           "set_parity_physics", "parity_device", "run_point_native_schedule", "run_point_yade", "flow_summary", "report_yade", "G"]
+           "set_parity_physics", "parity_device", "interaction_entry", "run_point_native_schedule", "run_point_yade", "flow_summary", "report_yade", "G"]
 
 G = 9.81
 
@@ -179,7 +179,10 @@ class ScheduledInflow:
                                  velocities=np.asarray(s["velocities"], float)[take])
 
 
-def _interaction_entry(a, b, kw):
+def interaction_entry(a, b, kw):
+    """One pair's contact as a scene description's interaction (materials, restitution, friction, rolling,
+    adhesion with its surface energy per surface), from the engine keywords of a study's pair: shared by
+    every equipment scene mapped to YADE."""
     it = {"materials": [a, b], "restitution": kw["restitution"], "friction_static": kw["friction_static"],
           "friction_dynamic": kw.get("friction_dynamic", kw["friction_static"]),
           "rolling_model": kw.get("rolling_model", "none"), "rolling_friction": kw.get("rolling_friction", 0.0)}
@@ -207,7 +210,7 @@ def chute_description(study, dev, schedule):
     inters = []
     for s in dev.record["interactions"]:
         a, b = s["pair"].split("__")
-        inters.append(_interaction_entry(a, b, s["parameters"]))
+        inters.append(interaction_entry(a, b, s["parameters"]))
     walls = [{"type": "mesh", "vertices": np.asarray(v, float).tolist(), "triangles": np.asarray(t, int).tolist(),
               "material": liner.name} for _, v, t, _ in dev.geo.walls]
     n = len(schedule["radii"])

@@ -42,7 +42,7 @@ import numpy as np
 from yadeext.description.yade_profile import UnsupportedPhysicsError, check_supported
 from yadeext.equipment import roller_screen as rs
 from yadeext.equipment import scene_setup as ss
-from yadeext.equipment.yade_chute import ScheduledInflow, _interaction_entry
+from yadeext.equipment.yade_chute import ScheduledInflow, interaction_entry
 from yadeext.equipment.flow import run_flow
 from yadeext.lab import materials as mat_mod
 from yadeext.lab import psd as psd_mod
@@ -200,7 +200,7 @@ def screen_description(study, dev, schedule):
         m = liner.scene_material()
         mats.append({"name": SIDE_MATERIAL, "density": m["density"], "young_modulus": m["young_modulus"],
                      "poisson_ratio": m["poisson_ratio"]})
-    inters = [_interaction_entry(a, b, kw) for a, b, kw in dev.parity_pairs + dev.side_pairs]
+    inters = [interaction_entry(a, b, kw) for a, b, kw in dev.parity_pairs + dev.side_pairs]
     walls = [{"type": "mesh", "vertices": np.asarray(sh["vertices"], float).tolist(),
               "triangles": np.asarray(sh["triangles"], int).tolist(), "material": liner.name} for sh in dev.geo.shafts]
     walls += [{"type": "mesh", "vertices": np.asarray(v, float).tolist(), "triangles": np.asarray(t, int).tolist(),
