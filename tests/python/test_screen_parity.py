@@ -134,3 +134,49 @@ def test_schedule_is_clear_in_free_flight_and_at_the_rate():
     for c in st["feed"]["components"]:
         share = m[mats == c["material"]].sum() / m.sum()
         assert abs(share - c["mass_fraction"]) <= 0.05 * c["mass_fraction"]
+
+
+def test_screen_study_on_yade_refuses_physics_yade_lacks():
+    """The roller screen's own study (rolling model C, mu_d != mu_s, torque-limited drives) cannot run on YADE:
+    refused before anything runs, naming what YADE lacks; a design sweep on YADE is refused naming [sweep]."""
+    from yadeext.description.yade_profile import UnsupportedPhysicsError
+    st = eq.load_study(os.path.join(ROOT, "studies", "equipment", "roller_screen", "study.toml"))
+    with pytest.raises(UnsupportedPhysicsError, match="YADE cannot run this study's physics"):
+        ys.parity_device(eq.point_of(st))
+    with pytest.raises(UnsupportedPhysicsError, match=r"\[sweep\]"):
+        eq.run_study(st, "/nonexistent/never-made", engine="yade", progress=False)
+
+
+@pytest.mark.yade
+def test_yadeext_study_on_yade_writes_the_folder(tmp_path):
+    """`yadeext study parity.toml --engine yade` on a 0.3 s cut: exit 0, the common summary keys, the screening
+    figures and per-shaft mean torques, the time series, the plots and report.md; fed exactly the schedule, mass
+    balance to 1e-9 kg."""
+    import json
+    import subprocess
+    import sys
+    text = open(STUDY).read()
+    assert "duration_s = 3.0\n" in text
+    p = tmp_path / "parity.toml"
+    p.write_text(text.replace("duration_s = 3.0\n", "duration_s = 0.3\n"))
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=os.path.join(ROOT, "yade-ext", "python"))
+    r = subprocess.run([sys.executable, "-m", "yadeext", "study", str(p), "--engine", "yade", "--out", str(out),
+                        "--quiet"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "YADE, imposed speeds" in r.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    for k in ("particles", "simulated_s", "particle_steps_per_s", "mass_in_kg", "mass_out_kg", "mass_flow_in_kg_s",
+              "mass_flow_out_kg_s"):
+        assert k in summary, k
+    n = summary["nominal"]
+    assert summary["engine"] == "yade" and n["engine"] == "yade"
+    assert n["simulated_s"] == pytest.approx(0.3, abs=0.006)
+    assert abs(n["mass_balance_error_kg"]) < 1e-9 and n["inserted"] == n["scheduled"] > 20
+    assert len(n["shafts"]) == 3 and all(math.isfinite(d["torque_mean_N_m"]) for d in n["shafts"])
+    for k in ("undersize_recovery", "misplaced_coarse_in_undersize", "partition_curve", "mass_flow_undersize_kg_s"):
+        assert k in n, k
+    for f in ("nominal/timeseries.csv", "nominal/flows.png", "nominal/partition.png", "nominal/summary.json",
+              "report.md"):
+        assert (out / f).is_file(), f
+    assert "roller screen on YADE" in (out / "report.md").read_text()

@@ -456,8 +456,12 @@ def build_device(study):
 def headline(nominal):
     """The nominal run's figures in a few words (the CLI's summary line)."""
     rec = nominal["undersize_recovery"]
+    rec = "n/a" if rec is None else "%.2f" % rec
+    if nominal.get("engine") == "yade":       # imposed speeds, torques read every few steps: means only
+        return "undersize recovery %s, mean shaft torque %s N m (YADE, imposed speeds)" % (
+            rec, _fmt(nominal["torque_mean_all_N_m"]))
     return "undersize recovery %s, p99 shaft torque %s N m, %s locking events" % (
-        "n/a" if rec is None else "%.2f" % rec, _fmt(nominal["torque_p99_max_N_m"]), _fmt(nominal["locking_events"]))
+        rec, _fmt(nominal["torque_p99_max_N_m"]), _fmt(nominal["locking_events"]))
 
 
 # ------------------------------------------------------------------------------------ plots

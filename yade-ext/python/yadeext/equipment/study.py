@@ -363,14 +363,20 @@ def run_point(study, out_dir, progress=True, write_outputs=True, engine="native"
 
 
 def run_point_on_yade(study, out_dir, progress=True, write_outputs=True):
-    """One point as a real YADE scene (equipment/yade_chute.py: the feed as a single-layer schedule at
-    belt speed, facet belts, the pulley under a RotationEngine, sinks); UnsupportedPhysicsError naming
-    what YADE lacks before anything runs."""
-    if study["kind"] != "transfer_chute":
+    """One point as a real YADE scene (the chute: equipment/yade_chute.py, the feed as a single-layer
+    schedule at belt speed, facet belts, the pulley under a RotationEngine, sinks; the roller screen:
+    equipment/yade_screen.py, free-falling scheduled batches, the shafts under RotationEngines at the
+    geometry's rpm); UnsupportedPhysicsError naming what YADE lacks before anything runs."""
+    if study["kind"] == "roller_screen":
+        from yadeext.equipment import yade_screen
+        out = yade_screen.run_study_point(study, out_dir, progress=progress, write_outputs=write_outputs)
+    elif study["kind"] == "transfer_chute":
+        from yadeext.equipment import yade_chute
+        out = yade_chute.run_point_yade(study, out_dir, progress=progress, write_outputs=write_outputs)
+    else:
         from yadeext.description.yade_profile import UnsupportedPhysicsError
-        raise UnsupportedPhysicsError("%s: the YADE mapping exists for the transfer chute only" % study["kind"])
-    from yadeext.equipment import yade_chute
-    out = yade_chute.run_point_yade(study, out_dir, progress=progress, write_outputs=write_outputs)
+        raise UnsupportedPhysicsError("%s: the YADE mapping exists for the transfer chute and the roller screen only"
+                                      % study["kind"])
     out.update({"study": study["name"], "kind": study["kind"], "point": study.get("point"),
                 "geometry": study["geometry"], "feed": study["feed"], "blockage_rule": study["blockage"].describe()})
     out.pop("series", None)
@@ -450,6 +456,12 @@ def rebuild_report(study, out_dir, engine="native"):
 def run_study(study, out_dir, engine="native", progress=True, workers=1):
     """The nominal point with every output, then the sweep (if any); summary.json, sweep.csv, plots and
     report.md in out_dir. Returns the summary."""
+    if engine == "yade" and study["kind"] == "roller_screen" and sweep_points(study):
+        from yadeext.description.yade_profile import UnsupportedPhysicsError
+        raise UnsupportedPhysicsError("%s: [sweep]: the roller screen's design sweep runs on the native engine only (its "
+                                      "metrics -- p99 torques, bearing loads, locking events -- need the torque-limited "
+                                      "drives and loads YADE's variant lacks); on YADE run a study file without [sweep]"
+                                      % study["path"])
     os.makedirs(out_dir, exist_ok=True)
     nominal = run_point(point_of(study), os.path.join(out_dir, "nominal"), progress=progress, engine=engine)
     summary = {k: nominal[k] for k in ("particles", "simulated_s", "particle_steps_per_s", "mass_in_kg", "mass_out_kg",
@@ -486,8 +498,8 @@ def run_study(study, out_dir, engine="native", progress=True, workers=1):
         EQUIPMENT[study["kind"]].sweep_plots(out_dir, study, table)
     write_json_atomic(os.path.join(out_dir, "summary.json"), summary, indent=1)
     if engine == "yade":
-        from yadeext.equipment import yade_chute
-        text = yade_chute.report_yade(study, summary)
+        from yadeext.equipment import yade_chute, yade_screen
+        text = (yade_screen if study["kind"] == "roller_screen" else yade_chute).report_yade(study, summary)
     else:
         text = EQUIPMENT[study["kind"]].report(study, summary)
     write_text_atomic(os.path.join(out_dir, "report.md"), text)

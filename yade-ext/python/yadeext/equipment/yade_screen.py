@@ -48,7 +48,7 @@ from yadeext.lab import materials as mat_mod
 from yadeext.lab import psd as psd_mod
 
 __all__ = ["parity_device", "feed_schedule", "screen_description", "yade_flow_spec", "run_point_native",
-           "run_point_yade", "window_figures"]
+           "run_point_yade", "window_figures", "yade_summary", "run_study_point", "report_yade"]
 
 SIDE_MATERIAL = "side_wall_frictionless"
 
@@ -340,3 +340,94 @@ def run_point_yade(study, schedule, dev, timeout=None, progress=False):
                                       - last["mass_spilled_kg"] - last["mass_in_system_kg"]) if last else 0.0,
             "sinks": res["sinks"], "series": series,
             "not_recorded_on_yade": ["bearing loads", "pegged spheres", "VTK"]}
+
+
+def yade_summary(study, dev, schedule, res):
+    """A YADE run's summary: the common study keys (particles, simulated_s, particle_steps_per_s,
+    mass_in_kg, mass_out_kg, mass_flow_in_kg_s, mass_flow_out_kg_s) and, over the steady window (the run's
+    second half, as the native Device's), the undersize and overflow rates, the screening figures and the
+    partition curve from the sinks' records, each shaft's mean resisting torque (the mean of YADE's readings;
+    no p99: they are taken every few steps, the native one's at chunk ends) and the mass balance."""
+    T = schedule["duration_s"]
+    series = res["series"]
+    n = len(dev.geo.shafts)
+    win = window_figures(series, 0.5 * T, T, n) if len(series) > 1 else None
+    sinks = res["sinks"]
+
+    def sunk(name):
+        s = sinks[dev.under.name if name == "under" else dev.over.name]
+        t = np.asarray(s["times_s"], float)
+        k = t >= 0.5 * T
+        return np.asarray(s["diameters_m"], float)[k], np.asarray(s["masses_kg"], float)[k]
+    du, wu = sunk("under")
+    do, wo = sunk("over")
+    g = dev.geo
+    rows = rs.partition_curve(du, wu, do, wo, rs.size_edges(g.cut_size_m, dev.d_max))
+    shafts = [{"shaft": i, "x_m": sh["x_m"], "discs": len(sh["disc_y_m"]),
+               "torque_mean_N_m": win["torque_mean_N_m"][i] if win else None} for i, sh in enumerate(g.shafts)]
+    last = series[-1] if series else None
+    out = {k: v for k, v in res.items() if k != "series"}
+    out.update({"simulated_s": float(last["t_s"]) if last else 0.0,
+                "mass_out_kg": (last["mass_undersize_kg"] + last["mass_overflow_kg"]) if last else 0.0,
+                "mass_flow_in_kg_s": win["feed_kg_s"] if win else float("nan"),
+                "mass_flow_out_kg_s": win["outflow_kg_s"] if win else float("nan"),
+                "mass_flow_undersize_kg_s": win["undersize_kg_s"] if win else float("nan"),
+                "mass_flow_overflow_kg_s": win["overflow_kg_s"] if win else float("nan"),
+                "steady_window_s": [0.5 * T, T], "cut_size_m": g.cut_size_m, "slice_width_m": g.width_m,
+                "arrangement": "interleaved" if g.parameters["interleaved"] else "aligned",
+                "drives": "imposed speed", "d_max_m": dev.d_max, "spilled_kg": last["mass_spilled_kg"] if last else 0.0,
+                "feed_due_kg": schedule["mass_rate_kg_s"] * T,
+                **rs.screening_figures(du, wu, do, wo, g.cut_size_m), "partition_curve": rows,
+                "d50_partition_m": rs.d50_of_partition(rows), "shafts": shafts,
+                "torque_mean_all_N_m": float(np.mean(win["torque_mean_N_m"])) if win else None})
+    return out
+
+
+def run_study_point(study, out_dir=None, progress=True, write_outputs=True, timeout=None):
+    """`yadeext study <roller screen study> --engine yade`: the study's screen as a real YADE scene with
+    imposed shaft speeds, fed by the schedule; summary.json (yade_summary), and with write_outputs the
+    time series (timeseries.csv) and flows.png, partition.png. UnsupportedPhysicsError before anything runs
+    if YADE lacks the study's physics."""
+    from yadeext.util import write_json_atomic, write_rows_csv
+    dev = parity_device(study)
+    schedule = feed_schedule(study, dev)
+    res = run_point_yade(study, schedule, dev, timeout=timeout, progress=progress)
+    out = yade_summary(study, dev, schedule, res)
+    if out_dir is not None:
+        os.makedirs(out_dir, exist_ok=True)
+        if write_outputs:
+            write_rows_csv(os.path.join(out_dir, "timeseries.csv"), res["series"])
+            rs.plot_flows(os.path.join(out_dir, "flows.png"), res["series"], out, study)
+            rs.plot_partition(os.path.join(out_dir, "partition.png"), [("YADE", out)])
+        write_json_atomic(os.path.join(out_dir, "summary.json"), out, indent=1)
+    return out
+
+
+def report_yade(study, summary):
+    """report.md of a roller screen study run on YADE: what ran, the numbers, what YADE's variant lacks."""
+    n = summary["nominal"]
+
+    def fmt(v):
+        return "n/a" if v is None else ("%.4g" % v if isinstance(v, float) else str(v))
+    lines = ["# %s — roller screen on YADE" % study["name"], "",
+             "Made by `yadeext study %s --engine yade`%s: a real YADE %s scene (%d thread(s)). Every geometry number "
+             "is an assumption (geometry/roller_screen.toml)." % (
+                 os.path.relpath(study["path"]), " --quick" if study["quick"] else "", n.get("yade_version", "?"),
+                 n.get("threads", 1)), "",
+             "What YADE's variant does (docs/equipment.md, \"The roller screen on both engines\"): every shaft's "
+             "facets turn under a RotationEngine at the geometry's rpm (imposed speed: YADE has no torque-limited "
+             "drive, so nothing locks); the feed is one schedule of free-falling batches in the inflow box made "
+             "before the run; sinks erase what enters their box; the side walls are planes. Physics: Hertz-Mindlin "
+             "with one friction coefficient, no rolling resistance, no adhesion. Torques are YADE's readings every "
+             "10 steps. Not recorded on YADE: bearing loads, p99 torques, pegged spheres, VTK.", "",
+             "| quantity | value |", "|---|---|"]
+    for k in ("particles", "simulated_s", "wall_time_s", "particle_steps_per_s", "seconds_per_step", "dt_s",
+              "mass_in_kg", "mass_out_kg", "mass_flow_in_kg_s", "mass_flow_out_kg_s", "mass_flow_undersize_kg_s",
+              "mass_flow_overflow_kg_s", "undersize_recovery", "misplaced_fines_in_overflow",
+              "misplaced_coarse_in_undersize", "d50_partition_m", "torque_mean_all_N_m", "spilled_kg",
+              "feed_due_kg", "mass_balance_error_kg", "insertion_overlap_max_fraction"):
+        lines.append("| %s | %s |" % (k, fmt(n.get(k))))
+    lines += ["", "| shaft | mean resisting torque [N m] |", "|---|---|"]
+    lines += ["| %d | %s |" % (d["shaft"], fmt(d["torque_mean_N_m"])) for d in n.get("shafts", [])]
+    lines += ["", "Plots: nominal/flows.png, nominal/partition.png; time series: nominal/timeseries.csv."]
+    return "\n".join(lines) + "\n"
