@@ -176,24 +176,14 @@ def test_feed_schedule_is_a_single_layer_at_belt_speed():
 def test_yadeext_study_on_yade_writes_the_folder(tmp_path):
     """`yadeext study parity.toml --engine yade` on a 0.25 s cut: exit 0, the common summary keys, the
     time series, the flows plot and report.md; mass balance exact; the feed is the schedule's."""
-    import json
-    import subprocess
-    import sys
+    from study_scripts import run_study_on_yade
     text = open(STUDY).read().replace("duration_s = 2.0 ", "duration_s = 0.25 ")
     assert "duration_s = 0.25" in text
     p = tmp_path / "parity.toml"
     p.write_text(text)
     out = tmp_path / "out"
-    env = dict(os.environ, PYTHONPATH=os.path.join(ROOT, "yade-ext", "python"))
-    r = subprocess.run([sys.executable, "-m", "yadeext", "study", str(p), "--engine", "yade", "--out", str(out),
-                        "--quiet"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=600)
-    assert r.returncode == 0, r.stderr
-    summary = json.loads((out / "summary.json").read_text())
-    for k in ("particles", "simulated_s", "particle_steps_per_s", "mass_in_kg", "mass_out_kg", "mass_flow_in_kg_s",
-              "mass_flow_out_kg_s"):
-        assert k in summary, k
+    _, summary = run_study_on_yade(p, out, ROOT)
     n = summary["nominal"]
-    assert summary["engine"] == "yade" and n["engine"] == "yade"
     assert n["simulated_s"] == pytest.approx(0.25, abs=0.006)
     assert abs(n["mass_balance_error_kg"]) < 1e-9 and n["inserted"] == n["scheduled"] > 20
     for f in ("nominal/timeseries.csv", "nominal/flows.png", "nominal/summary.json", "report.md"):

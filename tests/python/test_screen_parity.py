@@ -159,25 +159,15 @@ def test_yadeext_study_on_yade_writes_the_folder(tmp_path):
     """`yadeext study parity.toml --engine yade` on a 0.3 s cut: exit 0, the common summary keys, the screening
     figures and per-shaft mean torques, the time series, the plots and report.md; fed exactly the schedule, mass
     balance to 1e-9 kg."""
-    import json
-    import subprocess
-    import sys
+    from study_scripts import run_study_on_yade
     text = open(STUDY).read()
     assert "duration_s = 3.0\n" in text
     p = tmp_path / "parity.toml"
     p.write_text(text.replace("duration_s = 3.0\n", "duration_s = 0.3\n"))
     out = tmp_path / "out"
-    env = dict(os.environ, PYTHONPATH=os.path.join(ROOT, "yade-ext", "python"))
-    r = subprocess.run([sys.executable, "-m", "yadeext", "study", str(p), "--engine", "yade", "--out", str(out),
-                        "--quiet"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=600)
-    assert r.returncode == 0, r.stderr
+    r, summary = run_study_on_yade(p, out, ROOT)
     assert "YADE, imposed speeds" in r.stdout
-    summary = json.loads((out / "summary.json").read_text())
-    for k in ("particles", "simulated_s", "particle_steps_per_s", "mass_in_kg", "mass_out_kg", "mass_flow_in_kg_s",
-              "mass_flow_out_kg_s"):
-        assert k in summary, k
     n = summary["nominal"]
-    assert summary["engine"] == "yade" and n["engine"] == "yade"
     assert n["simulated_s"] == pytest.approx(0.3, abs=0.006)
     assert abs(n["mass_balance_error_kg"]) < 1e-9 and n["inserted"] == n["scheduled"] > 20
     assert len(n["shafts"]) == 3 and all(math.isfinite(d["torque_mean_N_m"]) for d in n["shafts"])

@@ -3,7 +3,7 @@ both engines, torque impulse per drop window. Design before the run: 20 drops, r
 x = shaft 1 +- 0.06 m, y in [0.03, 0.18] m, released at rest from z = 0.25 m (seed 7). If the mean resisting
 torque gap of the flow runs (YADE +65 %) comes from sphere-facet contacts on turning meshes, it shows here
 with one sphere at a time; if the per-drop means agree within ~10 %, the gap is a many-body effect."""
-import json, math, os, sys
+import math, os, sys
 import numpy as np
 from yadeext.equipment import scene_setup as ss, study as eq, yade_screen as ys
 from yadeext.yade.yade_runner import run_yade_flow

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from yadeext.core import crmath
-from yadeext.equipment.shared import axis_rectangle, pyplot, save_figure
+from yadeext.equipment.shared import axis_rectangle, fmt_value, pyplot, report_inputs, save_figure
 from yadeext.lab.rigs.base import GEOMETRY_DIR, checked_parameters
 
 __all__ = ["PARAMETER_FILE", "OUTPUT_KEYS", "ScreenGeometry", "parameters", "build_geometry", "disc_mesh",
@@ -637,22 +637,13 @@ def sweep_plots(out_dir, study, table):
 
 # ------------------------------------------------------------------------------------ report
 
-def _fmt(v):
-    return "n/a" if v is None else ("%.4g" % v if isinstance(v, float) else str(v))
+_fmt = fmt_value
 
 
 def report(study, summary):
     n = summary["nominal"]
     g = study["geometry"]
-    lines = ["# %s — roller screen study" % study["name"], ""]
-    if study["description"]:
-        lines += [study["description"], ""]
-    lines += ["Made by `yadeext study %s`%s (engine: %s). Every number of the geometry is an assumption "
-              "(geometry/roller_screen.toml: default, range, reason); PN-2030KN-10's drawings are not public."
-              % (os.path.relpath(study["path"]), " --quick" if study["quick"] else "", summary["engine"]), "",
-              "## Inputs", "", "| geometry parameter | value | overridden by the study |", "|---|---|---|"]
-    for k, v in g.items():
-        lines.append("| %s | %g | %s |" % (k, v, "yes" if k in study["geometry_overrides"] else ""))
+    lines = report_inputs(study, summary, "roller screen study", "geometry/roller_screen.toml", "PN-2030KN-10")
     f = study["feed"]
     lines += ["", "Feed: %g kg/s into a %.3f m slice of a %.1f m deck (%.0f t/h at full width), components %s, "
               "fines policy %s, size scale %g, seed %d." % (

@@ -32,7 +32,7 @@ import numpy as np
 
 from yadeext.core import crmath
 
-from yadeext.equipment.shared import axis_rectangle, pyplot, save_figure
+from yadeext.equipment.shared import axis_rectangle, pyplot, report_inputs, save_figure
 from yadeext.equipment.trajectory import discharge, trajectory_z
 from yadeext.lab.rigs.base import GEOMETRY_DIR, checked_parameters
 
@@ -555,15 +555,7 @@ def sweep_plots(out_dir, study, table):
 def report(study, summary):
     n = summary["nominal"]
     g = study["geometry"]
-    lines = ["# %s — transfer chute study" % study["name"], ""]
-    if study["description"]:
-        lines += [study["description"], ""]
-    lines += ["Made by `yadeext study %s`%s (engine: %s). Every number of the geometry is an assumption "
-              "(geometry/transfer_chute.toml: default, range, reason); TR-113K-04's drawings are not public."
-              % (os.path.relpath(study["path"]), " --quick" if study["quick"] else "", summary["engine"]), "",
-              "## Inputs", "", "| geometry parameter | value | overridden by the study |", "|---|---|---|"]
-    for k, v in g.items():
-        lines.append("| %s | %g | %s |" % (k, v, "yes" if k in study["geometry_overrides"] else ""))
+    lines = report_inputs(study, summary, "transfer chute study", "geometry/transfer_chute.toml", "TR-113K-04")
     f = study["feed"]
     lines += ["", "Feed: %g kg/s into a %.2f m slice (%s), components %s, fines policy %s, size scale %g, seed %d." % (
         f["mass_rate_kg_s"], g["belt_width_m"], "reduced width: a real belt is 1.0-1.6 m wide" if g["belt_width_m"] < 1.0

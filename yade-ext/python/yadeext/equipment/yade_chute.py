@@ -394,28 +394,19 @@ def run_point_yade(study, out_dir=None, progress=True, write_outputs=True, sched
 
 def report_yade(study, summary):
     """report.md of a study run on YADE: what ran, the flow numbers, what YADE's variant does differently."""
-    n = summary["nominal"]
-
-    def fmt(v):
-        return "n/a" if v is None else ("%.4g" % v if isinstance(v, float) else str(v))
-    lines = ["# %s — transfer chute study on YADE" % study["name"], "",
-             "Made by `yadeext study %s --engine yade`%s: a real YADE %s scene (%d thread(s)). Every geometry "
-             "number is an assumption (geometry/transfer_chute.toml)." % (
-                 os.path.relpath(study["path"]), " --quick" if study["quick"] else "", n.get("yade_version", "?"),
-                 n.get("threads", 1)), "",
-             "What YADE's variant does (docs/equipment.md, \"The chute on both engines\"): the feed is a single layer "
-             "of spheres inserted resting on the feeding belt at belt speed just before the pulley, from a schedule "
-             "made before the run (the native study's random inflow box is not used); the belts are facets carrying "
-             "the belt's velocity in their state, put back every step (YADE has no moving-surface facet); the head "
-             "pulley's facets turn under a RotationEngine at V/R (imposed speed), as the native side's mesh; sinks erase what enters their box. "
-             "Physics: Hertz-Mindlin with one friction coefficient, no rolling resistance, no adhesion. Not recorded "
-             "on YADE: liner loads and wear, exit velocity, the CEMA trajectory check, VTK.", "",
-             "| quantity | value |", "|---|---|"]
-    for k in ("particles", "simulated_s", "wall_time_s", "particle_steps_per_s", "seconds_per_step", "dt_s",
-              "mass_in_kg", "mass_out_kg", "mass_flow_in_kg_s", "mass_flow_out_kg_s", "outflow_over_inflow",
-              "hold_up_kg", "hold_up_mean_kg", "blocked", "blockage_onset_s", "spilled_kg", "feed_due_kg",
-              "mass_balance_error_kg", "insertion_overlap_max_fraction"):
-        lines.append("| %s | %s |" % (k, fmt(n.get(k))))
+    from yadeext.equipment.shared import yade_report_head
+    what = ("What YADE's variant does (docs/equipment.md, \"The chute on both engines\"): the feed is a single layer "
+            "of spheres inserted resting on the feeding belt at belt speed just before the pulley, from a schedule "
+            "made before the run (the native study's random inflow box is not used); the belts are facets carrying "
+            "the belt's velocity in their state, put back every step (YADE has no moving-surface facet); the head "
+            "pulley's facets turn under a RotationEngine at V/R (imposed speed), as the native side's mesh; sinks erase what enters their box. "
+            "Physics: Hertz-Mindlin with one friction coefficient, no rolling resistance, no adhesion. Not recorded "
+            "on YADE: liner loads and wear, exit velocity, the CEMA trajectory check, VTK.")
+    lines = yade_report_head(study, summary["nominal"], "transfer chute study", "geometry/transfer_chute.toml", what,
+                             ("particles", "simulated_s", "wall_time_s", "particle_steps_per_s", "seconds_per_step",
+                              "dt_s", "mass_in_kg", "mass_out_kg", "mass_flow_in_kg_s", "mass_flow_out_kg_s",
+                              "outflow_over_inflow", "hold_up_kg", "hold_up_mean_kg", "blocked", "blockage_onset_s",
+                              "spilled_kg", "feed_due_kg", "mass_balance_error_kg", "insertion_overlap_max_fraction"))
     lines += ["", "Blockage rule (fixed in the study file): %s." % study["blockage"].describe(), "",
               "Plot: nominal/flows.png; time series: nominal/timeseries.csv."]
     if "sweep" in summary:

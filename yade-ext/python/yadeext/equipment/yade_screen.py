@@ -405,29 +405,22 @@ def run_study_point(study, out_dir=None, progress=True, write_outputs=True, time
 
 def report_yade(study, summary):
     """report.md of a roller screen study run on YADE: what ran, the numbers, what YADE's variant lacks."""
+    from yadeext.equipment.shared import fmt_value, yade_report_head
     n = summary["nominal"]
-
-    def fmt(v):
-        return "n/a" if v is None else ("%.4g" % v if isinstance(v, float) else str(v))
-    lines = ["# %s — roller screen on YADE" % study["name"], "",
-             "Made by `yadeext study %s --engine yade`%s: a real YADE %s scene (%d thread(s)). Every geometry number "
-             "is an assumption (geometry/roller_screen.toml)." % (
-                 os.path.relpath(study["path"]), " --quick" if study["quick"] else "", n.get("yade_version", "?"),
-                 n.get("threads", 1)), "",
-             "What YADE's variant does (docs/equipment.md, \"The roller screen on both engines\"): every shaft's "
-             "facets turn under a RotationEngine at the geometry's rpm (imposed speed: YADE has no torque-limited "
-             "drive, so nothing locks); the feed is one schedule of free-falling batches in the inflow box made "
-             "before the run; sinks erase what enters their box; the side walls are planes. Physics: Hertz-Mindlin "
-             "with one friction coefficient, no rolling resistance, no adhesion. Torques are YADE's readings every "
-             "10 steps. Not recorded on YADE: bearing loads, p99 torques, pegged spheres, VTK.", "",
-             "| quantity | value |", "|---|---|"]
-    for k in ("particles", "simulated_s", "wall_time_s", "particle_steps_per_s", "seconds_per_step", "dt_s",
-              "mass_in_kg", "mass_out_kg", "mass_flow_in_kg_s", "mass_flow_out_kg_s", "mass_flow_undersize_kg_s",
-              "mass_flow_overflow_kg_s", "undersize_recovery", "misplaced_fines_in_overflow",
-              "misplaced_coarse_in_undersize", "d50_partition_m", "torque_mean_all_N_m", "spilled_kg",
-              "feed_due_kg", "mass_balance_error_kg", "insertion_overlap_max_fraction"):
-        lines.append("| %s | %s |" % (k, fmt(n.get(k))))
+    what = ("What YADE's variant does (docs/equipment.md, \"The roller screen on both engines\"): every shaft's "
+            "facets turn under a RotationEngine at the geometry's rpm (imposed speed: YADE has no torque-limited "
+            "drive, so nothing locks); the feed is one schedule of free-falling batches in the inflow box made "
+            "before the run; sinks erase what enters their box; the side walls are planes. Physics: Hertz-Mindlin "
+            "with one friction coefficient, no rolling resistance, no adhesion. Torques are YADE's readings every "
+            "10 steps. Not recorded on YADE: bearing loads, p99 torques, pegged spheres, VTK.")
+    lines = yade_report_head(study, n, "roller screen", "geometry/roller_screen.toml", what,
+                             ("particles", "simulated_s", "wall_time_s", "particle_steps_per_s", "seconds_per_step",
+                              "dt_s", "mass_in_kg", "mass_out_kg", "mass_flow_in_kg_s", "mass_flow_out_kg_s",
+                              "mass_flow_undersize_kg_s", "mass_flow_overflow_kg_s", "undersize_recovery",
+                              "misplaced_fines_in_overflow", "misplaced_coarse_in_undersize", "d50_partition_m",
+                              "torque_mean_all_N_m", "spilled_kg", "feed_due_kg", "mass_balance_error_kg",
+                              "insertion_overlap_max_fraction"))
     lines += ["", "| shaft | mean resisting torque [N m] |", "|---|---|"]
-    lines += ["| %d | %s |" % (d["shaft"], fmt(d["torque_mean_N_m"])) for d in n.get("shafts", [])]
+    lines += ["| %d | %s |" % (d["shaft"], fmt_value(d["torque_mean_N_m"])) for d in n.get("shafts", [])]
     lines += ["", "Plots: nominal/flows.png, nominal/partition.png; time series: nominal/timeseries.csv."]
     return "\n".join(lines) + "\n"
