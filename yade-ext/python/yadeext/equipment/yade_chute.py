@@ -295,9 +295,11 @@ def flow_summary(study, series, duration_s):
             "spilled_kg": float(series[-1]["mass_spilled_kg"]) if series else 0.0}
 
 
-def run_point_native_schedule(study, schedule=None, dev=None, progress=None):
+def run_point_native_schedule(study, schedule=None, dev=None, progress=None, extra=None):
     """One point on the native engine in YADE parity mode, fed by the schedule (feed_schedule);
-    returns the device's summary (Device.summarise) with the schedule's insertion overlap."""
+    returns the device's summary (Device.summarise) with the schedule's insertion overlap. Any parity
+    device with a sample/summarise Device interface runs here (the roller screen's too); extra(row), if
+    given, adds fields to each chunk's row."""
     dev = dev or parity_device(study)
     if getattr(dev, "parity", None) != "yade":
         raise ValueError("run_point_native_schedule: the device must come from parity_device(study)")
@@ -315,7 +317,10 @@ def run_point_native_schedule(study, schedule=None, dev=None, progress=None):
     def on_chunk(t, log):
         psteps[0] += scene.num_spheres * (scene.steps - psteps[1])
         psteps[1] = scene.steps
-        series.append(dev.sample(t, log))
+        row = dev.sample(t, log)
+        if extra:
+            extra(row)
+        series.append(row)
         if progress:
             progress(t, log)
     t0 = time.perf_counter()

@@ -35,15 +35,13 @@ diameter), the shafts' torques; not on YADE: bearing loads, pegged spheres, VTK.
 """
 import math
 import os
-import time
 
 import numpy as np
 
 from yadeext.description.yade_profile import UnsupportedPhysicsError, check_supported
 from yadeext.equipment import roller_screen as rs
 from yadeext.equipment import scene_setup as ss
-from yadeext.equipment.yade_chute import ScheduledInflow, interaction_entry
-from yadeext.equipment.flow import run_flow
+from yadeext.equipment.yade_chute import interaction_entry, run_point_native_schedule
 from yadeext.lab import materials as mat_mod
 from yadeext.lab import psd as psd_mod
 
@@ -270,37 +268,19 @@ def window_figures(series, t0_s, t1_s, n_shafts):
 
 
 def run_point_native(study, schedule, dev):
-    """One point on the native engine in YADE parity mode, fed by the schedule; returns the Device's
-    summary with the per-chunk series and the schedule's insertion overlap."""
+    """One point on the native engine in YADE parity mode, fed by the schedule (yade_chute's scheduled run);
+    returns the Device's summary with the per-chunk series, each row with every shaft's torque impulse, and
+    the schedule's insertion overlap."""
     if getattr(dev, "parity", None) != "yade":
         raise ValueError("run_point_native: the device must come from parity_device(study)")
-    if abs(schedule["dt_s"] - dev.dt) > 1e-15 * dev.dt:
-        raise ValueError("run_point_native: the schedule was made for dt = %g s, the device has %g s"
-                         % (schedule["dt_s"], dev.dt))
-    feed = ScheduledInflow(schedule)
-    dev.inflow, dev.inflows = feed, [feed]
     scene = dev.scene
-    series, psteps = [], [0.0, scene.steps]
-
     shaft_walls = [dev.wall_ids[sh["label"]] for sh in dev.geo.shafts]
 
-    def on_chunk(t, log):
-        psteps[0] += scene.num_spheres * (scene.steps - psteps[1])
-        psteps[1] = scene.steps
-        row = dev.sample(t, log)
+    def impulses(row):
         # the time integral of each shaft's resisting torque (about +y, as Device.shaft_loads), every step
         for i, w in enumerate(shaft_walls):
             row["torque_impulse_shaft_%d_N_m_s" % i] = -float(scene.wall_impulse(w)["torque_N_m_s"][1])
-        series.append(row)
-    w0 = time.perf_counter()
-    log = run_flow(scene, schedule["duration_s"], schedule["chunk_s"], inflows=dev.inflows, sinks=dev.sinks,
-                   meters=dev.meters, progress=on_chunk, initial_mass_kg=0.0)
-    wall = time.perf_counter() - w0
-    out = dev.summarise(series, log, wall, psteps[0])
-    out.update(engine="native", parity="yade", feed="schedule", dt_s=dev.dt, steps=int(scene.steps - dev.steps0),
-               seconds_per_step=wall / max(1, scene.steps - dev.steps0),
-               insertion_overlap_max_fraction=feed.insertion_overlap_max_fraction, series=series)
-    return out
+    return run_point_native_schedule(study, schedule, dev, extra=impulses)
 
 
 def run_point_yade(study, schedule, dev, timeout=None, progress=False):
