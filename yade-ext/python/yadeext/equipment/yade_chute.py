@@ -52,9 +52,19 @@ from yadeext.lab import materials as mat_mod
 from yadeext.lab import psd as psd_mod
 
 __all__ = ["feed_schedule", "ScheduledInflow", "chute_description", "check_yade_runnable",
-           "set_parity_physics", "parity_device", "interaction_entry", "run_point_native_schedule", "run_point_yade", "flow_summary", "report_yade", "G"]
+           "set_parity_physics", "parity_device", "interaction_entry", "yade_flow", "next_diameter", "check_runnable_on_yade", "description_materials", "run_point_native_schedule", "run_point_yade", "flow_summary", "report_yade", "G"]
 
 G = 9.81
+
+
+def next_diameter(streams, q, comp, rate_kg_s, rng):
+    """The next diameter of component q's stream (streams[q], refilled with 0.25 s of the component's feed by
+    mass, lab.psd.sample_diameters, when empty); the caller drops it (streams[q] = streams[q][1:]) once placed."""
+    if not len(streams[q]):
+        streams[q] = np.asarray(psd_mod.sample_diameters(
+            comp.psd, total_mass_kg=rate_kg_s * comp.mass_fraction * 0.25, density_kg_m3=comp.density_kg_m3, rng=rng,
+            fines=comp.fines, min_diameter_m=comp.min_diameter_m).diameters_m, float)
+    return float(streams[q][0])
 
 
 def feed_schedule(study, dev=None, gap_fraction=0.02, max_backlog_s=0.05):
@@ -98,11 +108,7 @@ def feed_schedule(study, dev=None, gap_fraction=0.02, max_backlog_s=0.05):
         for q, c in enumerate(comps):
             target = rate * t * c.mass_fraction
             while fed[q] < target:
-                if not len(streams[q]):
-                    streams[q] = np.asarray(psd_mod.sample_diameters(
-                        c.psd, total_mass_kg=rate * c.mass_fraction * 0.25, density_kg_m3=c.density_kg_m3, rng=rng,
-                        fines=c.fines, min_diameter_m=c.min_diameter_m).diameters_m, float)
-                d = float(streams[q][0])
+                d = next_diameter(streams, q, c, rate, rng)
                 r = 0.5 * d
                 if hw - r * (1 + gap_fraction) <= -hw + r * (1 + gap_fraction):
                     raise ValueError("%s: geometry.belt_width_m = %g does not hold a %.4g m particle"
@@ -197,9 +203,9 @@ def interaction_entry(a, b, kw):
     return it
 
 
-def chute_description(study, dev, schedule):
-    """The chute as a backend-neutral scene description: the materials, every pair's contact, every
-    wall as a mesh, the schedule's spheres (their materials and sizes; the flow inserts them)."""
+def description_materials(study):
+    """(the liner's card, the description's materials): every feed component's and the liner's name, density,
+    Young's modulus and Poisson ratio, as the study's cards give them."""
     comps = ss.feed_components(study)
     liner = mat_mod.load_material(study["feed"]["liner"])
     mats = []
@@ -207,6 +213,13 @@ def chute_description(study, dev, schedule):
         m = card.scene_material()
         mats.append({"name": card.name, "density": m["density"], "young_modulus": m["young_modulus"],
                      "poisson_ratio": m["poisson_ratio"]})
+    return liner, mats
+
+
+def chute_description(study, dev, schedule):
+    """The chute as a backend-neutral scene description: the materials, every pair's contact, every
+    wall as a mesh, the schedule's spheres (their materials and sizes; the flow inserts them)."""
+    liner, mats = description_materials(study)
     inters = []
     for s in dev.record["interactions"]:
         a, b = s["pair"].split("__")
@@ -227,21 +240,27 @@ def check_yade_runnable(study, dev=None):
     """Raise UnsupportedPhysicsError naming what YADE lacks for this study's physics (mu_d != mu_s,
     rolling model A/C, JKR, ...), checked on the study's interactions before anything runs; returns the
     Device (native, not run)."""
-    from yadeext.description import scene_description as sd
     # the pulley's mesh turns on both engines (YADE's RotationEngine; the studies' native runs turn only its
     # surface: a parity run with that on the native side and per-facet velocities on YADE's read -8.7 %)
     dev = dev or Device(study, pulley="turning")
     feed = dev.record["materials"][:-1]          # the last is the liner
-    # one stand-in sphere per feed material, so that every pair that can meet is checked
-    stand_in = {"centers": [[0.0, 0.0, 1.0 + i] for i in range(len(feed))], "radii": [0.01] * len(feed),
-                "materials": list(feed), "velocities": [[0.0, 0.0, 0.0]] * len(feed)}
+    check_runnable_on_yade(study, feed, lambda stand_in: chute_description(study, dev, stand_in))
+    return dev
+
+
+def check_runnable_on_yade(study, feed_materials, describe):
+    """UnsupportedPhysicsError naming what YADE lacks, before anything runs: the scene described (describe(spheres))
+    with one stand-in sphere per feed material, so that every pair that can meet is checked."""
+    from yadeext.description import scene_description as sd
+    n = len(feed_materials)
+    stand_in = {"centers": [[0.0, 0.0, 1.0 + i] for i in range(n)], "radii": [0.01] * n,
+                "materials": list(feed_materials), "velocities": [[0.0, 0.0, 0.0]] * n}
     try:
-        check_supported(sd.validated(chute_description(study, dev, stand_in)))
+        check_supported(sd.validated(describe(stand_in)))
     except UnsupportedPhysicsError as e:
         raise UnsupportedPhysicsError("%s: YADE cannot run this study's physics: %s (YADE runs Hertz-Mindlin with "
                                       "mu_d = mu_s, no rolling or its own moment law, DMT at most; set "
                                       "[interactions.defaults] and the pairs accordingly)" % (study["path"], e)) from None
-    return dev
 
 
 def set_parity_physics(study, dev):
@@ -352,23 +371,24 @@ def yade_flow_spec(study, dev, schedule):
     return desc, flow
 
 
+def yade_flow(study, desc, flow, timeout=None, progress=False):
+    """yade_runner.run_yade_flow on the study's thread count, YADE's progress lines to stderr when asked."""
+    import sys
+    from yadeext.yade.yade_runner import run_yade_flow
+    on_line = (lambda line: sys.stderr.write(line)) if progress else None    # noqa: E731
+    return run_yade_flow(desc, flow, threads=study["run"]["threads"], timeout=timeout, on_line=on_line,
+                         quiet=not progress)
+
+
 def run_point_yade(study, out_dir=None, progress=True, write_outputs=True, schedule=None, dev=None, timeout=None):
     """One point on YADE (a real YADE scene in a subprocess), fed by the schedule; returns its summary
     (also out_dir/summary.json and timeseries.csv when out_dir is given). UnsupportedPhysicsError
     before anything runs if YADE lacks the study's physics."""
     from yadeext.util import write_json_atomic, write_rows_csv
-    from yadeext.yade.yade_runner import run_yade_flow
     dev = dev or parity_device(study)
     schedule = schedule or feed_schedule(study, dev)
     desc, flow = yade_flow_spec(study, dev, schedule)
-    on_line = None
-    if progress:
-        import sys
-
-        def on_line(line):
-            sys.stderr.write(line)
-    res = run_yade_flow(desc, flow, threads=study["run"]["threads"], timeout=timeout, on_line=on_line,
-                        quiet=not progress)
+    res = yade_flow(study, desc, flow, timeout=timeout, progress=progress)
     series = [{"t_s": r["t_s"], "mass_fed_kg": r["mass_fed_kg"], "mass_out_kg": r["removed_kg"]["outflow"],
                "mass_spilled_kg": r["removed_kg"]["spill"],
                "mass_carry_back_kg": r["removed_kg"].get("carry_back", 0.0), "hold_up_kg": r["hold_up_kg"],

@@ -38,12 +38,11 @@ import os
 
 import numpy as np
 
-from yadeext.description.yade_profile import UnsupportedPhysicsError, check_supported
 from yadeext.equipment import roller_screen as rs
 from yadeext.equipment import scene_setup as ss
-from yadeext.equipment.yade_chute import interaction_entry, run_point_native_schedule
+from yadeext.equipment.yade_chute import (check_runnable_on_yade, description_materials, interaction_entry, next_diameter,
+                                          run_point_native_schedule, yade_flow)
 from yadeext.lab import materials as mat_mod
-from yadeext.lab import psd as psd_mod
 
 __all__ = ["parity_device", "feed_schedule", "screen_description", "yade_flow_spec", "run_point_native",
            "run_point_yade", "window_figures", "yade_summary", "run_study_point", "report_yade"]
@@ -66,7 +65,6 @@ def parity_device(study):
     """roller_screen.Device with imposed shaft speeds and YADE's physics (damping "yade" for every pair and
     the time step for it, leapfrog, R* = r against walls); UnsupportedPhysicsError naming what YADE lacks
     before anything runs."""
-    from yadeext.description import scene_description as sd
     dev = rs.Device(study, drives=False)
     comps = ss.feed_components(study)
     liner = mat_mod.load_material(study["feed"]["liner"])
@@ -90,14 +88,8 @@ def parity_device(study):
     dev.scene.wall_radius_factor = 1.0
     dev.scene.integrator = "leapfrog"
     dev.parity = "yade"
-    stand_in = {"centers": [[0.0, 0.0, 1.0 + i] for i in range(len(comps))], "radii": [0.01] * len(comps),
-                "materials": [card.name for _, card in comps], "velocities": [[0.0, 0.0, 0.0]] * len(comps)}
-    try:
-        check_supported(sd.validated(screen_description(study, dev, stand_in)))
-    except UnsupportedPhysicsError as e:
-        raise UnsupportedPhysicsError("%s: YADE cannot run this study's physics: %s (YADE runs Hertz-Mindlin with "
-                                      "mu_d = mu_s, no rolling or its own moment law, DMT at most; set "
-                                      "[interactions.defaults] and the pairs accordingly)" % (study["path"], e)) from None
+    check_runnable_on_yade(study, [card.name for _, card in comps],
+                           lambda stand_in: screen_description(study, dev, stand_in))
     return dev
 
 
@@ -133,11 +125,7 @@ def feed_schedule(study, dev, gap_fraction=0.05, max_backlog_s=0.05, tries=40):
         for q, c in enumerate(comps):
             target = rate * t * c.mass_fraction
             while fed[q] < target:
-                if not len(streams[q]):
-                    streams[q] = np.asarray(psd_mod.sample_diameters(
-                        c.psd, total_mass_kg=rate * c.mass_fraction * 0.25, density_kg_m3=c.density_kg_m3, rng=rng,
-                        fines=c.fines, min_diameter_m=c.min_diameter_m).diameters_m, float)
-                r = 0.5 * float(streams[q][0])
+                r = 0.5 * next_diameter(streams, q, c, rate, rng)
                 pad = r * (1.0 + gap_fraction)
                 if np.any(hi - lo <= 2.0 * pad):
                     raise ValueError("%s: the inflow box (geometry inflow_length_m, inflow_height_m, slice_width_slots) "
@@ -185,13 +173,7 @@ def screen_description(study, dev, schedule):
     """The screen as a backend-neutral scene description: materials, every pair's contact (the side walls'
     frictionless pairs included), the shafts' meshes first (wall i = shaft i), the other meshes, the side
     planes, and the schedule's spheres (the flow inserts them)."""
-    comps = ss.feed_components(study)
-    liner = mat_mod.load_material(study["feed"]["liner"])
-    mats = []
-    for card in [c for _, c in comps] + [liner]:
-        m = card.scene_material()
-        mats.append({"name": card.name, "density": m["density"], "young_modulus": m["young_modulus"],
-                     "poisson_ratio": m["poisson_ratio"]})
+    liner, mats = description_materials(study)
     side = liner.name
     if dev.side_pairs:
         side = SIDE_MATERIAL
@@ -287,16 +269,8 @@ def run_point_yade(study, schedule, dev, timeout=None, progress=False):
     """One point on YADE (a real YADE scene in a subprocess), fed by the schedule: the flow series in the
     native Device's row names (torques as resisting torques about +y), mass balance, the sinks' records
     and the cost."""
-    from yadeext.yade.yade_runner import run_yade_flow
     desc, flow = yade_flow_spec(study, dev, schedule)
-    on_line = None
-    if progress:
-        import sys
-
-        def on_line(line):
-            sys.stderr.write(line)
-    res = run_yade_flow(desc, flow, threads=study["run"]["threads"], timeout=timeout, on_line=on_line,
-                        quiet=not progress)
+    res = yade_flow(study, desc, flow, timeout=timeout, progress=progress)
     n = len(dev.geo.shafts)
     series = []
     for r in res["series"]:
