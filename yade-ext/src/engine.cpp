@@ -939,9 +939,10 @@ int Engine::wall_slots(int i) {
     Found acc[kMaxWallContacts];
     int na = 0;
     const double tol = 1e-9 * r;
+    const bool per_triangle = wall_contact_per_triangle;
     for (int k = 0; k < nf; ++k) {
         bool shadowed = false;
-        for (int a = 0; a < na && !shadowed; ++a)
+        for (int a = 0; a < na && !shadowed && !per_triangle; ++a)
             if (dot(found[k].p - acc[a].p, acc[a].n) <= tol) shadowed = true;
         if (shadowed) continue;
         if (na == kMaxWallContacts || ws_offset_[i] + na >= ws_offset_[i + 1])
@@ -969,6 +970,7 @@ int Engine::wall_slots(int i) {
         double best_dot = 0.7;
         for (int s = s0; s < s1; ++s) {
             if (!ws_[s].active || used[s - s0] || ws_[s].wall != acc[a].wall) continue;
+            if (per_triangle && ws_[s].triangle != acc[a].tri) continue;  // YADE: one interaction per facet
             const double dd2 = dot(ws_[s].normal, acc[a].n);
             if (dd2 > best_dot) { best_dot = dd2; best = s; }
         }

@@ -790,6 +790,7 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def_readwrite("max_overlap_fraction", &Engine::max_overlap_fraction)
         .def_readwrite("energy_runaway_factor", &Engine::energy_runaway_factor)
         .def_readwrite("wall_radius_factor", &Engine::wall_radius_factor)
+        .def_readwrite("wall_contact_per_triangle", &Engine::wall_contact_per_triangle)
         .def_readwrite("time", &Engine::time)
         .def_readwrite("steps_done", &Engine::steps_done)
         .def_readonly("neighbour_builds", &Engine::neighbour_builds);

@@ -213,6 +213,10 @@ public:
     double max_overlap_fraction = 0.05;   // of the smaller radius
     double energy_runaway_factor = 1.5;   // kinetic energy may not exceed this x the energy available
     double wall_radius_factor = 1.0;      // YADE parity: its facets use 2r/3 unless hertzian=True
+    // YADE parity: one contact per triangle within reach (YADE's Ig2_Facet_Sphere_ScGeom gives one per facet,
+    // so a sphere on a shared edge or vertex has several), histories matched by triangle; false (the
+    // default): the shadow rule merges the contacts of one surface seen through neighbouring triangles
+    bool wall_contact_per_triangle = false;
     static constexpr int kMaxWallContacts = 8;
     static constexpr long kDiagnosticInterval = 16;  // steps between NaN / energy-runaway checks
 

@@ -156,7 +156,7 @@ def _check_native_supported(desc, parity):
 
 
 def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
-           integrator="leapfrog"):
+           integrator="leapfrog", wall_contact_per_triangle=False):
     if parity not in PARITY_MODES:
         raise ValueError("parity must be one of %s, got %r" % (list(PARITY_MODES), parity))
     desc = sd.validated(desc)
@@ -242,6 +242,7 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
                                  np.array(w["triangles"], dtype=np.int64), w["material"])
         wall_ids.append(int(wid))
     scene.wall_radius_factor = 1.0
+    scene.wall_contact_per_triangle = bool(wall_contact_per_triangle)
     scene.integrator = integrator
     scene.threads = int(threads)
     scene.dt = desc["dt"]
@@ -301,7 +302,7 @@ def _record(scene, radii, prev_pos, with_contacts=True):
 
 
 def run_native(desc, parity=None, damping_model=None, plane_mode=None, threads=1,
-               integrator="leapfrog"):
+               integrator="leapfrog", wall_contact_per_triangle=False):
     """Run `desc` on the native engine; return a dict shaped like run_yade()'s output.
 
     Keys: engine ("yadeext"), version, parity, damping_model, adhesive_damping_model (the
@@ -310,8 +311,10 @@ def run_native(desc, parity=None, damping_model=None, plane_mode=None, threads=1
     wall_ids, wall_time_s, conventions, frames.  Frames: see the module docstring (same
     timing and sign conventions as yade_runner; frames line up with YADE's by index).
     parity=None uses damping_model (default "edem"); parity="yade" forces "yade".
+    wall_contact_per_triangle=True gives a sphere one contact per triangle within reach, as YADE gives one
+    per facet (Scene.wall_contact_per_triangle; off by default, also in parity mode).
     """
-    scene, info = _build(desc, parity, damping_model, plane_mode, threads, integrator)
+    scene, info = _build(desc, parity, damping_model, plane_mode, threads, integrator, wall_contact_per_triangle)
     desc = info["desc"]
     steps, every = desc["run"]["steps"], desc["run"]["record_every"]
     radii = np.asarray(scene.radii, dtype=float)

@@ -503,6 +503,19 @@ class Scene:
     def wall_radius_factor(self, v):
         self._e.wall_radius_factor = _check_range("wall_radius_factor", v, 0, 10, lo_open=True)
 
+    @property
+    def wall_contact_per_triangle(self):
+        """YADE parity of mesh contacts: True gives a sphere one contact per triangle within reach, as YADE
+        gives one per facet (several on a shared edge or vertex); False (the default) merges the contacts of
+        one surface seen through neighbouring triangles (docs/models.md, "Walls")."""
+        return bool(self._e.wall_contact_per_triangle)
+
+    @wall_contact_per_triangle.setter
+    def wall_contact_per_triangle(self, v):
+        if not isinstance(v, (bool, np.bool_)):
+            raise TypeError("wall_contact_per_triangle must be True or False, got %r" % (v,))
+        self._e.wall_contact_per_triangle = bool(v)
+
     def rayleigh_time(self):
         return self._e.rayleigh_time()
 
@@ -639,7 +652,8 @@ class Scene:
             contact_mr=c["rolling_torque"], contact_flags=c["flags"], contact_jkr_root=c["jkr_root"],
             # the last neighbour build: replayed on load, so that the restored run splits and renews its
             # neighbour lists exactly as the uninterrupted one (bitwise continuation)
-            build_time=np.array([self._e.build_time()]), build_positions=self._e.build_positions())
+            build_time=np.array([self._e.build_time()]), build_positions=self._e.build_positions(),
+            wall_contact_per_triangle=np.array([self.wall_contact_per_triangle]))
         arrays.update(self._wall_checkpoint_arrays())
         # the last evaluation's outputs in the wall slots (rows of c's wall contacts, in order): velocity
         # Verlet books the wall loads and the wear of its first step from them
@@ -755,6 +769,8 @@ class Scene:
             scene._e.max_overlap_fraction = float(mof)
             scene._e.energy_runaway_factor = float(erf)
             scene._e.wall_radius_factor = float(wrf)
+            # absent in checkpoints written before the option existed: the default
+            scene._e.wall_contact_per_triangle = bool(z["wall_contact_per_triangle"][0]) if "wall_contact_per_triangle" in z.files else False
             scene._e.time = float(t)
             scene._e.steps_done = int(steps)
             rows = [np.ascontiguousarray(z["contact_i"], dtype=np.int64),
