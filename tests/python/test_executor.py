@@ -321,6 +321,10 @@ def test_local_cluster_runs_match_serial_and_ctrl_c_stops_the_workers(serial, tm
         # Ctrl-C while a run is in flight: the cluster closes, its processes end, nothing is cached
         third = tiny()
         third["particles"]["seed"] = 2
+        # long enough (a wider tube, a long settle) to be surely in flight when the cluster closes: a tiny
+        # run could finish, and be cached (rightly: atomically, whole), during the shutdown
+        third["rig"]["inner_diameter_dmax"] = 10.0
+        third["run"]["max_settle_s"] = 30.0
         ex.stream = Interrupting(1)
         with pytest.raises(KeyboardInterrupt):
             ex.run([third])

@@ -18,6 +18,13 @@ def _check_range(name, value, lo=None, hi=None, lo_open=False, hi_open=False, wh
     return Fields(where, arguments=True).number(name, value, lo, hi, lo_open=lo_open, hi_open=hi_open)
 
 
+def _engine_number(attr, name, lo, hi, lo_open=False):
+    """A Scene property passed to the engine's attribute attr, checked by _check_range(name, ...) on set."""
+    def set_(self, v):
+        setattr(self._e, attr, _check_range(name, v, lo, hi, lo_open=lo_open))
+    return property(lambda self: getattr(self._e, attr), set_)
+
+
 def _rows(name, a, n=None, cols=3):
     arr = np.asarray(a, dtype=float)
     if arr.ndim == 1 and arr.shape[0] == cols and n in (None, 1):
@@ -445,13 +452,8 @@ class Scene:
         self._e.gravity = g
         self._log.append(("gravity", {"gravity": g.tolist()}))
 
-    @property
-    def dt(self):
-        return self._e.dt
-
-    @dt.setter
-    def dt(self, v):
-        self._e.dt = _check_range("dt [s]", v, 0, None, lo_open=True)
+    # engine settings passed through, each range-checked on set (ValueError naming it and its range)
+    dt = _engine_number("dt", "dt [s]", 0, None, lo_open=True)
 
     @property
     def threads(self):
@@ -461,13 +463,7 @@ class Scene:
     def threads(self, n):
         self._e.threads = Fields("", arguments=True).integer("threads", n, 1, 1024)
 
-    @property
-    def skin(self):
-        return self._e.skin
-
-    @skin.setter
-    def skin(self, v):
-        self._e.skin = _check_range("skin [m]", v, 0, None)
+    skin = _engine_number("skin", "skin [m]", 0, None)
 
     @property
     def integrator(self):
@@ -479,35 +475,13 @@ class Scene:
             raise ValueError(f"integrator = {name!r}; allowed: {sorted(models.INTEGRATOR)}")
         self._e.integrator = models.INTEGRATOR.value(name)
 
-    @property
-    def max_overlap_fraction(self):
-        return self._e.max_overlap_fraction
-
-    @max_overlap_fraction.setter
-    def max_overlap_fraction(self, v):
-        self._e.max_overlap_fraction = _check_range("max_overlap_fraction", v, 0, 1, lo_open=True)
-
-    @property
-    def energy_runaway_factor(self):
-        return self._e.energy_runaway_factor
-
-    @energy_runaway_factor.setter
-    def energy_runaway_factor(self, v):
-        self._e.energy_runaway_factor = _check_range("energy_runaway_factor", v, 1, None)
-
-    @property
-    def wall_radius_factor(self):
-        return self._e.wall_radius_factor
-
-    @wall_radius_factor.setter
-    def wall_radius_factor(self, v):
-        self._e.wall_radius_factor = _check_range("wall_radius_factor", v, 0, 10, lo_open=True)
+    max_overlap_fraction = _engine_number("max_overlap_fraction", "max_overlap_fraction", 0, 1, lo_open=True)
+    energy_runaway_factor = _engine_number("energy_runaway_factor", "energy_runaway_factor", 1, None)
+    wall_radius_factor = _engine_number("wall_radius_factor", "wall_radius_factor", 0, 10, lo_open=True)
 
     @property
     def wall_contact_per_triangle(self):
-        """YADE parity of mesh contacts: True gives a sphere one contact per triangle within reach, as YADE
-        gives one per facet (several on a shared edge or vertex); False (the default) merges the contacts of
-        one surface seen through neighbouring triangles (docs/models.md, "Walls")."""
+        """True: one contact per triangle within reach, as YADE's facets (a verification switch; docs/models.md)."""
         return bool(self._e.wall_contact_per_triangle)
 
     @wall_contact_per_triangle.setter
@@ -769,8 +743,7 @@ class Scene:
             scene._e.max_overlap_fraction = float(mof)
             scene._e.energy_runaway_factor = float(erf)
             scene._e.wall_radius_factor = float(wrf)
-            # absent in checkpoints written before the option existed: the default
-            scene._e.wall_contact_per_triangle = bool(z["wall_contact_per_triangle"][0]) if "wall_contact_per_triangle" in z.files else False
+            scene._e.wall_contact_per_triangle = "wall_contact_per_triangle" in z.files and bool(z["wall_contact_per_triangle"][0])
             scene._e.time = float(t)
             scene._e.steps_done = int(steps)
             rows = [np.ascontiguousarray(z["contact_i"], dtype=np.int64),
