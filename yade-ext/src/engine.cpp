@@ -662,8 +662,7 @@ void Engine::build_pair_lists(const CellGrid& g) {
     std::vector<int> new_offset(n + 1, 0), new_far_offset(n + 1, 0);
     std::vector<int> new_j, new_far_j;
     const int nthreads = std::max(1, threads);
-    std::vector<std::vector<int>> block_j(nthreads), block_far_j(nthreads);
-    std::vector<int> block_used(nthreads, 0);
+    std::vector<std::vector<int>> block_j(nthreads), block_far_j(nthreads);  // a thread not started: empty buffers
 #pragma omp parallel num_threads(nthreads)
     {
 #ifdef _OPENMP
@@ -675,7 +674,6 @@ void Engine::build_pair_lists(const CellGrid& g) {
         const int hi = static_cast<int>(static_cast<int64_t>(n) * (tid + 1) / nt);
         std::vector<int>& out = block_j[tid];
         std::vector<int>& fout = block_far_j[tid];
-        block_used[tid] = 1;
         for (int i = lo; i < hi; ++i) {
             const size_t c0 = out.size(), f0 = fout.size();
             const int mi = material[i] * nm;
@@ -717,7 +715,6 @@ void Engine::build_pair_lists(const CellGrid& g) {
     new_j.reserve(new_offset[n]);
     new_far_j.reserve(new_far_offset[n]);
     for (int t = 0; t < nthreads; ++t) {
-        if (!block_used[t]) continue;
         new_j.insert(new_j.end(), block_j[t].begin(), block_j[t].end());
         new_far_j.insert(new_far_j.end(), block_far_j[t].begin(), block_far_j[t].end());
     }
