@@ -27,12 +27,14 @@ struct SceneSpec {
     int threads = 1;
     Integrator integrator = Integrator::Leapfrog;
     double spread = 0.3;  // initial velocities (m/s scale)
+    contact::TangentialModel tangential = contact::TangentialModel::Mindlin;
 };
 
 std::string describe(const SceneSpec& s) {
     return "rolling " + std::to_string(int(s.rolling)) + " adhesion " + std::to_string(int(s.adhesion)) + " damping " +
            std::to_string(int(s.damping)) + (s.two_materials ? " two materials" : "") + " threads " +
-           std::to_string(s.threads) + (s.integrator == Integrator::VelocityVerlet ? " verlet" : " leapfrog");
+           std::to_string(s.threads) + (s.integrator == Integrator::VelocityVerlet ? " verlet" : " leapfrog") +
+           (s.tangential == contact::TangentialModel::MindlinRescale ? " mindlin_rescale" : "");
 }
 
 // A small heap: ~400 polydisperse spheres falling into an open box of triangles (with a tilted plane as a
@@ -58,6 +60,7 @@ void build(Engine& e, const SceneSpec& sp, uint64_t seed) {
         p.adhesion.adhesive_distance = 1e-3;
         p.adhesion.force_fraction = 0.5;
         p.adhesion.stiffness_fraction = 0.2;
+        p.tangential_model = sp.tangential;
         return p;
     };
     e.pairs.set_pair(m0, m0, spec(0.5));
@@ -121,7 +124,8 @@ void expect_same(const Engine& a, const Engine& b, const std::string& what) {
             << what << ": contact record " << c;
         ASSERT_TRUE(same(ca[c].history.tangential_force, cb[c].history.tangential_force) &&
                     same(ca[c].history.rolling_torque, cb[c].history.rolling_torque) &&
-                    ca[c].history.flags == cb[c].history.flags && ca[c].history.jkr_root == cb[c].history.jkr_root)
+                    ca[c].history.flags == cb[c].history.flags && ca[c].history.jkr_root == cb[c].history.jkr_root &&
+                    same(ca[c].history.tangential_stiffness_prev, cb[c].history.tangential_stiffness_prev))
             << what << ": contact history " << c;
     }
     const EnergyTotals& ea = a.energy;
@@ -171,6 +175,24 @@ TEST(EngineVectorPath, HeapsBitwiseEqualToScalarPassForEveryModel) {
             if (HasFatalFailure()) return;
         }
     (void)contacts;
+}
+
+// Tangential model mindlin_rescale (the stored force scaled on unloading): the lanes and the scalar pass agree
+// for the plain and the adhesive laws, on pairs and walls (the wall contacts take the SoA path).
+TEST(EngineVectorPath, MindlinRescaleBitwiseEqualToScalarPass) {
+    for (contact::AdhesionModel a : {contact::AdhesionModel::None, contact::AdhesionModel::Jkr, contact::AdhesionModel::Dmt,
+                                     contact::AdhesionModel::Linear})
+        for (int threads : {1, 2}) {
+            SceneSpec sp;
+            sp.tangential = contact::TangentialModel::MindlinRescale;
+            sp.adhesion = a;
+            sp.rolling = contact::RollingModel::ModelC;
+            sp.two_materials = a == contact::AdhesionModel::None;
+            sp.threads = threads;
+            sp.damping = a == contact::AdhesionModel::Dmt ? contact::DampingModel::Yade : contact::DampingModel::Exact;
+            run_pair(sp, 300, 13);
+            if (HasFatalFailure()) return;
+        }
 }
 
 TEST(EngineVectorPath, MixedMaterialsThreadsAndIntegrators) {

@@ -29,12 +29,14 @@ struct Model {
     DampingModel damping;
     bool tangential_damping;
     double mu_s, mu_d;
+    TangentialModel tangential = TangentialModel::Mindlin;
 };
 
 std::string describe(const Model& m) {
     return "rolling " + std::to_string(int(m.rolling)) + " adhesion " + std::to_string(int(m.adhesion)) + " break " +
            std::to_string(int(m.jkr_break)) + " damping " + std::to_string(int(m.damping)) + " tdamp " +
-           std::to_string(int(m.tangential_damping)) + " mu " + std::to_string(m.mu_s) + "/" + std::to_string(m.mu_d);
+           std::to_string(int(m.tangential_damping)) + " mu " + std::to_string(m.mu_s) + "/" + std::to_string(m.mu_d) +
+           " tangential " + std::to_string(int(m.tangential));
 }
 
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
@@ -44,14 +46,14 @@ struct Batch {
     explicit Batch(size_t n) : n(n) {
         for (auto* v : {&nx, &ny, &nz, &ov, &vx, &vy, &vz, &wix, &wiy, &wiz, &wjx, &wjy, &wjz, &li, &lj, &R, &m, &iii,
                         &iij, &Ir, &Rm, &mref, &tx, &ty, &tz, &rx, &ry, &rz, &root, &fx, &fy, &fz, &tix, &tiy, &tiz, &tjx,
-                        &tjy, &tjz, &fn, &el, &dd, &fd, &rd, &ad})
+                        &tjy, &tjz, &fn, &el, &dd, &fd, &rd, &ad, &kp})
             v->assign(n, 0.0);
         flags.assign(n, 0);
         jkr.assign(n, JkrConstants{});
     }
     size_t n;
     std::vector<double> nx, ny, nz, ov, vx, vy, vz, wix, wiy, wiz, wjx, wjy, wjz, li, lj, R, m, iii, iij, Ir, Rm, mref;
-    std::vector<double> tx, ty, tz, rx, ry, rz, root;
+    std::vector<double> tx, ty, tz, rx, ry, rz, root, kp;
     std::vector<uint64_t> flags;
     std::vector<JkrConstants> jkr;
     std::vector<double> fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, fn, el, dd, fd, rd, ad;
@@ -69,13 +71,15 @@ struct Batch {
         rx[i] = h.rolling_torque.x; ry[i] = h.rolling_torque.y; rz[i] = h.rolling_torque.z;
         flags[i] = h.flags;
         root[i] = static_cast<double>(h.jkr_root);
+        kp[i] = h.tangential_stiffness_prev;
     }
     void run(const simd::LawUniform& u, bool with_jkr) {
         simd::StateSoA s{nx.data(), ny.data(), nz.data(), ov.data(), vx.data(), vy.data(), vz.data(), wix.data(),
                          wiy.data(), wiz.data(), wjx.data(), wjy.data(), wjz.data(), li.data(), lj.data(), R.data(),
                          m.data(), iii.data(), iij.data(), Ir.data(), Rm.data(), mref.data(),
                          with_jkr ? jkr.data() : nullptr};
-        simd::HistSoA h{tx.data(), ty.data(), tz.data(), rx.data(), ry.data(), rz.data(), flags.data(), root.data()};
+        simd::HistSoA h{tx.data(), ty.data(), tz.data(), rx.data(), ry.data(), rz.data(), flags.data(), root.data(),
+                          kp.data()};
         simd::OutSoA o{fx.data(), fy.data(), fz.data(), tix.data(), tiy.data(), tiz.data(), tjx.data(), tjy.data(),
                        tjz.data(), fn.data(), el.data(), dd.data(), fd.data(), rd.data(), ad.data()};
         simd::evaluate_soa(u, n, s, h, h, o);  // history updated in place
@@ -158,11 +162,16 @@ struct Generator {
             const double e = (ov - s.jkr->delta_c) / s.jkr->scales.overlap;
             if (e > 0.0) h.jkr_root = static_cast<float>(jkr_solve_excess(e) * (1.0 + uni(-1e-3, 1e-3)));
         }
+        // the last step's S_t: none (fresh), this step's Hertz S_t exactly (neither side), or about it (the
+        // contact unloads or loads); the default model must carry any value through untouched
+        const double kt = p.tangential_stiffness_ratio * hertz_normal(p.hertz, R, ov).stiffness;
+        const double ks = uni(0.0, 1.0);
+        h.tangential_stiffness_prev = ks < 0.15 ? 0.0 : (ks < 0.25 ? kt : (kt + 1e-3) * logu(0.3, 3.0));
     }
 };
 
 struct Counts {
-    long states = 0, sliding = 0, sticking = 0, rolling_limit = 0, attached = 0, broken = 0, gap = 0;
+    long states = 0, sliding = 0, sticking = 0, rolling_limit = 0, attached = 0, broken = 0, gap = 0, rescaled = 0;
 };
 
 // n random states of one model through evaluate_contact and through the lanes; every output bit equal.
@@ -186,6 +195,7 @@ void check_model(const Model& md, const std::string& target, uint64_t seed, size
     spec.adhesion.adhesive_distance = g.logu(1e-4, 1e-2);
     spec.adhesion.force_fraction = g.uni(0.0, 2.0);
     spec.adhesion.stiffness_fraction = g.uni(0.0, 1.0);
+    spec.tangential_model = md.tangential;
     const PairParams p = make_pair_params(a, same ? a : b, spec);
     const double dt = g.logu(1e-7, 2e-5);
     const bool want_energy = g.coin(0.7);
@@ -214,15 +224,16 @@ void check_model(const Model& md, const std::string& target, uint64_t seed, size
                               o.elastic_energy, o.damping_dissipated,
                               o.friction_dissipated, o.rolling_dissipated, o.adhesion_dissipated,
                               h.tangential_force.x, h.tangential_force.y, h.tangential_force.z, h.rolling_torque.x,
-                              h.rolling_torque.y, h.rolling_torque.z, static_cast<double>(h.jkr_root)};
+                              h.rolling_torque.y, h.rolling_torque.z, static_cast<double>(h.jkr_root),
+                              h.tangential_stiffness_prev};
         const double got[] = {batch.fx[i], batch.fy[i], batch.fz[i], batch.tix[i], batch.tiy[i], batch.tiz[i],
                               batch.tjx[i], batch.tjy[i], batch.tjz[i], batch.fn[i], batch.el[i], batch.dd[i],
                               batch.fd[i], batch.rd[i], batch.ad[i],
                               batch.tx[i], batch.ty[i], batch.tz[i], batch.rx[i], batch.ry[i], batch.rz[i],
-                              batch.root[i]};
+                              batch.root[i], batch.kp[i]};
         static const char* names[] = {"fx", "fy", "fz", "tix", "tiy", "tiz", "tjx", "tjy", "tjz", "fn", "elastic",
                                       "damping", "friction", "rolling", "adhesion", "ht.x", "ht.y", "ht.z",
-                                      "hr.x", "hr.y", "hr.z", "jkr_root"};
+                                      "hr.x", "hr.y", "hr.z", "jkr_root", "kt_prev"};
         for (size_t f = 0; f < sizeof ref / sizeof ref[0]; ++f)
             ASSERT_TRUE(same_bits(ref[f], got[f]))
                 << target << ", " << describe(md) << ", state " << i << " (overlap " << states[i].overlap
@@ -235,6 +246,9 @@ void check_model(const Model& md, const std::string& target, uint64_t seed, size
         if (h.flags & kAdhesionAttached) ++c.attached;
         if (o.adhesion_dissipated > 0.0) ++c.broken;
         if (states[i].overlap < 0.0 && o.normal_force != 0.0) ++c.gap;
+        if (md.tangential == TangentialModel::MindlinRescale && h.tangential_stiffness_prev < hist[i].tangential_stiffness_prev &&
+            h.tangential_stiffness_prev > 0.0)
+            ++c.rescaled;
     }
 }
 
@@ -250,6 +264,7 @@ std::vector<Model> all_models() {
                         if (a != AdhesionModel::Jkr && f == 1) continue;
                         out.push_back({r, a, jb, d, td, 0.5, 0.5});
                         out.push_back({r, a, jb, d, td, 0.6, 0.35});  // static above dynamic
+                        if (td) out.push_back({r, a, jb, d, td, 0.6, 0.35, TangentialModel::MindlinRescale});
                     }
     return out;
 }
@@ -283,9 +298,10 @@ TEST(SimdBitwise, LanesMatchScalarLawOnEveryTarget) {
         EXPECT_GT(c.attached, 500) << t;
         EXPECT_GT(c.broken, 50) << t;
         EXPECT_GT(c.gap, 200) << t;
+        EXPECT_GT(c.rescaled, 1000) << t;  // mindlin_rescale states that unloaded (the stored force scaled)
         std::printf("[simd] %s: %ld states bitwise equal (sliding %ld, sticking %ld, rolling at limit %ld, JKR attached "
-                    "%ld, broken %ld, across a gap %ld)\n",
-                    t.c_str(), c.states, c.sliding, c.sticking, c.rolling_limit, c.attached, c.broken, c.gap);
+                    "%ld, broken %ld, across a gap %ld, mindlin_rescale unloading %ld)\n",
+                    t.c_str(), c.states, c.sliding, c.sticking, c.rolling_limit, c.attached, c.broken, c.gap, c.rescaled);
     }
 }
 

@@ -1903,6 +1903,7 @@ void Engine::vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::st
             const uint64_t fl = h.flags;
             std::memcpy(&sc.ws[28][nj], &fl, sizeof fl);
             sc.ws[29][nj] = static_cast<double>(h.jkr_root);
+            sc.ws[45][nj] = h.tangential_stiffness_prev;
             if (cs.jkr) sc.wjkr[nj] = *cs.jkr;
             else job.type = -1 - job.type;  // no JKR constants (a different batch from one with them)
             sc.wjobs.push_back(job);
@@ -1929,13 +1930,13 @@ void Engine::vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::st
         const int tp = type >= 0 ? type : -1 - type;
         u.pp = &pairs.get(tp / nm, tp % nm);
         double* const* f = nullptr;
-        double* v[45];
-        for (int k = 0; k < 45; ++k) v[k] = sc.ws[k].data() + b;
+        double* v[46];
+        for (int k = 0; k < 46; ++k) v[k] = sc.ws[k].data() + b;
         f = v;
         simd::StateSoA S{f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9], f[10], f[11], f[12], f[13],
                          f[14], f[15], f[16], f[17], f[18], f[19], f[20], f[21],
                          type >= 0 ? sc.wjkr.data() + b : nullptr};
-        simd::HistSoA H{f[22], f[23], f[24], f[25], f[26], f[27], reinterpret_cast<uint64_t*>(f[28]), f[29]};
+        simd::HistSoA H{f[22], f[23], f[24], f[25], f[26], f[27], reinterpret_cast<uint64_t*>(f[28]), f[29], f[45]};
         simd::OutSoA O{f[30], f[31], f[32], f[33], f[34], f[35], f[36], f[37], f[38], f[39], f[40], f[41], f[42],
                        f[43], f[44]};
         simd::evaluate_soa(u, n, S, H, H, O);
@@ -1957,6 +1958,7 @@ void Engine::vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::st
         std::memcpy(&fl, &sc.ws[28][b], sizeof fl);
         h.flags = static_cast<unsigned>(fl);
         h.jkr_root = static_cast<float>(sc.ws[29][b]);
+        h.tangential_stiffness_prev = sc.ws[45][b];
         job.lane = b;
         ++b;
     }
@@ -2660,7 +2662,8 @@ void Engine::renumber_spheres(const std::vector<int>& order, const std::vector<i
             for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k) {
                 const ContactHistory& h = nl_hist_[k];
                 if (new_of[i] < 0 || new_of[nl_j_[k]] < 0) continue;
-                if (h.flags == 0u && norm2(h.tangential_force) == 0.0 && norm2(h.rolling_torque) == 0.0 && h.jkr_root == 0.0f)
+                if (h.flags == 0u && norm2(h.tangential_force) == 0.0 && norm2(h.rolling_torque) == 0.0 && h.jkr_root == 0.0f &&
+                    h.tangential_stiffness_prev == 0.0)
                     continue;
                 pending_pairs_.push_back({new_of[i], new_of[nl_j_[k]], h});
             }

@@ -1,6 +1,8 @@
 // Boost.Python bindings of the native engine. Arrays cross as NumPy float64/int arrays (copies);
 // the time loop (Engine::step) runs with the GIL released. The model families are exported from the
 // registry (yadeext/registry.hpp), and a pair's contact parameters cross as a PairSpec with named fields.
+// restore_wall_slots takes 15 arrays (+ the engine): above Boost.Python's default limit of 15 arguments
+#define BOOST_PYTHON_MAX_ARITY 16
 #include <boost/python.hpp>
 #include <boost/python/numpy.hpp>
 
@@ -117,6 +119,7 @@ bp::dict model_registry() {
     d["rolling"] = family_list(reg::kRollingModels);
     d["adhesion"] = family_list(reg::kAdhesionModels);
     d["jkr_break"] = family_list(reg::kJkrBreaks);
+    d["tangential"] = family_list(reg::kTangentialModels);
     bp::list damping = family_list(reg::kDampingModels);
     for (size_t k = 0; k < std::size(reg::kDampingModels); ++k) {
         bp::dict m = bp::extract<bp::dict>(damping[k]);
@@ -156,6 +159,10 @@ std::string spec_rolling(const PairSpec& s) { return name_of(reg::kRollingModels
 void set_spec_rolling(PairSpec& s, const std::string& n) { s.rolling_model = value_of(reg::kRollingModels, n, "rolling_model"); }
 std::string spec_damping(const PairSpec& s) { return name_of(reg::kDampingModels, s.damping_model, "damping_model"); }
 void set_spec_damping(PairSpec& s, const std::string& n) { s.damping_model = value_of(reg::kDampingModels, n, "damping_model"); }
+std::string spec_tangential(const PairSpec& s) { return name_of(reg::kTangentialModels, s.tangential_model, "tangential_model"); }
+void set_spec_tangential(PairSpec& s, const std::string& n) {
+    s.tangential_model = value_of(reg::kTangentialModels, n, "tangential_model");
+}
 std::string adhesion_model(const AdhesionParams& a) { return name_of(reg::kAdhesionModels, a.model, "adhesion model"); }
 void set_adhesion_model(AdhesionParams& a, const std::string& n) { a.model = value_of(reg::kAdhesionModels, n, "adhesion model"); }
 std::string adhesion_break(const AdhesionParams& a) { return name_of(reg::kJkrBreaks, a.break_control, "break_control"); }
@@ -397,20 +404,20 @@ bp::dict contacts(const Engine& e) {
     std::vector<double> overlap(n), fn(n);
     std::vector<Vec3> normal(n), force(n), ft(n), mr(n), point(n);
     std::vector<long> flags(n);
-    std::vector<double> jkr_root(n);
+    std::vector<double> jkr_root(n), kprev(n);
     size_t k = 0;
     for (const auto& c : pc) {
         ii[k] = c.i; jj[k] = c.j; normal[k] = c.normal; overlap[k] = c.overlap; fn[k] = c.normal_force;
         force[k] = c.force_on_i; ft[k] = c.history.tangential_force; mr[k] = c.history.rolling_torque;
         flags[k] = c.history.flags; sliding[k] = (c.history.flags & 1u) ? 1 : 0;
-        jkr_root[k] = c.history.jkr_root; ++k;
+        jkr_root[k] = c.history.jkr_root; kprev[k] = c.history.tangential_stiffness_prev; ++k;
     }
     for (const auto& c : wc) {
         ii[k] = c.first; jj[k] = -1 - c.second.wall; normal[k] = c.second.normal; overlap[k] = c.second.overlap;
         fn[k] = c.second.normal_force; force[k] = c.second.force_on_sphere; ft[k] = c.second.history.tangential_force;
         mr[k] = c.second.history.rolling_torque; flags[k] = c.second.history.flags; point[k] = c.second.point;
         sliding[k] = (c.second.history.flags & 1u) ? 1 : 0;
-        jkr_root[k] = c.second.history.jkr_root; ++k;
+        jkr_root[k] = c.second.history.jkr_root; kprev[k] = c.second.history.tangential_stiffness_prev; ++k;
     }
     bp::dict d;
     d["i"] = vec_out(ii); d["j"] = vec_out(jj); d["normal"] = rows_out(normal); d["overlap"] = vec_out(overlap);
@@ -418,13 +425,16 @@ bp::dict contacts(const Engine& e) {
     d["rolling_torque"] = rows_out(mr); d["flags"] = vec_out(flags); d["sliding"] = vec_out(sliding);
     d["wall_point"] = rows_out(point);
     d["jkr_root"] = vec_out(jkr_root);  // JKR warm start (history; a float widened to double)
+    d["tangential_stiffness_prev"] = vec_out(kprev);  // N/m, mindlin_rescale history (0 under "mindlin")
     return d;
 }
 
 void restore_contacts(Engine& e, const bp::object& i, const bp::object& j, const bp::object& normal,
-                      const bp::object& ft, const bp::object& mr, const bp::object& flags, const bp::object& jkr_root) {
+                      const bp::object& ft, const bp::object& mr, const bp::object& flags, const bp::object& jkr_root,
+                      const bp::object& kprev) {
     np::ndarray ia = as_i64(i), ja = as_i64(j), fa = as_i64(flags);
     np::ndarray ra = np::from_object(jkr_root, np::dtype::get_builtin<double>(), np::ndarray::C_CONTIGUOUS);
+    const auto kp = f64_vec(kprev, static_cast<size_t>(ia.shape(0)), "tangential_stiffness_prev");
     const std::vector<Vec3> nv = vec3_rows(normal, "normal"), fv = vec3_rows(ft, "tangential_force"),
                             mv = vec3_rows(mr, "rolling_torque");
     const long* ip = reinterpret_cast<const long*>(ia.get_data());
@@ -436,6 +446,7 @@ void restore_contacts(Engine& e, const bp::object& i, const bp::object& j, const
         yadeext::contact::ContactHistory h;
         h.tangential_force = fv[k]; h.rolling_torque = mv[k]; h.flags = static_cast<unsigned>(fp[k]);
         h.jkr_root = have_root ? static_cast<float>(rp[k]) : 0.0f;
+        h.tangential_stiffness_prev = kp[k];
         if (jp[k] >= 0) {
             e.restore_pair_history(static_cast<int>(ip[k]), static_cast<int>(jp[k]), h);
         } else {
@@ -468,7 +479,7 @@ bp::dict wall_slot_outputs(const Engine& e) {
 }
 void restore_wall_slots(Engine& e, const bp::object& i, const bp::object& j, const bp::object& normal,
                         const bp::object& ft, const bp::object& mr, const bp::object& flags, const bp::object& jkr_root,
-                        const bp::object& tri, const bp::object& fresh, const bp::object& point, const bp::object& overlap,
+                        const bp::object& kprev, const bp::object& tri, const bp::object& fresh, const bp::object& point, const bp::object& overlap,
                         const bp::object& fn, const bp::object& force, const bp::object& torque) {
     np::ndarray ia = as_i64(i), ja = as_i64(j), fa = as_i64(flags), ta = as_i64(tri), sa = as_i64(fresh);
     const std::vector<Vec3> nv = vec3_rows(normal, "normal"), fv = vec3_rows(ft, "tangential_force"),
@@ -476,7 +487,7 @@ void restore_wall_slots(Engine& e, const bp::object& i, const bp::object& j, con
                             fo = vec3_rows(force, "force"), to = vec3_rows(torque, "torque");
     const size_t n = nv.size();
     const auto root = f64_vec(jkr_root, n, "jkr_root"), ov = f64_vec(overlap, n, "overlap"),
-               nf = f64_vec(fn, n, "normal_force");
+               nf = f64_vec(fn, n, "normal_force"), kp = f64_vec(kprev, n, "tangential_stiffness_prev");
     for (np::ndarray* a : {&ia, &ja, &fa, &ta, &sa})
         if (a->get_nd() != 1 || static_cast<size_t>(a->shape(0)) != n)
             throw std::invalid_argument("restore_wall_slots: every array needs one row per wall contact");
@@ -491,6 +502,7 @@ void restore_wall_slots(Engine& e, const bp::object& i, const bp::object& j, con
         s.wall = static_cast<int>(-1 - jp[k]); s.active = 1; s.normal = nv[k];
         s.history.tangential_force = fv[k]; s.history.rolling_torque = mv[k];
         s.history.flags = static_cast<unsigned>(fp[k]); s.history.jkr_root = static_cast<float>(root[k]);
+        s.history.tangential_stiffness_prev = kp[k];
         s.triangle = static_cast<int>(tp[k]); s.fresh = static_cast<int>(sp[k]); s.point = pv[k]; s.overlap = ov[k];
         s.normal_force = nf[k]; s.force_on_sphere = fo[k]; s.torque_on_sphere = to[k];
         e.restore_wall_history(static_cast<int>(ip[k]), s);
@@ -684,6 +696,7 @@ BOOST_PYTHON_MODULE(_yadeext) {
         .def_readwrite("rolling_stiffness", &PairSpec::rolling_stiffness)
         .add_property("damping_model", &spec_damping, &set_spec_damping)
         .def_readwrite("tangential_damping", &PairSpec::tangential_damping)
+        .add_property("tangential_model", &spec_tangential, &set_spec_tangential)
         .add_property("adhesion", bp::make_getter(&PairSpec::adhesion, bp::return_internal_reference<>()),
                       bp::make_setter(&PairSpec::adhesion));
     bp::def("simd_target", &simd_target);

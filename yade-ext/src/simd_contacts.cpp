@@ -160,6 +160,7 @@ struct Hist {  // ContactHistory
     V3 tf, rt;
     VU flags;
     V root;
+    V kp;  // tangential_stiffness_prev (mindlin_rescale)
 };
 struct Out {  // ContactOutput
     V3 f, ti, tj;
@@ -171,7 +172,7 @@ struct Uni {
     const contact::PairParams* p;
     V dt, twoE, dfac, tratio, tdratio, mus, mud, rcoef, rdamp2, rstiff, krdt;
     V da, frac, g, e43, w;
-    bool want_energy, clip, yade_style, tdamp, roll_on, rdamp_on;
+    bool want_energy, clip, yade_style, tdamp, roll_on, rdamp_on, rescale;
     contact::RollingModel roll;
     contact::AdhesionModel adh;
     contact::JkrBreak jkr_break;
@@ -203,6 +204,7 @@ HWY_INLINE Uni make_uni(const LawUniform& u) {
     q.clip = p.normal_damping.clip_attraction;
     q.yade_style = p.normal_damping.yade_style;
     q.tdamp = p.tangential_damping.factor > 0.0;
+    q.rescale = p.mindlin.model == contact::TangentialModel::MindlinRescale;
     q.roll = p.rolling.model;
     q.roll_on = !(p.rolling.model == contact::RollingModel::None ||
                   (p.rolling.coefficient <= 0.0 && p.rolling.model != contact::RollingModel::Yade));
@@ -248,7 +250,11 @@ HWY_INLINE void tangential_and_rolling(const Uni& u, const In& s, Hist& h, const
     const V3& n = s.n;
     const V3 vt = s.rv - vn * n;
     const V kt = u.tratio * nstiff;
-    const V3 old = rotate_into_tangent_plane(h.tf, n);
+    V3 old = rotate_into_tangent_plane(h.tf, n);
+    if (u.rescale) {  // tangential.hpp mindlin_rescale
+        old = sel(kt < h.kp, (kt / h.kp) * old, old);
+        h.kp = kt;
+    }
     const V3 trial = old - (kt * u.dt) * vt;
     // coulomb_limit
     const V fnl = lw::IfThenElseZero(load > zero(), load);
@@ -472,6 +478,7 @@ HWY_INLINE Out law_distance_any(const Uni& u, const In& s, Hist& h) {
     const MU tu = lw::RebindMask(du, touching), gi = lw::RebindMask(du, gap_in);
     h.tf = sel(touching, h.tf, zero3());
     h.rt = sel(touching, h.rt, zero3());
+    h.kp = lw::IfThenElseZero(touching, h.kp);
     h.flags = lw::IfThenElse(tu, h.flags, lw::IfThenElseZero(gi, lw::And(h0.flags, keep)));
     h.root = lw::IfThenElse(touching, h.root, lw::IfThenElseZero(gap_in, h0.root));
     (void)gap_out;
@@ -518,6 +525,7 @@ HWY_INLINE Out law_dmt(const Uni& u, const In& s, Hist& h) {
     o.rd = lw::IfThenElseZero(inter, o.rd);
     h.tf = sel(inter, h.tf, zero3());
     h.rt = sel(inter, h.rt, zero3());
+    h.kp = lw::IfThenElseZero(inter, h.kp);
     h.flags = lw::IfThenElseZero(lw::RebindMask(DU(), inter), h.flags);
     h.root = lw::IfThenElseZero(inter, h.root);
     return o;
@@ -630,6 +638,7 @@ HWY_INLINE Out law_jkr(const Uni& u, const In& s, Hist& h) {
     o.ad = lw::IfThenElseZero(broken, s.jc_loop);
     h.tf = sel(inter, h.tf, zero3());
     h.rt = sel(inter, h.rt, zero3());
+    h.kp = lw::IfThenElseZero(inter, h.kp);
     h.flags = lw::IfThenElseZero(lw::RebindMask(DU(), inter), h.flags);
     h.root = lw::IfThenElseZero(inter, root);
     return o;
@@ -666,15 +675,15 @@ void soa_kind(const LawUniform& lu, size_t n, const StateSoA& S, const HistSoA& 
     for (size_t i = 0; i < n; i += kB) {
         const size_t nv = n - i < kB ? n - i : kB;
         // tails: copy the inputs into padded lane buffers (the last contact repeated)
-        HWY_ALIGN double buf[37][kB];
+        HWY_ALIGN double buf[38][kB];  // state 0..21, history 22..30, JKR constants 31..37
         const double* src[22] = {S.nx, S.ny, S.nz, S.overlap, S.vx, S.vy, S.vz, S.wix, S.wiy, S.wiz, S.wjx,
                                  S.wjy, S.wjz, S.lever_i, S.lever_j, S.radius, S.mass, S.inv_inertia_i,
                                  S.inv_inertia_j, S.rolling_inertia, S.mean_radius, S.reference_mass};
-        const double* hsrc[8] = {hin.tx, hin.ty, hin.tz, hin.rx, hin.ry, hin.rz,
-                                 reinterpret_cast<const double*>(hin.flags), hin.root};
+        const double* hsrc[9] = {hin.tx, hin.ty, hin.tz, hin.rx, hin.ry, hin.rz,
+                                 reinterpret_cast<const double*>(hin.flags), hin.root, hin.kprev};
         const double* a[22];
-        const double* hh[8];
-        for (int f = 0; f < 30; ++f) {
+        const double* hh[9];
+        for (int f = 0; f < 31; ++f) {
             const double* p = f < 22 ? src[f] : hsrc[f - 22];
             const double* q = p + i;
             if (nv != kB) {
@@ -701,34 +710,36 @@ void soa_kind(const LawUniform& lu, size_t n, const StateSoA& S, const HistSoA& 
         if constexpr (K == LawKind::Jkr) {
             for (size_t l = 0; l < kB; ++l) {
                 const contact::JkrConstants& c = S.jkr[i + (l < nv ? l : nv - 1)];
-                buf[30][l] = c.scales.contact_radius;
-                buf[31][l] = c.scales.overlap;
-                buf[32][l] = c.scales.force;
-                buf[33][l] = c.delta_c;
-                buf[34][l] = c.break_overlap;
-                buf[35][l] = c.loop_energy;
-                buf[36][l] = c.pulloff_force;
+                buf[31][l] = c.scales.contact_radius;
+                buf[32][l] = c.scales.overlap;
+                buf[33][l] = c.scales.force;
+                buf[34][l] = c.delta_c;
+                buf[35][l] = c.break_overlap;
+                buf[36][l] = c.loop_energy;
+                buf[37][l] = c.pulloff_force;
             }
-            s.jc_radius = load_b(buf[30]);
-            s.jc_overlap = load_b(buf[31]);
-            s.jc_force = load_b(buf[32]);
-            s.jc_dc = load_b(buf[33]);
-            s.jc_break = load_b(buf[34]);
-            s.jc_loop = load_b(buf[35]);
-            s.jc_pulloff = load_b(buf[36]);
+            s.jc_radius = load_b(buf[31]);
+            s.jc_overlap = load_b(buf[32]);
+            s.jc_force = load_b(buf[33]);
+            s.jc_dc = load_b(buf[34]);
+            s.jc_break = load_b(buf[35]);
+            s.jc_loop = load_b(buf[36]);
+            s.jc_pulloff = load_b(buf[37]);
         }
         Hist h;
         h.tf = {load_b(hh[0]), load_b(hh[1]), load_b(hh[2])};
         h.rt = {load_b(hh[3]), load_b(hh[4]), load_b(hh[5])};
         h.flags = lw::BitCast(DU(), load_b(hh[6]));
         h.root = load_b(hh[7]);
+        h.kp = load_b(hh[8]);
         const Out o = law_soa<K>(u, s, h);
         double* dst[15] = {O.fx, O.fy, O.fz, O.tix, O.tiy, O.tiz, O.tjx, O.tjy, O.tjz, O.fn, O.el, O.dd, O.fd, O.rd, O.ad};
         const V vals[15] = {o.f.x, o.f.y, o.f.z, o.ti.x, o.ti.y, o.ti.z, o.tj.x, o.tj.y, o.tj.z, o.fn, o.el, o.dd, o.fd, o.rd, o.ad};
-        double* hdst[8] = {hout.tx, hout.ty, hout.tz, hout.rx, hout.ry, hout.rz, reinterpret_cast<double*>(hout.flags), hout.root};
-        const V hvals[8] = {h.tf.x, h.tf.y, h.tf.z, h.rt.x, h.rt.y, h.rt.z, lw::BitCast(DD(), h.flags), h.root};
+        double* hdst[9] = {hout.tx, hout.ty, hout.tz, hout.rx, hout.ry, hout.rz, reinterpret_cast<double*>(hout.flags),
+                           hout.root, hout.kprev};
+        const V hvals[9] = {h.tf.x, h.tf.y, h.tf.z, h.rt.x, h.rt.y, h.rt.z, lw::BitCast(DD(), h.flags), h.root, h.kp};
         for (int f = 0; f < 15; ++f) store_b(vals[f], dst[f] + i, nv);
-        for (int f = 0; f < 8; ++f) store_b(hvals[f], hdst[f] + i, nv);
+        for (int f = 0; f < 9; ++f) store_b(hvals[f], hdst[f] + i, nv);
     }
 }
 
@@ -767,6 +778,7 @@ void EvaluateSoa(const LawUniform& lu, size_t n, const StateSoA& S, const HistSo
         h.rolling_torque = Vec3{hin.rx[i], hin.ry[i], hin.rz[i]};
         h.flags = static_cast<unsigned>(hin.flags[i]);
         h.jkr_root = static_cast<float>(hin.root[i]);
+        h.tangential_stiffness_prev = hin.kprev[i];
         contact::ContactOutput o;
         scalar_contact(lu, cs, h, o, false);
         O.fx[i] = o.force_i.x; O.fy[i] = o.force_i.y; O.fz[i] = o.force_i.z;
@@ -779,6 +791,7 @@ void EvaluateSoa(const LawUniform& lu, size_t n, const StateSoA& S, const HistSo
         hout.rx[i] = h.rolling_torque.x; hout.ry[i] = h.rolling_torque.y; hout.rz[i] = h.rolling_torque.z;
         hout.flags[i] = h.flags;
         hout.root[i] = static_cast<double>(h.jkr_root);
+        hout.kprev[i] = h.tangential_stiffness_prev;
     }
 }
 
@@ -1059,9 +1072,9 @@ HWY_INLINE void load_state(const Uni& u, const LaneRows& r, In& s, Hist& h, V& r
     }
     // every history field is carried (a field the law does not touch keeps its value, as in the scalar history);
     // h.flags holds the whole word (flags | root bits), h.root the root as a double (JKR)
-    V word, spare;
+    V word;
     load_rows_b(const_cast<const double* const*>(r.h), 0, h.tf.x, h.tf.y, h.tf.z, h.rt.x);
-    load_rows_b(const_cast<const double* const*>(r.h), 4, h.rt.y, h.rt.z, word, spare);
+    load_rows_b(const_cast<const double* const*>(r.h), 4, h.rt.y, h.rt.z, word, h.kp);
     h.flags = lw::BitCast(DU(), word);
     if constexpr (K == LawKind::Jkr) {
         YE_EACH(h.root.p[q] = root_of(h.flags.p[q]))
@@ -1078,7 +1091,7 @@ HWY_INLINE void store_hist(const Hist& h, const LaneRows& r, size_t nv) {
         YE_EACH(word.p[q] = with_root(h.flags.p[q], h.root.p[q]))
     }
     store_rows_b(h.tf.x, h.tf.y, h.tf.z, h.rt.x, r.h, 0, nv);
-    store_rows_b(h.rt.y, h.rt.z, lw::BitCast(DD(), word), zero(), r.h, 4, nv);
+    store_rows_b(h.rt.y, h.rt.z, lw::BitCast(DD(), word), h.kp, r.h, 4, nv);
 }
 
 HWY_INLINE void store3(const V3& v, Vec3* p, size_t nv) {
@@ -1187,6 +1200,7 @@ void gap_pairs(const LawUniform& lu, const PairPass& p, const uint64_t* keys, si
         h.tf = h.rt = zero3();
         h.flags = lw::Zero(DU());
         h.root = zero();
+        h.kp = zero();
         store_hist<LawKind::Jkr>(h, r, nv);
         if (kEnergy) store_b(ua, e.el + b, nv);
         store_b(zero(), e.dd + b, nv);

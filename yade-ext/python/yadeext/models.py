@@ -18,7 +18,7 @@ except ImportError as exc:  # pragma: no cover - the build step makes the module
     raise ImportError("yadeext's compiled module _yadeext is missing: run the set-up command in README.md "
                       "(tools/setup.sh) to build it") from exc
 
-__all__ = ["Model", "Family", "ROLLING", "ADHESION", "JKR_BREAK", "DAMPING", "INTEGRATOR", "FAMILIES",
+__all__ = ["Model", "Family", "ROLLING", "ADHESION", "JKR_BREAK", "DAMPING", "TANGENTIAL", "INTEGRATOR", "FAMILIES",
            "damping_factor"]
 
 
@@ -93,8 +93,9 @@ ROLLING = Family("rolling", "rolling_model", _REGISTRY["rolling"])
 ADHESION = Family("adhesion", "adhesion_model", _REGISTRY["adhesion"])
 JKR_BREAK = Family("jkr_break", "jkr_break", _REGISTRY["jkr_break"])
 DAMPING = Family("damping", "damping_model", _REGISTRY["damping"])
+TANGENTIAL = Family("tangential", "tangential_model", _REGISTRY["tangential"])
 INTEGRATOR = Family("integrator", "integrator", _REGISTRY["integrator"])
-FAMILIES = {f.key: f for f in (ROLLING, ADHESION, JKR_BREAK, DAMPING, INTEGRATOR)}
+FAMILIES = {f.key: f for f in (ROLLING, ADHESION, JKR_BREAK, DAMPING, TANGENTIAL, INTEGRATOR)}
 
 
 def damping_factor(model, restitution):

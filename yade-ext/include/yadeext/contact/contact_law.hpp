@@ -32,13 +32,16 @@ struct PairParams {
 enum HistoryFlags : unsigned { kSliding = 1u, kRollingAtLimit = 2u };  // kAdhesionAttached = 4u (adhesion.hpp)
 
 // One cache line (64 bytes, aligned): the vectorised pass (engine/simd_contacts.hpp) reads and writes it as
-// two rows of four doubles, (tangential_force, rolling_torque.x) and (rolling_torque.y, .z, flags|jkr_root, spare).
+// two rows of four doubles, (tangential_force, rolling_torque.x) and (rolling_torque.y, .z, flags|jkr_root,
+// tangential_stiffness_prev).
 struct alignas(64) ContactHistory {
     Vec3 tangential_force{};  // elastic tangential force on i, N
     Vec3 rolling_torque{};    // model C spring torque on i, N m
     unsigned flags = 0;
     float jkr_root = 0.0f;    // JKR: v = sqrt(a/a_c) - 1 of the last step, the start of the next solve (0: none)
-    double spare_ = 0.0;      // padding to the cache line (always 0)
+    // tangential model mindlin_rescale: S_t of the last step, N/m (tangential.hpp); 0 for a fresh contact and
+    // always 0 under the default model "mindlin" (which neither reads nor writes it)
+    double tangential_stiffness_prev = 0.0;
 };
 static_assert(sizeof(ContactHistory) == 64, "ContactHistory is one cache line");
 
@@ -77,7 +80,9 @@ YE_HD inline void tangential_and_rolling(const PairParams& p, const ContactState
     const Vec3& n = s.normal;
     const Vec3 vt = s.rel_velocity - vn * n;
     const double kt = p.tangential_stiffness_ratio * normal_stiffness;
-    const Vec3 old_force = rotate_into_tangent_plane(h.tangential_force, n);
+    Vec3 old_force = rotate_into_tangent_plane(h.tangential_force, n);
+    if (p.mindlin.model == TangentialModel::MindlinRescale)
+        old_force = mindlin_rescale(old_force, kt, h.tangential_stiffness_prev);
     const Vec3 trial = old_force - (kt * s.dt) * vt;
     const FrictionResult fr = coulomb_limit(p.friction, trial, old_force, coulomb_load, (h.flags & kSliding) != 0u, kt);
     h.tangential_force = fr.elastic_force;
@@ -169,6 +174,7 @@ YE_HD inline ContactOutput evaluate_adhesive_contact(const PairParams& p, const 
     if (!an.touching) {
         h.tangential_force = Vec3{0.0, 0.0, 0.0};
         h.rolling_torque = Vec3{0.0, 0.0, 0.0};
+        h.tangential_stiffness_prev = 0.0;  // no contact area: the next touch starts a fresh spring
         h.flags &= ~(kSliding | kRollingAtLimit);
         out.force_i = fn * n;
     } else {

@@ -30,6 +30,7 @@ struct PairSpec {
     double rolling_stiffness = 0.0;  // k_r, N m/rad (rolling model yade)
     DampingModel damping_model = DampingModel::Edem;
     bool tangential_damping = true;
+    TangentialModel tangential_model = TangentialModel::Mindlin;  // registry kTangentialModels
     AdhesionParams adhesion;
 };
 
@@ -46,6 +47,7 @@ inline PairParams make_pair_params(const Material& a, const Material& b, const P
     PairParams p;
     p.hertz.effective_modulus = effective_modulus(a, b);
     p.mindlin.effective_shear_modulus = effective_shear_modulus(a, b);
+    p.mindlin.model = s.tangential_model;
     const registry::DampingEntry& damping = registry::damping(s.damping_model);  // the mapping is registered there
     const double factor = damping.factor(s.restitution);
     p.normal_damping.factor = factor;

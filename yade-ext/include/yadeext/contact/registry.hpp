@@ -19,6 +19,7 @@
 #include "damping.hpp"
 #include "restitution.hpp"
 #include "rolling.hpp"
+#include "tangential.hpp"
 
 namespace yadeext::contact::registry {
 
@@ -38,6 +39,7 @@ struct Entry {
 using RollingEntry = Entry<RollingModel>;
 using AdhesionEntry = Entry<AdhesionModel>;
 using JkrBreakEntry = Entry<JkrBreak>;
+using TangentialEntry = Entry<TangentialModel>;
 
 struct DampingEntry {
     std::string_view name;
@@ -73,6 +75,12 @@ inline constexpr AdhesionEntry kAdhesionModels[] = {
      "Rocky constant adhesion: force_fraction x the reference weight while the gap is below d_a"},
     {"linear", AdhesionModel::Linear, {"adhesive_distance", "stiffness_fraction"},
      "Rocky linear adhesion: k_c (d_a - gap), k_c = stiffness_fraction x the Hertz secant stiffness at d_a"},
+};
+
+inline constexpr TangentialEntry kTangentialModels[] = {
+    {"mindlin", TangentialModel::Mindlin, {}, "Mindlin no-slip spring S_t = 8 G* a, incremental force history"},
+    {"mindlin_rescale", TangentialModel::MindlinRescale, {},
+     "mindlin, the stored force scaled by a(t)/a(t-dt) on unloading (LAMMPS mindlin_rescale/force)"},
 };
 
 inline constexpr JkrBreakEntry kJkrBreaks[] = {

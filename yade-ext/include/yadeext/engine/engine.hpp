@@ -407,7 +407,8 @@ private:
             size_t lane = 0;  // not gap: its index in the structure-of-arrays batch
         };
         std::vector<WallJob> wjobs;
-        std::vector<double> ws[45];  // state 0..21, history 22..29 (flags at 28 as bits), outputs 30..44
+        std::vector<double> ws[46];  // state 0..21, history 22..29 (flags at 28 as bits), outputs 30..44,
+                                     // history tangential_stiffness_prev 45
         std::vector<contact::JkrConstants> wjkr;
         void wall_reserve(size_t n);
     };

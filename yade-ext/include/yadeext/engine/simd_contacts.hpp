@@ -46,12 +46,13 @@ struct LawUniform {
 };
 
 // Contact histories in structure-of-arrays form (ContactHistory field by field; flags widened to 64 bits and
-// the float JKR root held in a double, exactly).
+// the float JKR root held in a double, exactly). Every pointer is required.
 struct HistSoA {
     double *tx = nullptr, *ty = nullptr, *tz = nullptr;  // tangential_force
     double *rx = nullptr, *ry = nullptr, *rz = nullptr;  // rolling_torque
     uint64_t* flags = nullptr;
     double* root = nullptr;  // jkr_root (a float value)
+    double* kprev = nullptr;  // tangential_stiffness_prev, N/m
 };
 
 // Contact states (ContactState field by field), for evaluate_soa.

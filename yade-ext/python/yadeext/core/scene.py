@@ -95,7 +95,8 @@ class Scene:
                         rolling_friction=0.0, rolling_damping=0.0, damping_model="edem", tangential_damping=True,
                         adhesion_model="none", work_of_adhesion=None, surface_energy=None,
                         surface_energy_convention=None, jkr_break="displacement", adhesive_distance=0.0,
-                        adhesive_force_fraction=0.0, adhesive_stiffness_fraction=0.0, rolling_stiffness=None):
+                        adhesive_force_fraction=0.0, adhesive_stiffness_fraction=0.0, rolling_stiffness=None,
+                        tangential_model="mindlin"):
         """Contact parameters of a material pair. Rolling model "yade" (YADE's Mindlin moment law, docs/models.md):
         rolling_stiffness k_r [N m/rad] > 0 (required, and only allowed, with it), rolling_friction = eta (the cap
         eta R_mean |F_n|, eta = 0: no cap), no rolling_damping. Adhesion (docs/models.md):
@@ -104,7 +105,9 @@ class Scene:
           "work_of_adhesion" (w = gamma); jkr_break "displacement" (default) or "force" (as LAMMPS);
         - "constant" / "linear": adhesive_distance [m] (Rocky semantics: acts while the gap is below it)
           and adhesive_force_fraction (constant: F = fraction x weight) or adhesive_stiffness_fraction
-          (linear: k_c = fraction x the Hertz secant stiffness at an overlap of adhesive_distance)."""
+          (linear: k_c = fraction x the Hertz secant stiffness at an overlap of adhesive_distance).
+        tangential_model: "mindlin" (default) or "mindlin_rescale" (the stored tangential force scaled by
+        a(t)/a(t-dt) as the contact unloads, as LAMMPS mindlin_rescale/force; docs/models.md)."""
         ia, ib = self.material_id(a), self.material_id(b)
         w = f"interaction '{self.material_name(ia)}'-'{self.material_name(ib)}'"
         e = _check_range("restitution", restitution, 0, 1, lo_open=True, where=w)
@@ -126,7 +129,7 @@ class Scene:
             raise ValueError(f"{w}: rolling_stiffness belongs to rolling_model 'yade' (got rolling_model "
                              f"{rolling_model!r}; model C derives k_r from the normal stiffness)")
         for family, name in ((models.DAMPING, damping_model), (models.ADHESION, adhesion_model),
-                             (models.JKR_BREAK, jkr_break)):
+                             (models.JKR_BREAK, jkr_break), (models.TANGENTIAL, tangential_model)):
             if name not in family:
                 raise ValueError(f"{w}: {family.label} = {name!r}; allowed: {sorted(family)}")
         wadh = 0.0
@@ -167,6 +170,7 @@ class Scene:
         spec.rolling_model, spec.rolling_friction, spec.rolling_damping = rolling_model, mur, etar
         spec.rolling_stiffness = kr
         spec.damping_model, spec.tangential_damping = damping_model, bool(tangential_damping)
+        spec.tangential_model = tangential_model
         adh = spec.adhesion
         adh.model, adh.work_of_adhesion, adh.break_control = adhesion_model, wadh, jkr_break
         adh.adhesive_distance, adh.force_fraction, adh.stiffness_fraction = dist, ffrac, kfrac
@@ -180,6 +184,8 @@ class Scene:
             kw["work_of_adhesion"] = wadh
         if rolling_model == "yade":
             kw["rolling_stiffness"] = kr
+        if tangential_model != "mindlin":  # (the default leaves the log, and so old checkpoints, as they were)
+            kw["tangential_model"] = tangential_model
         self._log.append(("set_interaction", kw))
 
     def damping_factor(self, a, b):
@@ -624,6 +630,7 @@ class Scene:
             energy=np.frombuffer(json.dumps(self.energy()).encode(), dtype=np.uint8),
             contact_i=c["i"], contact_j=c["j"], contact_normal=c["normal"], contact_ft=c["tangential_force"],
             contact_mr=c["rolling_torque"], contact_flags=c["flags"], contact_jkr_root=c["jkr_root"],
+            contact_kt_prev=c["tangential_stiffness_prev"],
             # the last neighbour build: replayed on load, so that the restored run splits and renews its
             # neighbour lists exactly as the uninterrupted one (bitwise continuation)
             build_time=np.array([self._e.build_time()]), build_positions=self._e.build_positions(),
@@ -751,6 +758,9 @@ class Scene:
                     np.ascontiguousarray(z["contact_normal"]), np.ascontiguousarray(z["contact_ft"]),
                     np.ascontiguousarray(z["contact_mr"]), np.ascontiguousarray(z["contact_flags"], dtype=np.int64),
                     np.ascontiguousarray(z["contact_jkr_root"] if "contact_jkr_root" in z.files
+                                         else np.zeros(len(z["contact_i"])), dtype=np.float64),
+                    # older files have no mindlin_rescale history: they predate the option, so it was 0
+                    np.ascontiguousarray(z["contact_kt_prev"] if "contact_kt_prev" in z.files
                                          else np.zeros(len(z["contact_i"])), dtype=np.float64)]
             walls = rows[1] < 0
             if "wall_slot_triangle" in z.files and len(z["wall_slot_triangle"]) == int(walls.sum()):
