@@ -204,6 +204,8 @@ def _build(desc, parity="yade", damping_model=None, plane_mode=None, threads=1,
             dm = adhesive_damping
         if it["rolling_model"] == "yade":
             kw["rolling_stiffness"] = it["rolling_stiffness"]
+        if "tangential_model" in it:
+            kw["tangential_model"] = it["tangential_model"]
         scene.set_interaction(a, b, restitution=it["restitution"],
                               friction_static=it["friction_static"],
                               friction_dynamic=it["friction_dynamic"],

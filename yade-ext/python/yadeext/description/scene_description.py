@@ -35,6 +35,12 @@ Conventions (SI units throughout):
     "rolling_stiffness" only for "yade".  Model "C" may carry "rolling_damping" eta_r >= 0
     (EPSD viscous rolling damping, fraction of critical; default 0; refused for the other
     models); normalised output has it only for "C".
+  * "tangential_model" (optional): one of the engine's registered tangential models
+    (yadeext.models.TANGENTIAL): "mindlin" (the default) or "mindlin_rescale" (the stored
+    tangential force scaled by a(t)/a(t-dt) as a contact unloads, LAMMPS mindlin_rescale/force;
+    docs/models.md).  Normalised output has the key only when it is not "mindlin" (so a default
+    description, and every hash of it, is what it was before the key existed).  YADE has no
+    rescaling: its runner raises UnsupportedPhysicsError for "mindlin_rescale".
   * Adhesion: the optional interaction keys listed in ADHESION_KEYS are part of the
     neutral format (for engines that have adhesion); "adhesion_model" is one of
     ADHESION_MODELS.  Neither runner maps these flat keys (both raise
@@ -144,7 +150,8 @@ _TOP_KEYS = {"gravity", "dt", "materials", "interactions", "spheres", "walls", "
              "name", "meta"}
 _MAT_KEYS = {"name", "density", "young_modulus", "poisson_ratio"}
 _INTER_KEYS = {"materials", "restitution", "friction_static", "friction_dynamic",
-               "rolling_model", "rolling_friction", "rolling_stiffness", "rolling_damping", "adhesion"} | set(ADHESION_KEYS)
+               "rolling_model", "rolling_friction", "rolling_stiffness", "rolling_damping", "adhesion",
+               "tangential_model"} | set(ADHESION_KEYS)
 _SPH_KEYS = {"centers", "radii", "materials", "velocities", "angular_velocities",
              "blocked_dofs"}
 _PLANE_KEYS = {"type", "point", "normal", "material", "half_size"}
@@ -419,6 +426,11 @@ def check_interaction(it, fields=_FIELDS, field="interaction"):
                         % (or_list(models.ROLLING.with_parameter(key)), rm))
     o["restitution"] = _num(_require(it, "restitution", f, fields), f + ".restitution", lo=0.0, lo_open=True,
                             hi=1.0, fields=fields)
+    tm = it.get("tangential_model", "mindlin")
+    if tm not in models.TANGENTIAL:
+        fields.fail(f + ".tangential_model", "must be one of %s, got %r" % (list(models.TANGENTIAL.names), tm))
+    if tm != "mindlin":
+        o["tangential_model"] = tm
     for k in ADHESION_KEYS:
         if k not in it:
             continue

@@ -39,6 +39,10 @@ def check_supported(desc):
                 "Mindlin has only DMT via includeAdhesion/gamma and no JKR; give DMT as "
                 "the block \"adhesion\": {\"model\": \"dmt\", \"surface_energy\": "
                 "gamma})" % (f, k, it[k]))
+        if it.get("tangential_model", "mindlin") != "mindlin":
+            raise UnsupportedPhysicsError(
+                "%s: tangential_model %r is not available in YADE (its Mindlin law keeps the shear force "
+                "as the contact unloads: the engine's default 'mindlin')" % (f, it["tangential_model"]))
         blk = it.get("adhesion") or {"model": "none"}
         if blk.get("model") in models.ADHESION.with_parameter("adhesive_distance"):
             raise UnsupportedPhysicsError(

@@ -75,7 +75,7 @@ _SECTIONS = {
     "measure": {"sectors", "strips", "band", "bin_width_dmean", "convention", "height_band", "base_level_dmean"},
 }
 _INTERACTION_KEYS = {"restitution", "friction_static", "friction_dynamic", "rolling_model",
-                     "rolling_friction", "rolling_damping", "rolling_stiffness", "adhesion"}
+                     "rolling_friction", "rolling_damping", "rolling_stiffness", "adhesion", "tangential_model"}
 _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  "native_damping_model": "edem", "settle_energy_ratio": 1e-4, "max_fill_s": 4.0,
                  "max_settle_s": 6.0, "snapshot_every_s": 0.5, "native_parity": None,
