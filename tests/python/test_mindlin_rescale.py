@@ -182,3 +182,13 @@ def test_scene_description_key():
         sd.validate(_desc(tangential_model="lammps"))
     with pytest.raises(sd.UnsupportedPhysicsError, match="tangential_model 'mindlin_rescale' is not available in YADE"):
         yade_profile.check_supported(d)
+
+
+def test_equipment_studies_pass_the_key_on():
+    """A material card's generic set (checked by check_interaction) keeps the key on its way to
+    Scene.set_interaction (equipment studies)."""
+    from yadeext.equipment import scene_setup
+    it = sd.check_interaction({"restitution": 0.5, "friction_static": 0.5, "tangential_model": "mindlin_rescale"})
+    assert scene_setup._generic_kwargs(it)["tangential_model"] == "mindlin_rescale"
+    assert "tangential_model" not in scene_setup._generic_kwargs(sd.check_interaction(
+        {"restitution": 0.5, "friction_static": 0.5}))

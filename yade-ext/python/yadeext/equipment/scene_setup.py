@@ -67,7 +67,7 @@ def pair_parameters(study, a, b, lib=None):
         src = {"pair": name, "from": "study file (explicit assumption)", "source": p.pop("source")}
         kw = {k: p[k] for k in ("restitution", "friction_static")}
         kw["friction_dynamic"] = p.get("friction_dynamic", p["friction_static"])
-        for k in ("rolling_model", "rolling_friction", "rolling_damping"):
+        for k in ("rolling_model", "rolling_friction", "rolling_damping", "tangential_model"):
             if k in p:
                 kw[k] = p[k]
     else:
@@ -116,7 +116,7 @@ def _generic_kwargs(it):
     dashpot with adhesion, which the engine requires there)."""
     kw = {k: it[k] for k in ("restitution", "friction_static", "friction_dynamic", "rolling_model",
                              "rolling_friction")}
-    for k in ("rolling_damping", "rolling_stiffness"):
+    for k in ("rolling_damping", "rolling_stiffness", "tangential_model"):
         if k in it:
             kw[k] = it[k]
     kw.update(_adhesion_kwargs(it.get("adhesion", {"model": "none"})))
