@@ -192,3 +192,41 @@ def test_equipment_studies_pass_the_key_on():
     assert scene_setup._generic_kwargs(it)["tangential_model"] == "mindlin_rescale"
     assert "tangential_model" not in scene_setup._generic_kwargs(sd.check_interaction(
         {"restitution": 0.5, "friction_static": 0.5}))
+
+
+def test_spatial_sort_carries_the_field():
+    """The re-ordering of spheres (Engine.spatial_sort, also the path of remove_spheres) queues every
+    history with the new numbering: one step later each contact has the S_t and the tangential force of
+    the unsorted copy (one step from the same per-contact inputs; a lost S_t,prev would skip that step's
+    rescale). A pair the sort turns round (i > j) takes its springs negated; its law then runs with i and j
+    swapped, so its numbers agree to rounding (1e-12 relative), the others bit for bit."""
+    import tempfile
+    ref = _heap().run(steps=300)
+    before = ref.contacts()  # (a loaded scene lists its contacts only after its first build)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "ck.npz")
+        ref.save_checkpoint(path)
+        a, b = ye.Scene.load_checkpoint(path), ye.Scene.load_checkpoint(path)
+    order = np.asarray(b._e.spatial_sort())  # order[new] = old
+    assert not np.array_equal(order, np.arange(len(order)))
+    a.run(steps=1)
+    b.run(steps=1)
+
+    def by_pair(c, old_of):
+        out = {}
+        for k in range(len(c["i"])):
+            i, j = int(old_of[c["i"][k]]), int(c["j"][k])
+            j = int(old_of[j]) if j >= 0 else j
+            key = (min(i, j), max(i, j)) if j >= 0 else (i, j)
+            out.setdefault(key, []).append((float(c["tangential_stiffness_prev"][k]),
+                                            float(np.linalg.norm(c["tangential_force"][k]))))
+        return {k: sorted(v) for k, v in out.items()}
+
+    ca, cb = by_pair(a.contacts(), np.arange(len(order))), by_pair(b.contacts(), order)
+    assert ca.keys() == cb.keys()
+    for key in ca:
+        np.testing.assert_allclose(np.array(cb[key]), np.array(ca[key]), rtol=1e-12, atol=0, err_msg=str(key))
+    kp_before = dict(((min(i, j), max(i, j)) if j >= 0 else (i, j), kp) for i, j, kp in
+                     zip(before["i"], before["j"], before["tangential_stiffness_prev"]))
+    unloading = sum(1 for key, v in ca.items() if key in kp_before and 0 < v[0][0] < kp_before[key] and v[0][1] > 0)
+    assert unloading > 5

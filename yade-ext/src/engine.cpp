@@ -762,8 +762,15 @@ void Engine::build_pair_lists(const CellGrid& g) {
     for (const PendingPair& pp : pending_pairs_) {
         const int i = std::min(pp.i, pp.j), j = std::max(pp.i, pp.j);
         if (i < 0 || j >= n) continue;
+        // the history is on pp.i; a renumbering that put it second (spatial_sort) turns the pair round: the
+        // springs on the entry's first sphere are the opposite ones (flags, JKR root, S_t,prev are symmetric)
+        ContactHistory h = pp.h;
+        if (pp.i > pp.j) {
+            h.tangential_force = -1.0 * h.tangential_force;
+            h.rolling_torque = -1.0 * h.rolling_torque;
+        }
         for (int k = nl_offset_[i]; k < nl_offset_[i + 1]; ++k)
-            if (nl_j_[k] == j) nl_hist_[k] = pp.h;
+            if (nl_j_[k] == j) nl_hist_[k] = h;
     }
     pending_pairs_.clear();
     // reverse index
