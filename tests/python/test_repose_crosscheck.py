@@ -71,19 +71,26 @@ def test_cylinder_lift_full_native_vs_yade():
 # SE(diff) = sqrt(SE_native^2 + SE_yade^2) <= 0.75 deg (else the comparison is under-powered and the
 # test fails saying so) and |diff| <= max(1.5 deg, 2 SE(diff)). The packings per engine are fixed here
 # before the runs from the per-packing SD measured on these rigs (docs/validation.md), n >= 2 (SD /
-# 0.75)^2 with 20 % margin. Opt-in: the YADE runs take 10-40 min per rig on one core.
+# 0.75)^2 with 20 % margin. Opt-in: the YADE runs take 5-20 min per rig on one core.
+# Design history (fixed before any run of this test; it had never been run): first central_flank with
+# 40 / 24 / 24 packings (its per-packing SD 3-4 deg: 10-40 min of YADE per rig); then (2026-12-22) the
+# height_band reading, whose per-packing SD on the calibration's reduced heaps is 1.1-1.6 deg in all three
+# rigs against 5.3-5.5 deg for central_flank (studies/angle_conventions/results/conventions.csv), with
+# n = 12 per engine: 2 (1.6 / 0.75)^2 = 9.1, + 20 % -> 11, rounded up. Those SDs are of 3 packings each on
+# other physics: if the cross-check physics scatters more, SE(diff) > 0.75 and the test fails as
+# under-powered (it is not re-run with more packings to pass). Every convention's difference is printed.
 SE_DIFF_MAX_DEG = 0.75
 PARITY_BOUND_DEG = 1.5
-CONVENTION = "central_flank"
+CONVENTION = "height_band"
 RIGS = {
     # kind: (rig overrides on the cross-check physics, measure overrides, packings per engine)
-    "cylinder_lift": ({"inner_diameter_dmax": 5.0, "lift_speed_m_s": 0.2}, {}, 40),
-    "box": ({"length_dmax": 8.0, "width_dmax": 3.0}, {"strips": 2, "bin_width_dmean": 0.5}, 24),
+    "cylinder_lift": ({"inner_diameter_dmax": 5.0, "lift_speed_m_s": 0.2}, {}, 12),
+    "box": ({"length_dmax": 8.0, "width_dmax": 3.0}, {"strips": 2, "bin_width_dmean": 0.5}, 12),
     # a wider slot than the calibration's (7 vs 5 d_max) and friction 0.5: at the cross-check's 0.99
     # with YADE's rolling law the reduced box arches over a 5 d_max slot and leaves no slope (seen:
     # 4 of 4 packings, 430-720 of 782 spheres left in the box)
     "drained": ({"length_dmax": 19.0, "width_dmax": 3.0, "slot_width_dmax": 7.0},
-                {"strips": 2, "bin_width_dmean": 0.5}, 24),
+                {"strips": 2, "bin_width_dmean": 0.5}, 12),
 }
 # friction of the rigs whose default (0.99) leaves no slope on the reduced rig
 FRICTION = {"drained": 0.5}
@@ -123,6 +130,11 @@ def test_rig_native_vs_yade_over_replicate_packings(kind):
     print("\n%s: native %.2f (SD %.2f, n %d), YADE %.2f (SD %.2f, n %d): diff %+.2f deg, SE %.2f"
           % (kind, n["angles"][CONVENTION]["mean_deg"], n["angles"][CONVENTION]["sd_deg"], n["packings"],
              y["angles"][CONVENTION]["mean_deg"], y["angles"][CONVENTION]["sd_deg"], y["packings"], diff, se))
+    for c in sorted(n["angles"]):   # every convention, for the record (the test is on CONVENTION only)
+        a_n, a_y = n["angles"][c], y["angles"][c]
+        print("  %s: native %s (SD %s, n %d), YADE %s (SD %s, n %d)" % (
+            c, a_n["mean_deg"], a_n["sd_deg"], a_n["n"], a_y["mean_deg"], a_y["sd_deg"], a_y["n"]))
+    print("  bulk density native %.1f, YADE %.1f kg/m3" % (n["bulk_density_kg_m3"], y["bulk_density_kg_m3"]))
     assert se <= SE_DIFF_MAX_DEG, "under-powered: SE(diff) %.2f > %.2f deg" % (se, SE_DIFF_MAX_DEG)
     assert abs(diff) <= max(PARITY_BOUND_DEG, 2 * se)
     assert n["bulk_density_kg_m3"] == pytest.approx(y["bulk_density_kg_m3"], rel=0.03)
