@@ -33,6 +33,10 @@ input.json: {"scene": a resolved scene (yade_runner.yade_scene) whose spheres ar
   (O.forces after the step: the forces of that step), dotted with the unit axis; each chunk's sample
   carries the mean of that chunk's readings (``torque_N_m``: wall -> value) and the output the number
   of readings. The native side samples Scene.wall_torque at the same steps (an imposed-speed shaft);
+* ``contact_diagnostic`` (optional; issue 16 item 4): {"every", "t0_s", "shafts": [{"wall", "center",
+  "disc_radius", "hub_radius", "disc_y", "thickness"}], "spike_N_m", "max_dumps"}: every ``every`` steps
+  from t0_s each shaft's facet contacts split as yadeext.yade.torque_diag does (output
+  ``contact_diagnostic``), and the contact list of a reading whose |torque| exceeds spike_N_m;
 * ``chunk_steps``, ``duration_s``; ``hold_up_x_range``: the hold-up is the mass with x inside it.
 
 The output also has the final state of the spheres left (positions, leapfrog mid-step velocities,
@@ -104,6 +108,8 @@ def run(spec, threads=1, quiet=False):
             torque_sum[w] += tot
         torque_n[0] += 1
         torque_n[1] += 1
+
+    diag = _contact_diagnostic(flow.get("contact_diagnostic"), wall_ids)
 
     sch = flow["schedule"]
     order = sorted(range(len(sch["t_s"])), key=lambda i: sch["t_s"][i])
@@ -203,6 +209,8 @@ def run(spec, threads=1, quiet=False):
                 st.ori = q
             if torques and O.iter % torque_every == 0:
                 read_torques()
+            if diag and O.iter % diag["every"] == 0 and O.time >= diag["t0_s"]:
+                diag["read"]()
         psteps += n * k_chunk
         t = O.time
         apply_sinks(t)
@@ -225,7 +233,51 @@ def run(spec, threads=1, quiet=False):
                       "velocities": [list(O.bodies[i].state.vel) for i in spheres],
                       "angular_velocities": [list(O.bodies[i].state.angVel) for i in spheres]},
             "sinks": {s["name"]: {"times_s": s["t"], "masses_kg": s["m"], "diameters_m": s["d"], "materials": s["mat"]}
-                      for s in sinks}}
+                      for s in sinks},
+            **({"contact_diagnostic": diag["result"]()} if diag else {})}
+
+
+def _contact_diagnostic(spec, wall_ids):
+    """The optional contact diagnostic (module docstring): None, or {"every", "t0_s", "read", "result"}."""
+    if not spec:
+        return None
+    from yade import O
+    from yadeext.yade.torque_diag import ShaftBins
+    owner = {}
+    bins = []
+    for k, s in enumerate(spec["shafts"]):
+        for fid in wall_ids[s["wall"]]:
+            owner[fid] = k
+        bins.append(ShaftBins(s["center"], s["disc_radius"], s["hub_radius"], s["disc_y"], s["thickness"]))
+    dumps = []
+    spike = float(spec.get("spike_N_m", float("inf")))
+    max_dumps = int(spec.get("max_dumps", 0))
+
+    def read():
+        rows = [[] for _ in bins]
+        for i in O.interactions:
+            if not i.isReal:
+                continue
+            if i.id1 in owner:
+                fid, sid = i.id1, i.id2
+            elif i.id2 in owner:
+                fid, sid = i.id2, i.id1
+            else:
+                continue
+            g, ph = i.geom, i.phys
+            f = -(ph.normalForce + ph.shearForce) if i.id1 == fid else ph.normalForce + ph.shearForce
+            b = O.bodies[sid]
+            rows[owner[fid]].append((sid, fid, tuple(g.contactPoint), tuple(f), tuple(g.normal), tuple(b.state.pos),
+                                     b.shape.radius, g.penetrationDepth))
+        for k, rw in enumerate(rows):
+            cols = list(zip(*rw)) if rw else [()] * 8
+            tot = bins[k].add(cols[2], cols[3], cols[4], cols[5], cols[6], cols[7])
+            if abs(tot) > spike and len(dumps) < max_dumps:
+                dumps.append({"t_s": O.time, "iter": O.iter, "shaft": k, "torque_N_m": tot, "contacts": rw})
+
+    def result():
+        return {"every": spec["every"], "t0_s": spec["t0_s"], "shafts": [b.result() for b in bins], "dumps": dumps}
+    return {"every": int(spec["every"]), "t0_s": float(spec["t0_s"]), "read": read, "result": result}
 
 
 def main(argv=None):
