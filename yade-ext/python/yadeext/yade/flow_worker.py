@@ -37,6 +37,11 @@ input.json: {"scene": a resolved scene (yade_runner.yade_scene) whose spheres ar
   "disc_radius", "hub_radius", "disc_y", "thickness"}], "spike_N_m", "max_dumps"}: every ``every`` steps
   from t0_s each shaft's facet contacts split as yadeext.yade.torque_diag does (output
   ``contact_diagnostic``), and the contact list of a reading whose |torque| exceeds spike_N_m;
+* ``snapshot_steps`` (optional): at these iterations the spheres' state (centres, radii, materials,
+  velocities, angular velocities) is recorded (output ``snapshots``); the schedule may carry
+  ``angular_velocities`` (a snapshot replayed);
+* ``region_counts`` (optional): {"boxes": [[lo, hi], ...], "diameter_edges": [...]}: each chunk's sample
+  carries ``region_counts``, per box the number of spheres with the centre inside per diameter class;
 * ``chunk_steps``, ``duration_s``; ``hold_up_x_range``: the hold-up is the mass with x inside it.
 
 The output also has the final state of the spheres left (positions, leapfrog mid-step velocities,
@@ -150,6 +155,8 @@ def run(spec, threads=1, quiet=False):
             name = sch["materials"][q]
             b = utils.sphere(tuple(c), r, material=mat_id[name])
             b.state.vel = Vector3(*sch["velocities"][q])
+            if "angular_velocities" in sch:
+                b.state.angVel = Vector3(*sch["angular_velocities"][q])
             bid = O.bodies.append(b)
             spheres.append(bid)
             m = density[name] * 4.0 / 3.0 * math.pi * r ** 3
@@ -186,6 +193,12 @@ def run(spec, threads=1, quiet=False):
         hold = float(m[(x[:, 0] > x_lo) & (x[:, 0] < x_hi)].sum()) if len(m) else 0.0
         out = {"t_s": float(t), "mass_fed_kg": fed[0], "removed_kg": {s["name"]: float(sum(s["m"])) for s in sinks},
                "hold_up_kg": hold, "mass_in_system_kg": float(m.sum()), "particles": len(spheres)}
+        rc = flow.get("region_counts")
+        if rc:
+            dd = np.array([2.0 * info[i][1] for i in spheres]) if spheres else np.zeros(0)
+            out["region_counts"] = [np.histogram(dd[np.all((x >= np.array(lo)) & (x <= np.array(hi)), axis=1)],
+                                                 bins=rc["diameter_edges"])[0].tolist() if len(dd) else
+                                    [0] * (len(rc["diameter_edges"]) - 1) for lo, hi in rc["boxes"]]
         if torques:
             k = torque_n[0]
             out["torque_N_m"] = {w: (torque_sum[w] / k if k else None) for w in torque_sum}
@@ -195,6 +208,8 @@ def run(spec, threads=1, quiet=False):
             torque_n[0] = 0
         return out
 
+    snap_steps = set(int(k) for k in flow.get("snapshot_steps", []))
+    snapshots = []
     insert(O.time)
     series = []
     bar = None if quiet else ProgressLine(flow["duration_s"], label="yade flow", particles=1)
@@ -211,6 +226,11 @@ def run(spec, threads=1, quiet=False):
                 read_torques()
             if diag and O.iter % diag["every"] == 0 and O.time >= diag["t0_s"]:
                 diag["read"]()
+            if O.iter in snap_steps:
+                snapshots.append({"iter": O.iter, "t_s": O.time, "centers": positions().tolist(),
+                                  "radii": [info[i][1] for i in spheres], "materials": [info[i][2] for i in spheres],
+                                  "velocities": [list(O.bodies[i].state.vel) for i in spheres],
+                                  "angular_velocities": [list(O.bodies[i].state.angVel) for i in spheres]})
         psteps += n * k_chunk
         t = O.time
         apply_sinks(t)
@@ -234,7 +254,8 @@ def run(spec, threads=1, quiet=False):
                       "angular_velocities": [list(O.bodies[i].state.angVel) for i in spheres]},
             "sinks": {s["name"]: {"times_s": s["t"], "masses_kg": s["m"], "diameters_m": s["d"], "materials": s["mat"]}
                       for s in sinks},
-            **({"contact_diagnostic": diag["result"]()} if diag else {})}
+            **({"contact_diagnostic": diag["result"]()} if diag else {}),
+            **({"snapshots": snapshots} if snap_steps else {})}
 
 
 def _contact_diagnostic(spec, wall_ids):
