@@ -13,14 +13,14 @@ replay is short for the chaos of the flow (measured after the miss, 19 states at
 runs of seeds 5 and 7, jams of a lump between shaft 0's disc tips and shaft 1 included: summed torques within
 1-3 %, studies/equipment/roller_screen/torque_diag/README.md). The bound was set after those measurements.
 """
+import os
+
 import numpy as np
 import pytest
 
 from yadeext.equipment import study as eq
 from yadeext.equipment import yade_screen as ys
 from yadeext.equipment.yade_chute import yade_flow
-
-import os
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 STUDY = os.path.join(ROOT, "studies", "equipment", "roller_screen", "parity.toml")

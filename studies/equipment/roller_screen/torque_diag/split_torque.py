@@ -1,13 +1,13 @@
 """Diagnostic (issue 16 item 4, not a test): one paired realisation of parity.toml (feed.seed = SEED) with each
 shaft's resisting torque split by facet class, angle, normal/tangential, inside-solid and overlap
-(yadeext.yade.torque_diag) on both engines, every 10 steps from 1.5 s.
+(flow_worker.ShaftBins) on both engines, every 10 steps from 1.5 s.
     PYTHONPATH=yade-ext/python python split_torque.py SEED OUT.json [--per-triangle] [--spike N_m]"""
 import argparse, json, time
 import numpy as np
 from yadeext.equipment import study as eq
 from yadeext.equipment import yade_screen as ys
 from yadeext.equipment.yade_chute import yade_flow
-from yadeext.yade.torque_diag import ShaftBins
+from yadeext.yade.flow_worker import ShaftBins
 
 ap = argparse.ArgumentParser()
 ap.add_argument("seed", type=int)

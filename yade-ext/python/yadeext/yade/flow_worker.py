@@ -35,7 +35,7 @@ input.json: {"scene": a resolved scene (yade_runner.yade_scene) whose spheres ar
   of readings. The native side samples Scene.wall_torque at the same steps (an imposed-speed shaft);
 * ``contact_diagnostic`` (optional; issue 16 item 4): {"every", "t0_s", "shafts": [{"wall", "center",
   "disc_radius", "hub_radius", "disc_y", "thickness"}], "spike_N_m", "max_dumps"}: every ``every`` steps
-  from t0_s each shaft's facet contacts split as yadeext.yade.torque_diag does (output
+  from t0_s each shaft's facet contacts split as ShaftBins does (output
   ``contact_diagnostic``), and the contact list of a reading whose |torque| exceeds spike_N_m;
 * ``snapshot_steps`` (optional): at these iterations the spheres' state (centres, radii, materials,
   velocities, angular velocities) is recorded (output ``snapshots``); the schedule may carry
@@ -258,12 +258,91 @@ def run(spec, threads=1, quiet=False):
             **({"snapshots": snapshots} if snap_steps else {})}
 
 
+CLASSES = ("hub", "rim", "face")
+N_THETA = 12
+OVERLAP_EDGES = (0.05, 0.10, 0.20)
+
+
+class ShaftBins:
+    """The contact diagnostic's running sums for one shaft (issue 16 item 4; every reading adds once): the
+    resisting torque about +y through the centre, -((p - c) x F)_y per contact (p the contact point, F the force on
+    the wall), split into its normal and tangential parts and binned by facet class ("hub" within 1 cm of the hub
+    radius, "rim" within 1 cm of the disc radius inside a disc's thickness, else "face"), by the contact point's
+    angle atan2(z, x) (12 bins of 30 deg from -180), by the overlap / r (OVERLAP_EDGES) and whether the sphere's
+    centre is inside the shaft's solid. The native side uses the same class on Scene.contacts()."""
+
+    def __init__(self, center, disc_radius, hub_radius, disc_y, thickness):
+        import numpy as np
+        self.c = np.asarray(center, float)
+        self.R, self.rh = float(disc_radius), float(hub_radius)
+        self.disc_y = np.asarray(disc_y, float)
+        self.t = float(thickness)
+        self.n = 0
+        self.cls = np.zeros((len(CLASSES), N_THETA, 2))      # [class, theta bin, normal/tangential]
+        self.inside = np.zeros(2)                            # torque from contacts of spheres centred inside
+        self.n_inside = 0                                    # readings x contacts with the centre inside
+        self.ovl = np.zeros(len(OVERLAP_EDGES) + 1)
+        self.total = []                                      # per reading: the shaft's resisting torque
+        self.contacts = np.zeros(len(CLASSES))               # contact counts per class (summed over readings)
+        self.fn = np.zeros(len(CLASSES))                     # normal force sums per class
+
+    def add(self, p, f, normal, x, r, overlap):
+        """One reading: arrays p, f (force on the wall), normal (unit, any sign), x, r, overlap of the shaft's
+        contacts. Returns the reading's resisting torque."""
+        import numpy as np
+        self.n += 1
+        if not len(p):
+            self.total.append(0.0)
+            return 0.0
+        p, f, nrm, x = (np.asarray(a, float).reshape(-1, 3) for a in (p, f, normal, x))
+        r, overlap = np.asarray(r, float), np.asarray(overlap, float)
+        d = p - self.c
+        fn_vec = (f * nrm).sum(axis=1)[:, None] * nrm
+        ft_vec = f - fn_vec
+
+        def res(F):
+            return -(d[:, 2] * F[:, 0] - d[:, 0] * F[:, 2])
+        tn, tt = res(fn_vec), res(ft_vec)
+        rho = np.hypot(d[:, 0], d[:, 2])
+        dy = np.min(np.abs((p[:, 1][:, None]) - self.disc_y[None, :]), axis=1)
+        k = np.where(np.abs(rho - self.rh) < 0.01, 0,
+                     np.where((np.abs(rho - self.R) < 0.01) & (dy <= 0.5 * self.t + 1e-3), 1, 2))
+        th = np.floor((np.arctan2(d[:, 2], d[:, 0]) + math.pi) / (2 * math.pi) * N_THETA).astype(int) % N_THETA
+        np.add.at(self.cls, (k, th, 0), tn)
+        np.add.at(self.cls, (k, th, 1), tt)
+        np.add.at(self.contacts, k, 1)
+        np.add.at(self.fn, k, np.sqrt((fn_vec * fn_vec).sum(axis=1)))
+        xc = x - self.c
+        xrho = np.hypot(xc[:, 0], xc[:, 2])
+        xdy = np.min(np.abs(x[:, 1][:, None] - self.disc_y[None, :]), axis=1)
+        ins = (xrho < self.rh * math.cos(math.pi / 24)) | ((xrho < self.R * math.cos(math.pi / 24))
+                                                           & (xdy < 0.5 * self.t))
+        self.inside += [tn[ins].sum(), tt[ins].sum()]
+        self.n_inside += int(ins.sum())
+        ob = np.searchsorted(OVERLAP_EDGES, overlap / r)
+        np.add.at(self.ovl, ob, tn + tt)
+        tot = float(tn.sum() + tt.sum())
+        self.total.append(tot)
+        return tot
+
+    def result(self):
+        """Means per reading (N m): by class x theta x (normal, tangential), inside, by overlap bin; the
+        per-reading totals; contact counts and mean normal force per class per reading."""
+        import numpy as np
+        n = max(self.n, 1)
+        return {"readings": self.n, "by_class_theta_nt": (self.cls / n).tolist(), "classes": list(CLASSES),
+                "inside_nt": (self.inside / n).tolist(), "inside_contacts_per_reading": self.n_inside / n,
+                "by_overlap": (self.ovl / n).tolist(), "overlap_edges": list(OVERLAP_EDGES),
+                "contacts_per_reading": (self.contacts / n).tolist(),
+                "normal_force_per_reading": (self.fn / n).tolist(),
+                "total": self.total}
+
+
 def _contact_diagnostic(spec, wall_ids):
     """The optional contact diagnostic (module docstring): None, or {"every", "t0_s", "read", "result"}."""
     if not spec:
         return None
     from yade import O
-    from yadeext.yade.torque_diag import ShaftBins
     owner = {}
     bins = []
     for k, s in enumerate(spec["shafts"]):
