@@ -18,6 +18,7 @@ ap.add_argument("--k0", type=int, default=36)
 ap.add_argument("--k1", type=int, default=71)
 ap.add_argument("--replay", type=int, default=1110)
 ap.add_argument("--snapshots", help="reuse the snapshots of an earlier OUT.json")
+ap.add_argument("--k-step", type=int, default=1)
 a = ap.parse_args()
 
 
@@ -32,7 +33,7 @@ st = study()
 dev = ys.parity_device(st)
 dev.scene.wall_contact_per_triangle = True
 dt = dev.dt
-steps = sorted({int(round(k / 24.0 / dt)) for k in range(a.k0, a.k1 + 1)})
+steps = sorted({int(round(k / 24.0 / dt)) for k in range(a.k0, a.k1 + 1, a.k_step)})
 sched = ys.feed_schedule(st, dev)
 t0 = time.time()
 if a.snapshots:
