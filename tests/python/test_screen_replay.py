@@ -6,10 +6,10 @@ contact per triangle, as YADE's facets) to t = 24 / 24 s = 1.0 s, the nearest st
 24-gon is back where it started; the spheres' centres, velocities and spins are then put into two fresh scenes,
 native and YADE (flow_worker, the screen's own description: shafts under RotationEngine, chute, dam, splitter,
 frictionless side planes), no feed, no contact histories, and both run 1110 steps (40 ms). Each shaft's mean
-resisting torque must agree to 5 % of the native value + 0.005 N m. Any error in how the walls, their motion or
-the torque reading are mapped to YADE (a missing or one-sided facet, a wrong material or friction on a wall, the
-facets turning late or at the wrong speed, a sign or axis of the reading) changes a 40 ms mean directly; a 40 ms
-replay is short for the chaos of the flow (measured after the miss, 19 states at 1.5-2.6 s from both engines'
+resisting torque must agree to 5 % of the native value + 0.005 N m. It is meant to catch errors in how the walls,
+their motion or the torque reading are mapped to YADE (a missing or one-sided facet, a wrong material or friction
+on a wall, a shaft not turning or turning the wrong way, a sign or axis of the reading; not checked by mutation);
+a 40 ms replay is short for the chaos of the flow (measured after the miss, 19 states at 1.5-2.6 s from both engines'
 runs of seeds 5 and 7, jams of a lump between shaft 0's disc tips and shaft 1 included: summed torques within
 1-3 %, studies/equipment/roller_screen/torque_diag/README.md). The bound was set after those measurements.
 """
