@@ -82,6 +82,7 @@ SCENE_MODULES = [
     "yade-ext/python/yadeext/lab/repose.py", "yade-ext/python/yadeext/lab/angle.py",
     "yade-ext/python/yadeext/lab/materials.py", "yade-ext/python/yadeext/lab/measurements.py",
     "yade-ext/python/yadeext/lab/rigs/*.py",
+    "yade-ext/python/yadeext/lab/blend.py", "yade-ext/python/yadeext/lab/repose_pairs.py",
     "yade-ext/python/yadeext/core/scene.py", "yade-ext/python/yadeext/core/timestep.py",
     "yade-ext/python/yadeext/core/native_runner.py", "yade-ext/python/yadeext/core/geometry_primitives.py",
     "yade-ext/python/yadeext/core/mesh_io.py",

@@ -2,7 +2,6 @@
 distributions from the cards), the liner, every pair's contact parameters (pair cards, or explicit
 assumptions of the study file with their source; adhesion as the study sets it) and the time step.
 """
-import itertools
 import os
 
 from yadeext import models
@@ -10,8 +9,8 @@ from yadeext.core import analytic, timestep
 from yadeext.description import scene_description as sd
 from yadeext.core.scene import Scene
 from yadeext.equipment.flow import FeedComponent
+from yadeext.lab import blend as blend_mod
 from yadeext.lab import materials as mat_mod
-from yadeext.lab import psd as psd_mod
 
 __all__ = ["StudyError", "card_library", "adhesion_text", "feed_components", "pair_parameters", "build_scene", "time_step"]
 
@@ -43,11 +42,10 @@ def feed_components(study):
     for c in study["feed"]["components"]:
         card = _card(study, lib, c["material"], "feed.components.material")
         src = _card(study, lib, c["psd_card"], "feed.components.psd_card") if c["psd_card"] != c["material"] else card
-        psd = src.component_psds.get(c["material"]) if src.kind == "blend" else src.psd
+        psd = blend_mod.component_psd(src, c["material"])
         if psd is None:
             raise StudyError("%s: feed: %s has no size distribution for %s" % (study["path"], src.path, c["material"]))
-        dist = psd_mod.SizeDistribution([study["feed"]["size_scale"] * d for d in psd["sizes_m"]],
-                                        psd["passing_fraction"], name="%s (%s)" % (c["material"], src.name))
+        dist = blend_mod.distribution(psd, study["feed"]["size_scale"], name="%s (%s)" % (c["material"], src.name))
         out.append((FeedComponent(material=card.name, psd=dist, density_kg_m3=card.density_kg_m3,
                                   mass_fraction=c["mass_fraction"], fines=study["feed"]["fines"]), card))
     return out
@@ -60,7 +58,7 @@ def pair_parameters(study, a, b, lib=None):
     the seed does not give); a generic set (mu_s, mu_d, rolling model and its parameters, e, an
     optional adhesion block) is taken as it is: it takes no reading and no defaults."""
     inter = study["interactions"]
-    name = "__".join(sorted((a, b)))
+    name = blend_mod.pair_name(a, b)
     generic = False
     if name in inter["pairs"]:
         p = dict(inter["pairs"][name])
@@ -164,9 +162,8 @@ def build_scene(study):
     names = [card.name for _, card in comps]
     adh = study["interactions"]["adhesion"]
     sources = []
-    for a, b in list(itertools.combinations_with_replacement(names, 2)) + [(n, liner.name) for n in names]:
+    for a, b, role in blend_mod.material_pairs(names, liner.name):
         kw, src = pair_parameters(study, a, b, lib)
-        role = "particle_wall" if b == liner.name else "particle_particle"
         if adh.get("model", "none") != "none" and role in adh.get("apply_to", ["particle_particle", "particle_wall"]):
             if kw.get("adhesion_model", "none") != "none":
                 # the study's [interactions.adhesion] (the swept cohesion) replaces a card's own block

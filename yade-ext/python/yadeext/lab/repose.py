@@ -35,7 +35,6 @@ import os
 import platform
 import subprocess
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -46,13 +45,15 @@ from yadeext.description import scene_description as sd
 from yadeext.lab import angle as angle_mod
 from yadeext.lab import materials as mat_mod
 from yadeext.lab import psd as psd_mod
+from yadeext.lab import blend as blend_mod
+from yadeext.lab import repose_pairs as rp
 from yadeext.lab import rigs, staged
 from yadeext.lab.packing import random_cloud
 from yadeext.lab.rigs import measure_angle
 from yadeext.util import Checked, Fields, atomic_path, or_list, read_toml, write_json_atomic
 
 __all__ = ["TestFileError", "CheckedTest", "load_test", "check_test", "checked", "build_test", "run_test",
-           "measure_angle", "ENGINES", "rayleigh_time_s", "card_library", "card_parameters", "set_of"]
+           "measure_angle", "particle_d_max_m", "ENGINES", "rayleigh_time_s", "card_library", "card_parameters", "set_of"]
 
 ENGINES = ("native", "yade")
 G = 9.81
@@ -65,7 +66,7 @@ class TestFileError(ValueError):
 _SECTIONS = {
     "test": {"name", "kind", "description"},
     "materials": {"particle", "wall", "parameter_set", "dynamic_column_as", "card_folders"},
-    "interaction": {"particle_particle", "particle_wall"},
+    "interaction": {"particle_particle", "particle_wall", "pairs"},
     "particles": {"fines", "fines_diameter_m", "min_diameter_m", "seed", "fill_solid_fraction",
                   "size_scale"},
     "rig": None,  # checked by the rig table (rigs.check_parameters)
@@ -74,8 +75,7 @@ _SECTIONS = {
             "damping_stability_margin", "damping_reference_overlap", "packings"},
     "measure": {"sectors", "strips", "band", "bin_width_dmean", "convention", "height_band", "base_level_dmean"},
 }
-_INTERACTION_KEYS = {"restitution", "friction_static", "friction_dynamic", "rolling_model",
-                     "rolling_friction", "rolling_damping", "rolling_stiffness", "adhesion"}
+_INTERACTION_KEYS = rp.INTERACTION_KEYS
 _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  "native_damping_model": "edem", "settle_energy_ratio": 1e-4, "max_fill_s": 4.0,
                  "max_settle_s": 6.0, "snapshot_every_s": 0.5, "native_parity": None,
@@ -102,14 +102,6 @@ class CheckedTest(Checked):
     ({pair: (the normalised interaction entry, its sources)}) and ``rig_parameters`` (the rig's
     checked parameters, dimensionless). build_test and run_test take it as it is, as long as it is not
     edited (util.Checked): an edited test is checked again."""
-
-
-@dataclass(frozen=True)
-class Cards:
-    particle: object
-    wall: object
-    particle_particle: object
-    particle_wall: object
 
 
 _READINGS = mat_mod.DYNAMIC_COLUMN_READINGS
@@ -209,29 +201,23 @@ def check_test(raw, path="<test>", card_folders=()):
     raw["rig"] = dict(raw.get("rig", {}))
     raw["_path"] = path
     out = CheckedTest(raw)
-    out.cards = _cards(f, m, card_library(raw))
+    out.cards = rp.load_cards(f, m, card_library(raw), p["size_scale"])
     # the rig's sizes in d_max of these particles (a size in metres is converted here)
-    d_max = p["size_scale"] * out.cards.particle.psd["sizes_m"][-1]
+    d_max = particle_d_max_m(out)
     out.rig_parameters = rigs.check_parameters(t["kind"], raw["rig"], f, prefix="rig.", d_max_m=d_max)
-    reading = m.get("dynamic_column_as")
-    pairs = (("particle_particle", out.cards.particle_particle), ("particle_wall", out.cards.particle_wall))
-    kinds = {pair: card.set_kind(set_of(m, pair)) for pair, card in pairs}
-    if reading is not None and "seed" not in kinds.values():
-        f.fail("materials.dynamic_column_as", "= %r does not apply: the sets %s are generic (friction_dynamic "
-               "and the rolling model given); the reading is only for sets with the seed's dynamic_column: "
-               "remove it" % (reading, " and ".join("%r of %s" % (set_of(m, pair), c.path)
-                                                    for pair, c in pairs)))
-    for pair, card in pairs:
-        if kinds[pair] == "seed" and reading is None:
-            f.fail("materials.dynamic_column_as", "is required: set %r of %s has the seed's 'Dynamic Friction' "
-                   "column (dynamic_column); allowed %s (conflict 1 in docs/seed_data.md)"
-                   % (set_of(m, pair), card.path, or_list(_READINGS)))
-    names = (out.cards.particle.name, out.cards.wall.name)
-    out.interactions = {
-        pair: _interaction(f, card, set_of(m, pair), reading if kinds[pair] == "seed" else None, inter[pair],
-                           names[0], names[0 if pair == "particle_particle" else 1], pair)
-        for pair, card in pairs}
+    out.pairs = rp.test_pairs(f, out.cards, m, inter, lambda role: set_of(m, role))
+    # a single material's two pairs by role (what the calibration and the loop read); a blend's by name
+    out.interactions = {(e.name if out.cards.is_blend else e.role): (e.entry, e.source) for e in out.pairs}
     return out.seal()
+
+
+def particle_d_max_m(test):
+    """The largest particle diameter of a checked test [m]: its card's largest size (a blend: of every
+    component's distribution) times particles.size_scale."""
+    cards = test.cards
+    if cards.is_blend:
+        return max(c.distribution.d_max_m for c in cards.components)
+    return test["particles"]["size_scale"] * cards.particle.psd["sizes_m"][-1]
 
 
 def set_of(materials, pair):
@@ -289,29 +275,6 @@ def card_parameters(test, pair):
     return card.parameters(set_of(m, pair), m.get("dynamic_column_as") if kind == "seed" else None)
 
 
-def _cards(f, m, lib):
-    """The test's four cards, each checked by its own loader (errors name the card's file and field);
-    a pair card is looked for first beside a material card given by path (its pairs/ folder)."""
-    field = "materials.particle"
-    try:
-        part = lib.material(m["particle"])
-        field = "materials.wall"
-        wall = lib.material(m["wall"])
-        near = list(dict.fromkeys(str(c.path.parent) for k, c in (("particle", part), ("wall", wall))
-                                  if mat_mod.is_card_path(m[k])))
-        field = "materials (the particle-particle pair card)"
-        pp = lib.pair(part.name, part.name, near)
-        field = "materials (the particle-wall pair card)"
-        cards = Cards(part, wall, pp, lib.pair(part.name, wall.name, near))
-    except ValueError as e:
-        raise TestFileError("%s: field %r: %s" % (f.where, field, e)) from None
-    for card, field in ((cards.particle, "materials.particle"), (cards.wall, "materials.wall")):
-        if not card.simulatable or card.density_kg_m3 is None:
-            f.fail(field, "material %r cannot be simulated (its card lacks density/E/nu)" % card.name)
-    if cards.particle.psd is None:
-        f.fail("materials.particle", "material %r has no size distribution" % cards.particle.name)
-    return cards
-
 def rayleigh_time_s(radius_m, density_kg_m3, young_modulus_Pa, poisson_ratio):
     """Rayleigh time of the smallest sphere, pi r sqrt(rho/G) / (0.1631 nu + 0.8766)."""
     return float(analytic.rayleigh_time(radius_m, density_kg_m3,
@@ -319,56 +282,10 @@ def rayleigh_time_s(radius_m, density_kg_m3, young_modulus_Pa, poisson_ratio):
 
 
 
-def _interaction(f, pair_card, set_name, reading, overrides, a, b, where):
-    """The interaction entry a pair's card (in the chosen set and reading) and the test's overrides
-    make, checked by the description's rules with this file's field names; and its sources."""
-    try:
-        prm = pair_card.parameters(set_name, reading)
-    except ValueError as e:
-        raise TestFileError("%s: %s: %s" % (f.where, where, e)) from None
-    source = {"card": os.path.relpath(pair_card.path) if getattr(pair_card, "path", None) else None,
-              "set": set_name, "set_kind": prm["kind"], "reading": reading,
-              "card_values": {k: prm.get(k) for k in ("friction_static", "friction_dynamic", "rolling_model",
-                                                      "rolling_friction", "restitution", "adhesion",
-                                                      "adhesive_distance_m")},
-              "card_sources": prm.get("sources", {}),
-              "conflicts": list(prm.get("conflicts", [])), "overridden": sorted(overrides)}
-    if prm["kind"] == "generic":
-        # the card's entry (its own rolling model and adhesion); a new rolling_model in the test drops
-        # the card's parameters that the new model does not read (and the test does not set)
-        it = copy.deepcopy(prm["interaction"])
-        if "rolling_model" in overrides and overrides["rolling_model"] in models.ROLLING:
-            reads = models.ROLLING.parameters(overrides["rolling_model"])
-            for k in ("rolling_friction", "rolling_damping", "rolling_stiffness"):
-                if k not in overrides and k not in reads:
-                    it.pop(k, None)
-    else:
-        it = {"restitution": prm["restitution"], "friction_static": prm["friction_static"],
-              "friction_dynamic": prm["friction_dynamic"], "rolling_model": "none", "rolling_friction": 0.0}
-        if prm.get("rolling_friction") is not None:
-            it["rolling_friction"] = prm["rolling_friction"]
-    for k, v in overrides.items():
-        it[k] = v
-    field = "interaction." + where
-    if it.get("rolling_friction") and it.get("rolling_model") == "none":
-        f.fail(field, "the reading %r gives rolling_friction %r but no rolling_model; set %s.rolling_model (%s)"
-               % (reading, it["rolling_friction"], field, or_list(models.ROLLING.with_parameter("rolling_friction"))))
-    if prm["kind"] == "generic" and "adhesion" not in overrides:
-        source["adhesion_note"] = "adhesion as the card's set gives it: %r" % (it.get("adhesion"),)
-    elif isinstance(it.get("adhesion"), dict) and it["adhesion"].get("model", "none") != "none":
-        source["adhesion_note"] = (
-            "adhesion ON as set in the test file: %r (the seed gives no adhesion model, force fraction or "
-            "surface energy, docs/seed_data.md conflict 7)" % (it["adhesion"],))
-    elif prm["kind"] == "seed" and prm.get("adhesive_distance_m"):
-        source["adhesion_note"] = (
-            "the seed gives an adhesive distance (%g m) but no adhesion model, force fraction or "
-            "surface energy (docs/seed_data.md conflict 7): adhesion is OFF in this test"
-            % prm["adhesive_distance_m"])
-    return dict({"materials": [a, b]}, **sd.check_interaction(it, f, field)), source
-
-
 def build_test(test, engine=None):
-    """Build the staged run of a test (a CheckedTest is taken as it is); returns (staged_spec, context)."""
+    """Build the staged run of a test (a CheckedTest is taken as it is); returns (staged_spec, context).
+    A blend's fill is sampled by mass per component (lab.blend.sample_fill), each sphere with its
+    component's material; the scene gets every pair's interaction (CheckedTest.pairs)."""
     test = checked(test)
     path = test["_path"]
     f = Fields(path, TestFileError)
@@ -376,12 +293,13 @@ def build_test(test, engine=None):
     if engine not in ENGINES:
         raise TestFileError("%s: engine must be one of %s, got %r" % (path, list(ENGINES), engine))
     part, wall = test.cards.particle, test.cards.wall
-    pp, pp_src = test.interactions["particle_particle"]
-    pw, pw_src = test.interactions["particle_wall"]
     pa = test["particles"]
-    dist = psd_mod.SizeDistribution([pa["size_scale"] * d for d in part.psd["sizes_m"]],
-                                    part.psd["passing_fraction"], name=part.name)
-    d_max = dist.d_max_m
+    if test.cards.is_blend:
+        comps = list(test.cards.components)
+    else:
+        comps = [blend_mod.Component(part, 1.0, psd_mod.SizeDistribution(
+            [pa["size_scale"] * d for d in part.psd["sizes_m"]], part.psd["passing_fraction"], name=part.name))]
+    d_max = particle_d_max_m(test)
     kind = test["test"]["kind"]
     rig = rigs.build(kind, d_max, wall.name, test.rig_parameters)
     # fill mass: the fill region up to the fill height at the poured solid fraction
@@ -390,12 +308,22 @@ def build_test(test, engine=None):
         foot = math.pi * (fr["radius"] * fr["radius"])
     else:
         foot = (fr["hi"][0] - fr["lo"][0]) * (fr["hi"][1] - fr["lo"][1])
-    mass = psd_mod.fill_mass_kg(foot * rig.fill_height_m, pa["fill_solid_fraction"], part.density_kg_m3)
     rng = np.random.default_rng(pa["seed"])
-    sample = psd_mod.sample_diameters(dist, total_mass_kg=mass, density_kg_m3=part.density_kg_m3,
-                                      rng=rng, fines=pa["fines"], fines_diameter_m=pa["fines_diameter_m"],
-                                      min_diameter_m=pa["min_diameter_m"])
-    radii = 0.5 * np.asarray(sample.diameters_m)
+    fines = dict(fines=pa["fines"], fines_diameter_m=pa["fines_diameter_m"], min_diameter_m=pa["min_diameter_m"])
+    if test.cards.is_blend:
+        mass = blend_mod.fill_mass_kg(comps, foot * rig.fill_height_m, pa["fill_solid_fraction"])
+        fill = blend_mod.sample_fill(comps, mass, rng, **fines)
+        sample, diameters, sphere_materials = fill, fill.diameters_m, fill.materials
+        rho = fill.densities_kg_m3
+    else:
+        mass = psd_mod.fill_mass_kg(foot * rig.fill_height_m, pa["fill_solid_fraction"], part.density_kg_m3)
+        fill = None
+        sample = psd_mod.sample_diameters(comps[0].distribution, total_mass_kg=mass,
+                                          density_kg_m3=part.density_kg_m3, rng=rng, **fines)
+        diameters = sample.diameters_m
+        sphere_materials = [part.name] * len(diameters)
+        rho = part.density_kg_m3
+    radii = 0.5 * np.asarray(diameters)
     centres, z_top = random_cloud(radii, dict(fr, z0=0.0) if fr["shape"] == "cylinder" else fr, rng)
     # the walls must hold the poured cloud (about twice the fill height: random addition jams near a
     # solid fraction of 0.3), or spheres land on the rim and ride up with the lifted tube (seen)
@@ -412,24 +340,33 @@ def build_test(test, engine=None):
         raised_walls = {"parameter": rule.ratio, "from_m": height_now, "to_m": z_top + d_max,
                         "why": "hold the poured cloud (top %.3f m)" % z_top}
     run = test["run"]
-    t_r = rayleigh_time_s(float(radii.min()), part.density_kg_m3, part.young_modulus_Pa, part.poisson_ratio)
+    # each material's smallest sphere: the Rayleigh time of the stiffest-for-its-size one sets dt
+    r_min_of = {c.name: float(radii[np.asarray(sphere_materials) == c.name].min()) for c in comps}
+    t_r = min(rayleigh_time_s(r_min_of[c.name], c.card.density_kg_m3, c.card.young_modulus_Pa, c.card.poisson_ratio)
+              for c in comps)
     # the dashpots' explicit stability (yadeext/timestep.py) can be stricter than the Rayleigh time
     # with a low restitution: dt is the smaller of the two
     damping_model = "yade" if (engine == "yade" or run["native_parity"] == "yade") else run["native_damping_model"]
     r_min = float(radii.min())
+    cards_by_name = {c.name: c.card for c in comps}
 
     def pair_damping(it):
         # the native engine gives an adhesive pair the "exact" dashpot (it refuses "edem" there)
         adhesive = it.get("adhesion", {"model": "none"}).get("model", "none") != "none"
         return "exact" if adhesive and damping_model == "edem" else damping_model
-    dt_damp = {
-        "particle_particle": timestep.damping_time_step_limit(
-            r_min, part.density_kg_m3, part.young_modulus_Pa, part.poisson_ratio, pp["restitution"],
-            pair_damping(pp), overlap_fraction=run["damping_reference_overlap"]),
-        "particle_wall": timestep.damping_time_step_limit(
-            r_min, part.density_kg_m3, part.young_modulus_Pa, part.poisson_ratio, pw["restitution"],
-            pair_damping(pw), E2=wall.young_modulus_Pa, nu2=wall.poisson_ratio, wall=True,
-            overlap_fraction=run["damping_reference_overlap"])}
+
+    def pair_limit(e):
+        # equal spheres of the smallest radius of either material, each side's material taken as the
+        # sphere (the other's E, nu as the partner): the smaller limit, conservative for a mixed pair
+        a, b = e.materials
+        sides = [(a, b)] if e.role == "particle_wall" else [(a, b), (b, a)]
+        return min(timestep.damping_time_step_limit(
+            r_min, cards_by_name[x].density_kg_m3, cards_by_name[x].young_modulus_Pa, cards_by_name[x].poisson_ratio,
+            e.entry["restitution"], pair_damping(e.entry),
+            E2=(wall if e.role == "particle_wall" else cards_by_name[y]).young_modulus_Pa,
+            nu2=(wall if e.role == "particle_wall" else cards_by_name[y]).poisson_ratio,
+            wall=e.role == "particle_wall", overlap_fraction=run["damping_reference_overlap"]) for x, y in sides)
+    dt_damp = {(e.name if test.cards.is_blend else e.role): pair_limit(e) for e in test.pairs}
     dt_rayleigh = run["time_step_safety"] * t_r
     dt_damping = run["damping_stability_margin"] * min(dt_damp.values())
     dt = min(dt_rayleigh, dt_damping)
@@ -438,13 +375,12 @@ def build_test(test, engine=None):
                  "governed_by": "rayleigh" if dt_rayleigh <= dt_damping else "damping"}
     desc = {"name": test["test"]["name"], "gravity": [0.0, 0.0, -G], "dt": dt,
             "materials": [{"name": c.name, "density": c.density_kg_m3, "young_modulus": c.young_modulus_Pa,
-                           "poisson_ratio": c.poisson_ratio} for c in (part, wall)],
-            "interactions": [pp, pw],
-            "spheres": {"centers": centres.tolist(), "radii": radii.tolist(),
-                        "materials": [part.name] * len(radii)},
+                           "poisson_ratio": c.poisson_ratio} for c in [c.card for c in comps] + [wall]],
+            "interactions": [e.entry for e in test.pairs],
+            "spheres": {"centers": centres.tolist(), "radii": radii.tolist(), "materials": list(sphere_materials)},
             "walls": rig.walls, "run": {"steps": 1, "record_every": 1}}
-    masses = part.density_kg_m3 * 4.0 / 3.0 * math.pi * (radii * radii * radii)
-    d50 = dist.d50_m
+    masses = rho * 4.0 / 3.0 * math.pi * (radii * radii * radii)
+    d50 = comps[0].distribution.d50_m if fill is None else blend_mod.mass_median_diameter_m(2 * radii, masses)
     ke_threshold = run["settle_energy_ratio"] * float(masses.sum()) * G * d50
     # the pour: a cloud of height h falls for about sqrt(2h/g) before the kinetic criterion can hold
     spec = {"scene": desc, "wall_labels": rig.wall_labels, "snapshot_every_s": run["snapshot_every_s"],
@@ -460,10 +396,11 @@ def build_test(test, engine=None):
                 {"name": "settle", "kinetic_energy_below_J": ke_threshold,
                  "max_duration_s": run["max_settle_s"]}]}
     context = {"test": test, "engine": engine, "rig": rig, "particle": part, "wall": wall,
-               "sample": sample, "radii": radii, "masses": masses, "dt": dt, "rayleigh_time_s": t_r,
-               "time_step": time_step,
+               "sample": sample, "radii": radii, "masses": masses, "densities_kg_m3": rho, "dt": dt,
+               "rayleigh_time_s": t_r, "time_step": time_step, "blend": fill.report() if fill is not None else None,
+               "sphere_materials": list(sphere_materials),
                "kinetic_energy_threshold_J": ke_threshold, "d50_m": d50, "d_max_m": d_max,
-               "interaction_sources": {"particle_particle": pp_src, "particle_wall": pw_src},
+               "interaction_sources": {k: v[1] for k, v in test.interactions.items()},
                "cloud_top_m": z_top, "raised_walls": raised_walls}
     return staged.validate_staged(spec), context
 
@@ -690,7 +627,7 @@ def _run_packing(test, engine, out_dir, threads, progress, write_vtk):
         region = angle_mod.cylinder_region(br["axis_xy"], br["radius"], (br["z0"], top))
     else:
         region = angle_mod.box_region(br["lo"], [br["hi"][0], br["hi"][1], top])
-    bulk = angle_mod.bulk_density_kg_m3(fill_pos, radii, ctx["particle"].density_kg_m3, region)
+    bulk = angle_mod.bulk_density_kg_m3(fill_pos, radii, ctx["densities_kg_m3"], region)
     on_rig = int(np.sum(final[:, 2] > rig.measure.get("base_z", 0.0) - 0.5 * radii.min()))
     result = {
         "test": test["test"]["name"], "kind": test["test"]["kind"], "engine": engine,
@@ -702,6 +639,8 @@ def _run_packing(test, engine, out_dir, threads, progress, write_vtk):
         "angle_measurement": measured, "measurement_error": measured.get("error"),
         "bulk_density_kg_m3": float(bulk), "fill_height_measured_m": float(top),
         "particle_count": n, "particles_left_on_rig": on_rig,
+        # a blend: target and realised mass fraction and sphere count per component (lab.blend)
+        "blend": ctx["blend"],
         "total_particle_mass_kg": float(ctx["masses"].sum()),
         "simulated_time_s": float(res["stages"][-1]["t_end_s"]), "steps": int(res["steps"]),
         "dt_s": float(res["dt"]), "rayleigh_time_s": ctx["rayleigh_time_s"], "time_step": ctx["time_step"],
@@ -772,9 +711,12 @@ def _fill_top(pos, radii, rig):
 
 
 def _card_dict(card):
-    return {k: getattr(card, k, None) for k in ("name", "label", "density_kg_m3", "young_modulus_Pa",
-                                                 "poisson_ratio")} | {
+    out = {k: getattr(card, k, None) for k in ("name", "label", "density_kg_m3", "young_modulus_Pa",
+                                                "poisson_ratio")} | {
         "path": os.path.relpath(card.path) if getattr(card, "path", None) else None}
+    if getattr(card, "kind", None) == "blend":
+        out["components"] = [{"material": m, "mass_fraction": w} for m, w in card.components]
+    return out
 
 
 def _report(sample):
