@@ -49,9 +49,7 @@ def summarise(results_dir=RESULTS):
         entry = {"test_file": test_file, "packings": r["packings"], "particle_count": r["particle_count"],
                  "convention_reported": r["convention"], "settled": r["settled"],
                  "bulk_density_kg_m3": r["bulk_density_kg_m3"], "wall_time_s": r["wall_time_s"],
-                 "blend": [{k: c[k] for k in ("material", "target_mass_fraction", "realised_mass_fraction", "count")}
-                           for c in r["blend"]["components"]],
-                 "conventions": {}}
+                 "blend_per_packing": [], "conventions": {}}
         for name, a in r["angles"].items():
             n, se = a["n"], a["se_deg"]
             hw = stats.t.ppf(0.975, n - 1) * se if n >= 2 and se is not None else None
@@ -61,6 +59,10 @@ def summarise(results_dir=RESULTS):
                 "verdict": verdict(a["mean_deg"], hw) if hw is not None else "one packing: not decided"}
         for p in r["packing_results"]:
             sub = json.load(open(os.path.join(results_dir, reading, p["folder"], "result.json")))
+            entry["blend_per_packing"].append(
+                {"seed": p["seed"], "largest_particle_mass_share": sub["blend"]["largest_particle_mass_share"],
+                 "components": [{k: c[k] for k in ("material", "target_mass_fraction", "realised_mass_fraction",
+                                                   "count")} for c in sub["blend"]["components"]]})
             for name, ang in p["angles_deg"].items():
                 rows.append({"reading": reading, "seed": p["seed"], "convention": name, "angle_deg": ang,
                              "sector_spread_deg": sub["angles"][name]["sector_spread_deg"],

@@ -209,3 +209,11 @@ def test_explicit_entry_replaces_a_card_pair():
     it, src = t.interactions["canga__canga"]
     assert (it["restitution"], it["friction_static"], it["rolling_friction"], it["rolling_model"]) == (0.5, 0.7, 0.2, "C")
     assert src["set_kind"] == "explicit" and src["explicit_source"] == "a test of the format"
+
+
+def test_a_calibration_study_refuses_a_blend_test_naming_the_field(tmp_path):
+    from yadeext.calibration import study as cal_study
+    raw = {"study": {"name": "blend", "data": "data.csv"}, "tests": {"cylinder_lift": {"file": TEST}}}
+    with pytest.raises(cal_study.StudyFileError, match=r"field 'tests.cylinder_lift.file': .*names the blend "
+                                                       r"'blend_hematite40_canga60': a blend is not calibrated yet"):
+        cal_study.check_study(raw, str(tmp_path / "study.toml"))

@@ -284,7 +284,7 @@ def rigs_used(study):
     out = {}
     for name, t in study["tests"].items():
         test = repose.checked(t["test"])
-        d_max = test["particles"]["size_scale"] * test.cards.particle.psd["sizes_m"][-1]
+        d_max = repose.particle_d_max_m(test)
         p = test.rig_parameters
         out[name] = {"kind": test["test"]["kind"], "d_max_m": d_max, "sizes": {
             d_name[:-len("_dmax")]: {"m": p[d_name] * d_max, "dmax": p[d_name],

@@ -176,6 +176,10 @@ def check_study(raw, path="<study>", quick=False, card_folders=()):
             merged = repose.check_test(dict(_merge_overrides(raw_test, ov), _path=tfile), card_folders=card_folders)
         except repose.TestFileError as e:
             raise StudyFileError("%s: %s: %s" % (path, f + (".overrides" if ov else ".file"), e)) from None
+        if merged.cards.is_blend:
+            # the calibration's effects, tables and loop read one particle card and the two role pairs
+            _fail(path, f + ".file", "%s names the blend %r: a blend is not calibrated yet (issue 17, item 5: its "
+                  "cylinder lift runs with `yadeext run`, studies/blend_60_40_lift/)" % (tfile, merged.cards.particle.name))
         checked_tests[name] = {"file": tfile, "test": merged, "overrides": ov}
     # parameters
     params = []
