@@ -56,7 +56,8 @@ def summarise(results_dir=RESULTS):
             entry["conventions"][name] = {
                 "mean_deg": a["mean_deg"], "sd_deg": a["sd_deg"], "se_deg": se, "n": n,
                 "t95_half_width_deg": hw,
-                "verdict": verdict(a["mean_deg"], hw) if hw is not None else "one packing: not decided"}
+                "verdict": (verdict(a["mean_deg"], hw) if hw is not None else
+                            "no slope on any packing (the heap flowed flat)" if n == 0 else "one packing: not decided")}
         for p in r["packing_results"]:
             sub = json.load(open(os.path.join(results_dir, reading, p["folder"], "result.json")))
             entry["blend_per_packing"].append(
@@ -99,7 +100,8 @@ def main(argv=None):
     for reading, e in s["readings"].items():
         for name, c in e["conventions"].items():
             print("%-26s %-14s %6.2f +- %.2f (SE, n = %d) deg: %s" % (
-                reading, name, c["mean_deg"], c["se_deg"] or math.nan, c["n"], c["verdict"]))
+                reading, name, math.nan if c["mean_deg"] is None else c["mean_deg"],
+                math.nan if c["se_deg"] is None else c["se_deg"], c["n"], c["verdict"]))
     return 0
 
 
