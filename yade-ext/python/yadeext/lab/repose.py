@@ -4,7 +4,8 @@
     result = repose.run_test("studies/repose/cylinder_lift_hematite_friable.toml",
                              engine="native", out_dir="out/cyl")
 
-A test file (TOML, see docs/repose_tests.md) names the particle and wall materials (cards by name,
+A test file (TOML, see docs/repose_tests.md) names the particle material (a material or a blend
+card: a blend's fill is sampled by mass per component, yadeext.lab.blend) and the wall material (cards by name,
 found in ``materials.card_folders`` / ``--materials DIR``, YADEEXT_MATERIALS_DIR and materials/, or
 by path relative to the test file), the pair cards' parameter set (and, for a seed set only, the
 reading of its ambiguous "Dynamic Friction" column), per-pair overrides, the fill, the rig (overrides of rigs.RIG_DEFAULTS) and the run
@@ -22,8 +23,9 @@ and a progress line with ETA while it runs.  Physics YADE lacks raises
 UnsupportedPhysicsError on engine="yade" before anything runs.
 
 A test file is checked once, by check_test (load_test reads and checks it): its sections and keys,
-the cards it names, the interactions the cards and its overrides make (by the scene description's
-own rules, yadeext.description.scene_description.check_interaction), the rig's parameters (by the
+the cards it names, the interaction of every pair the cards, its overrides and its explicit
+[interaction.pairs] entries make (yadeext.lab.repose_pairs, by the scene description's own rules,
+yadeext.description.scene_description.check_interaction), the rig's parameters (by the
 rig table, yadeext.lab.rigs) and the run and measuring settings; every error names the file, the
 field and the allowed range.  The CheckedTest it returns carries what it loaded (cards, the
 interactions, the rig's parameters); build_test and run_test take it as it is.  A copy of a
@@ -41,7 +43,6 @@ import numpy as np
 from yadeext import models
 from yadeext._version import __version__
 from yadeext.core import analytic, timestep
-from yadeext.description import scene_description as sd
 from yadeext.lab import angle as angle_mod
 from yadeext.lab import materials as mat_mod
 from yadeext.lab import psd as psd_mod
