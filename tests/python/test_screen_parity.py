@@ -47,21 +47,36 @@ STUDY = os.path.join(ROOT, "studies", "equipment", "roller_screen", "parity.toml
 T0_S, T_S = 1.5, 3.0
 
 
-def _pair(seed):
+def _pair(seed, per_triangle=False, max_overlap_fraction=None):
     st = eq.load_study(STUDY)
     st["run"]["duration_s"] = T_S
     st["feed"]["seed"] = seed
+    if max_overlap_fraction is not None:
+        st["run"]["max_overlap_fraction"] = max_overlap_fraction
     dev = ys.parity_device(st)
+    dev.scene.wall_contact_per_triangle = per_triangle
     sched = ys.feed_schedule(st, dev)
     nat = ys.run_point_native(st, sched, dev)
-    yad = ys.run_point_yade(st, sched, ys.parity_device(st), timeout=1800)
+    yad = ys.run_point_yade(st, sched, ys.parity_device(st), timeout=3600)
     return sched, nat, yad
 
 
-def _check(seeds):
+def _pair_job(args):
+    # one realisation in a worker process (the redesigned long test runs two at a time)
+    return _pair(*args)
+
+
+def _check(seeds, per_triangle=False, max_overlap_fraction=None, workers=1):
     rows = []
-    for seed in seeds:
-        sched, nat, yad = _pair(seed)
+    jobs = [(seed, per_triangle, max_overlap_fraction) for seed in seeds]
+    if workers > 1:
+        import concurrent.futures
+        import multiprocessing
+        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
+            pairs = list(ex.map(_pair_job, jobs))
+    else:
+        pairs = [_pair(*j) for j in jobs]
+    for seed, (sched, nat, yad) in zip(seeds, pairs):
         fed = sum(sched["masses_kg"])
         figs = []
         for res in (nat, yad):
@@ -109,6 +124,28 @@ def test_screen_throughput_and_torque_native_vs_yade():
                    "pre-registered bound 0.2773 (2 SE); cause not found (docs/validation.md)")
 def test_screen_throughput_and_torque_native_vs_yade_long():
     _check((1, 2, 3, 4, 5, 6, 7, 8))
+
+
+# After the miss above: a redesign, written and committed 2026-12-22 before any of its runs (the miss stays
+# recorded). The diagnosis (studies/equipment/roller_screen/torque_diag/README.md): a realisation's mean torque
+# is dominated by rare 30-45 ms jams of a lump between shaft 0's disc tips and shaft 1, which both engines
+# produce, with the same torques from the same state (test_screen_replay.py); 8 realisations cannot resolve a
+# mean that heavy-tailed (native alone over 25 seeds: SD 0.22 on a mean of 0.50 N m). Redesign:
+# * fresh feed seeds 101-116 (none run before), R = 16: with the paired SD ~0.30 N m seen over seeds 1-17,
+#   SE ~0.075 N m, 2 SE ~0.15 N m (~30 % of native); a true gap of +13 % passes with ~85 % probability;
+# * the native side with one contact per triangle (Scene.wall_contact_per_triangle): YADE's own facet-contact
+#   model, so the engines are compared on the same physics (the native default merges a sphere's contacts
+#   across panel edges, a documented model difference worth ~10 % of the torque);
+# * the native overlap guard at 0.9 of a radius (YADE has none; 2 of 25 native realisations stopped on the
+#   study's 0.35 in a jam under the imposed speed);
+# * the same statistic and bounds as above (paired Delta; max(5 % / 10 % of native, 2 SE)).
+LONG_REDESIGN_SEEDS = tuple(range(101, 117))
+
+
+@pytest.mark.yade
+@pytest.mark.long
+def test_screen_torque_native_per_triangle_vs_yade_sixteen_fresh_realisations():
+    _check(LONG_REDESIGN_SEEDS, per_triangle=True, max_overlap_fraction=0.9, workers=2)
 
 
 def test_schedule_is_clear_in_free_flight_and_at_the_rate():
