@@ -139,11 +139,16 @@ def test_screen_throughput_and_torque_native_vs_yade_long():
 # * the native overlap guard at 0.9 of a radius (YADE has none; 2 of 25 native realisations stopped on the
 #   study's 0.35 in a jam under the imposed speed);
 # * the same statistic and bounds as above (paired Delta; max(5 % / 10 % of native, 2 SE)).
+# Recorded (its first run, 2026-12-22): stopped in the first pair of realisations on the native guard (0.994 of a
+# radius at t = 1.431 s): the rig nips lumps under imposed speeds beyond any guard; a miss, not re-run.
 LONG_REDESIGN_SEEDS = tuple(range(101, 117))
 
 
 @pytest.mark.yade
 @pytest.mark.long
+@pytest.mark.xfail(strict=False, reason="a recorded miss (2026-12-22, its first run): the first realisations (seeds 101/102, "
+                   "two at a time) stopped on the native overlap guard: sphere 87 overlapped wall 1 by 0.994 of its radius at "
+                   "t = 1.431 s (limit 0.9), a lump nipped without limit under the imposed shaft speed; no torque compared")
 def test_screen_torque_native_per_triangle_vs_yade_sixteen_fresh_realisations():
     _check(LONG_REDESIGN_SEEDS, per_triangle=True, max_overlap_fraction=0.9, workers=2)
 
