@@ -147,7 +147,7 @@ LONG_REDESIGN_SEEDS = tuple(range(101, 117))
 @pytest.mark.yade
 @pytest.mark.long
 @pytest.mark.xfail(strict=False, reason="a recorded miss (2026-12-22, its first run): the first realisations (seeds 101/102, "
-                   "two at a time) stopped on the native overlap guard: sphere 87 overlapped wall 1 by 0.994 of its radius at "
+                   "two at a time) stopped on the native overlap guard: sphere 87 overlapped wall 1 (shaft 1) by 0.994 of its radius at "
                    "t = 1.431 s (limit 0.9), a lump nipped without limit under the imposed shaft speed; no torque compared")
 def test_screen_torque_native_per_triangle_vs_yade_sixteen_fresh_realisations():
     _check(LONG_REDESIGN_SEEDS, per_triangle=True, max_overlap_fraction=0.9, workers=2)
