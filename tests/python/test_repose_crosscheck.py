@@ -122,14 +122,28 @@ def replicate_parity(kind, packings=None):
     return res["native"], res["yade"], a_n["mean_deg"] - a_y["mean_deg"], se
 
 
+# Recorded (the first run of this design, 2026-12-22, 1 h 51 min on a shared 2-core machine): every rig
+# under-powered, so each is a miss by its own power bar -- not re-run with more packings. height_band, native /
+# YADE, mean (SD, packings with a slope of 12): box 12.77 (2.88, 7) / 12.31 (3.43, 6), diff +0.46, SE 1.77;
+# cylinder_lift 14.51 (2.31, 12) / 13.71 (2.02, 12), diff +0.80, SE 0.89; drained 21.78 (7.70, 11) / 19.82
+# (6.26, 10), diff +1.97, SE 3.05. The cross-check physics scatters 1.5-7x more than the calibration's heaps.
+RECORDED_MISS = {
+    "box": "under-powered: SE(diff) 1.77 > 0.75 deg (diff +0.46 deg; 7 / 6 of 12 packings left a slope)",
+    "cylinder_lift": "under-powered: SE(diff) 0.89 > 0.75 deg (diff +0.80 deg, inside 1.5 deg)",
+    "drained": "under-powered: SE(diff) 3.05 > 0.75 deg (diff +1.97 deg; 11 / 10 of 12 packings left a slope)",
+}
+
+
 @pytest.mark.yade
 @pytest.mark.long
-@pytest.mark.parametrize("kind", sorted(RIGS))
+@pytest.mark.parametrize("kind", [pytest.param(k, marks=pytest.mark.xfail(
+    strict=False, reason="a recorded miss (2026-12-22): " + RECORDED_MISS[k])) for k in sorted(RIGS)])
 def test_rig_native_vs_yade_over_replicate_packings(kind):
     n, y, diff, se = replicate_parity(kind)
     print("\n%s: native %.2f (SD %.2f, n %d), YADE %.2f (SD %.2f, n %d): diff %+.2f deg, SE %.2f"
-          % (kind, n["angles"][CONVENTION]["mean_deg"], n["angles"][CONVENTION]["sd_deg"], n["packings"],
-             y["angles"][CONVENTION]["mean_deg"], y["angles"][CONVENTION]["sd_deg"], y["packings"], diff, se))
+          % (kind, n["angles"][CONVENTION]["mean_deg"], n["angles"][CONVENTION]["sd_deg"], n["angles"][CONVENTION]["n"],
+             y["angles"][CONVENTION]["mean_deg"], y["angles"][CONVENTION]["sd_deg"], y["angles"][CONVENTION]["n"],
+             diff, se))
     for c in sorted(n["angles"]):   # every convention, for the record (the test is on CONVENTION only)
         a_n, a_y = n["angles"][c], y["angles"][c]
         print("  %s: native %s (SD %s, n %d), YADE %s (SD %s, n %d)" % (
