@@ -271,7 +271,11 @@ def _fit_sector(c, h, band, sign, min_rise_m):
     for _ in range(MAX_REFINE_PASSES):
         fit = _robust_line(c[sel], h[sel]) if sel.sum() >= MIN_BAND_CELLS else None
         if fit is None:
-            info["reason"] = f"{int(sel.sum())} cells in the band (need >= {MIN_BAND_CELLS})"
+            n_band = int(sel.sum())
+            # two ways to get here: too few cells in the band, or enough cells whose robust fit failed
+            info["reason"] = (f"{n_band} cells in the band (need >= {MIN_BAND_CELLS})" if n_band < MIN_BAND_CELLS
+                              else f"no line through the band's {n_band} cells (fewer than {MIN_BAND_CELLS} left "
+                                   "after dropping outliers, or all at one position)")
             return info
         slope, icpt, inl = fit
         if slope * sign <= 0.0:
