@@ -60,6 +60,10 @@ ENGINES = ("native", "yade")
 G = 9.81
 
 
+#: how the rig is filled (run.fill): the whole cloud at once, or in layers (gentle)
+FILLS = ("pour", "layers")
+
+
 class TestFileError(ValueError):
     """A repose-test file is malformed; the message names the file, the field and the range."""
 
@@ -73,7 +77,8 @@ _SECTIONS = {
     "rig": None,  # checked by the rig table (rigs.check_parameters)
     "run": {"engine", "threads", "time_step_safety", "native_damping_model", "settle_energy_ratio",
             "max_fill_s", "max_settle_s", "snapshot_every_s", "native_parity", "max_overlap_fraction",
-            "damping_stability_margin", "damping_reference_overlap", "packings"},
+            "damping_stability_margin", "damping_reference_overlap", "packings", "fill", "fill_layer_dmax",
+            "fill_layer_clearance_dmax", "fill_layer_interval_s", "fill_max_overlap_fraction"},
     "measure": {"sectors", "strips", "band", "bin_width_dmean", "convention", "height_band", "base_level_dmean"},
 }
 _INTERACTION_KEYS = rp.INTERACTION_KEYS
@@ -89,7 +94,12 @@ _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  # (yadeext/core/timestep.py); the margin covers several contacts on one sphere
                  "damping_stability_margin": 0.7, "damping_reference_overlap": 0.05,
                  # replicate packings (particles.seed, seed + 1, ...): result.json gives mean, SD and SE
-                 "packings": 1}
+                 "packings": 1,
+                 # "pour": the whole cloud falls at once; "layers": the cloud is let go in horizontal
+                 # layers, each moved down to just above the spheres already free (a gentle fill:
+                 # docs/repose_tests.md, "Fill"); the fill stage's own overlap guard (None: the run's)
+                 "fill": "pour", "fill_layer_dmax": 2.0, "fill_layer_clearance_dmax": 0.1,
+                 "fill_layer_interval_s": None, "fill_max_overlap_fraction": None}
 _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter_m": None,
                       "seed": 1, "fill_solid_fraction": 0.58, "size_scale": 1.0}
 _MEASURE_DEFAULTS = {"sectors": 8, "strips": 4, "band": [0.25, 0.75], "bin_width_dmean": 1.0,
@@ -175,6 +185,16 @@ def check_test(raw, path="<test>", card_folders=()):
     for k in ("max_fill_s", "max_settle_s", "snapshot_every_s"):
         r[k] = f.number("run." + k, r[k], 1e-3, 1e4)
     r["max_overlap_fraction"] = f.number("run.max_overlap_fraction", r["max_overlap_fraction"], 0.001, 0.5)
+    if r["fill"] not in FILLS:
+        f.fail("run.fill", "must be %s, got %r" % (or_list(FILLS), r["fill"]))
+    r["fill_layer_dmax"] = f.number("run.fill_layer_dmax", r["fill_layer_dmax"], 0.5, 20.0)
+    r["fill_layer_clearance_dmax"] = f.number("run.fill_layer_clearance_dmax", r["fill_layer_clearance_dmax"],
+                                              0.0, 5.0)
+    if r["fill_layer_interval_s"] is not None:
+        r["fill_layer_interval_s"] = f.number("run.fill_layer_interval_s", r["fill_layer_interval_s"], 1e-3, 10.0)
+    if r["fill_max_overlap_fraction"] is not None:
+        r["fill_max_overlap_fraction"] = f.number("run.fill_max_overlap_fraction", r["fill_max_overlap_fraction"],
+                                                  0.001, 0.5)
     r["damping_stability_margin"] = f.number("run.damping_stability_margin", r["damping_stability_margin"],
                                              0.05, 1.0)
     r["damping_reference_overlap"] = f.number("run.damping_reference_overlap", r["damping_reference_overlap"],
@@ -384,15 +404,31 @@ def build_test(test, engine=None):
     d50 = comps[0].distribution.d50_m if fill is None else blend_mod.mass_median_diameter_m(2 * radii, masses)
     ke_threshold = run["settle_energy_ratio"] * float(masses.sum()) * G * d50
     # the pour: a cloud of height h falls for about sqrt(2h/g) before the kinetic criterion can hold
+    fill_stage = {"name": "fill", "kinetic_energy_below_J": ke_threshold,
+                  "min_duration_s": math.sqrt(2 * z_top / G),
+                  "max_duration_s": run["max_fill_s"] + math.sqrt(2 * z_top / G)}
+    layers = None
+    if run["fill"] == "layers":
+        z0 = 0.0 if fr["shape"] == "cylinder" else float(fr["lo"][2])  # the cloud's floor, as random_cloud had it
+        layers = fill_layers(centres, z0, run["fill_layer_dmax"] * d_max)
+        h, c = run["fill_layer_dmax"] * d_max, run["fill_layer_clearance_dmax"] * d_max
+        # a released layer falls about its clearance plus half its thickness (0.3 -> ~0.6 solid
+        # fraction); the next waits twice that fall time, so the one below has landed
+        fall_s = math.sqrt(2 * (h + c) / G)
+        interval = run["fill_layer_interval_s"] or 2.0 * fall_s
+        release = len(layers) * interval
+        fill_stage.update(min_duration_s=release + fall_s, max_duration_s=run["max_fill_s"] + release + fall_s)
+        if layers:
+            fill_stage["release_layers"] = {"layers": layers, "interval_s": interval, "clearance_m": c}
+    if run["fill_max_overlap_fraction"] is not None:
+        fill_stage["max_overlap_fraction"] = run["fill_max_overlap_fraction"]
     spec = {"scene": desc, "wall_labels": rig.wall_labels, "snapshot_every_s": run["snapshot_every_s"],
             "max_overlap_fraction": run["max_overlap_fraction"],
             # spillage on the catch floor (below the base, z < 0) does not hold a stage
             "kinetic_energy_z_min": 0.0,
             "stages": [
                 # not before the top of the cloud has had time to land
-                {"name": "fill", "kinetic_energy_below_J": ke_threshold,
-                 "min_duration_s": math.sqrt(2 * z_top / G),
-                 "max_duration_s": run["max_fill_s"] + math.sqrt(2 * z_top / G)},
+                fill_stage,
                 dict(copy.deepcopy(rig.act_stage)),
                 {"name": "settle", "kinetic_energy_below_J": ke_threshold,
                  "max_duration_s": run["max_settle_s"]}]}
@@ -402,8 +438,19 @@ def build_test(test, engine=None):
                "sphere_materials": list(sphere_materials),
                "kinetic_energy_threshold_J": ke_threshold, "d50_m": d50, "d_max_m": d_max,
                "interaction_sources": {k: v[1] for k, v in test.interactions.items()},
-               "cloud_top_m": z_top, "raised_walls": raised_walls}
+               "cloud_top_m": z_top, "raised_walls": raised_walls,
+               "fill_layers": None if layers is None else len(layers) + 1}
     return staged.validate_staged(spec), context
+
+
+def fill_layers(centres, z0_m, thickness_m):
+    """The spheres of a cloud in horizontal layers of ``thickness_m`` above ``z0_m`` by centre height,
+    lowest first; the lowest layer is left out (it is free from the start). Empty layers are skipped;
+    within a layer the spheres keep their index order."""
+    k = np.floor((np.asarray(centres)[:, 2] - z0_m) / thickness_m).astype(np.int64)
+    k = np.maximum(k, 0)
+    levels = np.unique(k)
+    return [np.flatnonzero(k == lv).tolist() for lv in levels[1:]]
 
 
 def _git_version():

@@ -28,6 +28,15 @@ being the upper bound (a cylinder or gate lifted just clear of the fill).
 ``duration_s``, so both engines move it by exactly velocity x duration); each wall moves in at
 most one stage (the native engine holds one translation window per wall).
 
+A kinetic-energy stage may carry ``release_layers: {"layers": [[ids], ...], "interval_s", "clearance_m"}``
+(a layered fill): the listed spheres are held still (every DOF blocked, velocity zero) at the stage
+start, the unlisted ones are free; every ``interval_s`` (a whole number of steps, the same on both
+engines) the next layer is moved straight down until its lowest sphere bottom is ``clearance_m``
+above the highest top of the spheres already free (never up) and let go.  The kinetic-energy
+criterion is checked only after the last release.  Moving a layer down takes its potential energy
+m g dz out of the scene by hand (the native energy books do not count it).  A stage may also set its
+own ``max_overlap_fraction`` (the native guard during that stage only; the spec's value after it).
+
 Engines: ``run_staged_native`` (our engine, in this process) and ``run_staged_yade`` (YADE in a
 subprocess, see yade_staged.py: TranslationEngine on the wall's facets, removed and the facets
 stopped at the end of the stage).  Both return the same dict::
@@ -64,7 +73,8 @@ __all__ = ["validate_staged", "validated", "StagedSpec", "run_staged_native", "r
 _SPEC_KEYS = {"scene", "stages", "wall_labels", "snapshot_every_s", "max_overlap_fraction",
               "kinetic_energy_z_min"}
 _STAGE_KEYS = {"name", "duration_s", "kinetic_energy_below_J", "max_duration_s", "check_every_s",
-               "min_duration_s", "translations", "clear_particles"}
+               "min_duration_s", "translations", "clear_particles", "release_layers", "max_overlap_fraction"}
+_RELEASE_KEYS = {"layers", "interval_s", "clearance_m"}
 
 
 _FIELDS = Fields("staged run")
@@ -178,9 +188,68 @@ def validate_staged(spec):
                 _err(g, "needs exactly one translation moving up (velocity z > 0)")
             s["clear_particles"] = {"wall_bottom_z_m": _FIELDS.number(g + ".wall_bottom_z_m", cp["wall_bottom_z_m"]),
                                     "clearance_m": _pos_num(cp["clearance_m"], g + ".clearance_m", allow_zero=True)}
+        rl = st.get("release_layers")
+        if rl is not None:
+            s["release_layers"] = _release_layers(rl, f + ".release_layers", has_d,
+                                                  len(out["scene"]["spheres"]["radii"]))
+            need = len(s["release_layers"]["layers"]) * s["release_layers"]["interval_s"]
+            if s["max_duration_s"] < need:
+                _err(f + ".max_duration_s", "must hold the releases (%d layers x %g s = %g s), got %g"
+                     % (len(s["release_layers"]["layers"]), s["release_layers"]["interval_s"], need,
+                        s["max_duration_s"]))
+        mof = st.get("max_overlap_fraction")
+        if mof is not None:
+            s["max_overlap_fraction"] = _FIELDS.number(f + ".max_overlap_fraction", mof, 0.0, 0.5, lo_open=True)
         norm.append(s)
     out["stages"] = norm
     return out
+
+
+def _release_layers(rl, g, has_d, n):
+    if has_d:
+        _err(g, "only on a kinetic-energy stage (kinetic_energy_below_J): the releases come first, then the criterion")
+    if not isinstance(rl, dict) or set(rl) != _RELEASE_KEYS:
+        _err(g, "must have exactly the keys %s" % sorted(_RELEASE_KEYS))
+    layers = rl["layers"]
+    if not isinstance(layers, list) or not layers:
+        _err(g + ".layers", "must be a non-empty list of lists of sphere indices")
+    seen = set()
+    norm = []
+    for k, layer in enumerate(layers):
+        ids = np.asarray(layer)
+        if ids.ndim != 1 or ids.size == 0 or not np.issubdtype(ids.dtype, np.integer):
+            _err("%s.layers[%d]" % (g, k), "must be a non-empty list of sphere indices")
+        if ids.min() < 0 or ids.max() >= n:
+            _err("%s.layers[%d]" % (g, k), "sphere indices must be in [0, %d)" % n)
+        ids = [int(i) for i in ids]
+        if len(set(ids)) != len(ids) or seen.intersection(ids):
+            _err("%s.layers[%d]" % (g, k), "a sphere is listed twice (each sphere is released once)")
+        seen.update(ids)
+        norm.append(ids)
+    return {"layers": norm, "interval_s": _pos_num(rl["interval_s"], g + ".interval_s"),
+            "clearance_m": _pos_num(rl["clearance_m"], g + ".clearance_m", allow_zero=True)}
+
+
+def release_shift_m(free_tops_m, layer_bottoms_m, clearance_m):
+    """The vertical move of a layer at its release: down until its lowest bottom is clearance_m above
+    the highest top of the free spheres (not moved if none is free), never up.  The YADE worker
+    (yade_staged.py) applies the same rule."""
+    if not len(free_tops_m):
+        return 0.0
+    return min(0.0, max(free_tops_m) + clearance_m - min(layer_bottoms_m))
+
+
+def release_steps(interval_s, dt):
+    """Steps between two releases (both engines: a whole number of steps, at least one)."""
+    return max(1, int(round(interval_s / dt)))
+
+
+def release_chunks(interval_s, dt, snapshot_every_s):
+    """The step counts one interval is run in, so that the periodic snapshots fall inside it (both
+    engines run the same chunks)."""
+    n = release_steps(interval_s, dt)
+    c = n if snapshot_every_s is None else max(1, min(n, int(round(snapshot_every_s / dt))))
+    return [c] * (n // c) + ([n % c] if n % c else [])
 
 
 def stage_duration(stage, positions, radii, z_min=None):
@@ -227,6 +296,7 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
     scene.dt = spec["scene"]["dt"]
     if spec["max_overlap_fraction"] is not None:
         scene.max_overlap_fraction = spec["max_overlap_fraction"]
+    guard = scene.max_overlap_fraction  # a stage's own guard holds during that stage only
     wall_ids = info["wall_ids"]
     n = scene.num_spheres
     snap_every = spec["snapshot_every_s"]
@@ -265,6 +335,7 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
         t0 = float(scene.time)
         if bar:
             bar.label = "%s %s" % (label, st["name"])
+        scene.max_overlap_fraction = st.get("max_overlap_fraction") or guard
         planned = st.get("duration_s") or st["max_duration_s"]
         converged = None
         if "duration_s" in st:
@@ -282,6 +353,9 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
             check = st["check_every_s"] or max(50 * scene.dt, st["max_duration_s"] / 200.0)
             t_end = t0 + st["max_duration_s"]
             converged = False
+            if "release_layers" in st:
+                _release_native(scene, st["release_layers"], snap_every, lambda: (snap(st["name"]), bar and bar.update(
+                    done_planned + scene.time - t0, scene.steps - steps0)))
             while scene.time < t_end - 0.5 * scene.dt:
                 scene.run(duration=min(check, t_end - scene.time))
                 snap(st["name"])
@@ -310,6 +384,34 @@ def run_staged_native(spec, parity=None, damping_model=None, threads=1, progress
                       "angular_velocities": np.array(scene.angular_velocities)},
             "steps": int(steps), "wall_time_s": wall,
             "particle_steps_per_s": n * steps / wall if wall > 0 else 0.0}
+
+
+def _release_native(scene, rl, snapshot_every_s, after_chunk):
+    """A layered fill on the native engine (the module docstring; yade_staged.py does the same)."""
+    held = sorted(i for layer in rl["layers"] for i in layer)
+    v = np.array(scene.velocities)
+    v[held] = 0.0
+    scene.set_velocities(v)
+    w = np.array(scene.angular_velocities)
+    w[held] = 0.0
+    scene.set_angular_velocities(w)
+    scene.block_dofs(held, "xyzXYZ")
+    free = np.ones(scene.num_spheres, dtype=bool)
+    free[held] = False
+    radii = np.asarray(scene.radii)
+    chunks = release_chunks(rl["interval_s"], scene.dt, snapshot_every_s)
+    for layer in rl["layers"]:
+        for c in chunks:
+            scene.run(steps=c)
+            after_chunk()
+        x = np.array(scene.positions)
+        dz = release_shift_m((x[free, 2] + radii[free]).tolist(), (x[layer, 2] - radii[layer]).tolist(),
+                             rl["clearance_m"])
+        if dz != 0.0:
+            x[layer, 2] += dz
+            scene.set_positions(x)
+        scene.block_dofs(layer, "")
+        free[layer] = True
 
 
 # -------------------------------------------------------------------------------- YADE

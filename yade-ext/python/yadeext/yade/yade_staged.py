@@ -129,6 +129,38 @@ def run(spec, threads=1, quiet=False):
             check = st.get("check_every_s") or max(50 * dt, st["max_duration_s"] / 200.0)
             t_end = t0 + st["max_duration_s"]
             converged = False
+            rl = st.get("release_layers")
+            if rl is not None:  # a layered fill: the same rule as staged._release_native
+                held = [i for layer in rl["layers"] for i in layer]
+                for i in held:
+                    s_ = bodies[sphere_ids[i]].state
+                    s_.vel, s_.angVel = Vector3(0, 0, 0), Vector3(0, 0, 0)
+                    s_.blockedDOFs = "xyzXYZ"
+                free = [True] * n
+                for i in held:
+                    free[i] = False
+                # staged.release_chunks: the same step counts as the native engine
+                n_steps = max(1, int(round(rl["interval_s"] / dt)))
+                c = n_steps if snap_every is None else max(1, min(n_steps, int(round(snap_every / dt))))
+                chunks = [c] * (n_steps // c) + ([n_steps % c] if n_steps % c else [])
+                for layer in rl["layers"]:
+                    for c in chunks:
+                        steps += advance(c * dt)
+                        snap(st["name"])
+                        if bar:
+                            bar.update(done_planned + O.time - t0, steps)
+                    tops = [bodies[sphere_ids[i]].state.pos[2] + bodies[sphere_ids[i]].shape.radius
+                            for i in range(n) if free[i]]
+                    bottoms = [bodies[sphere_ids[i]].state.pos[2] - bodies[sphere_ids[i]].shape.radius
+                               for i in layer]
+                    # staged.release_shift_m
+                    dz = 0.0 if not tops else min(0.0, max(tops) + rl["clearance_m"] - min(bottoms))
+                    for i in layer:
+                        s_ = bodies[sphere_ids[i]].state
+                        if dz != 0.0:
+                            s_.pos = s_.pos + Vector3(0, 0, dz)
+                        s_.blockedDOFs = ""
+                        free[i] = True
             while O.time < t_end - 0.5 * dt:
                 steps += advance(min(check, t_end - O.time))
                 snap(st["name"])
