@@ -127,14 +127,33 @@ def overlaps(full):
     out = []
     cases = [(rig, "reduced", fill, seed, stage) for rig in REDUCED for fill in FILLS for seed in (1, 2, 3)
              for stage in ("fill", "later")]
-    if full:
-        cases += [(rig, "full", "pour", 1, "fill") for rig in FULL]
     for k, (rig, size, fill, seed, stage) in enumerate(cases):
         print("[overlaps] case %d/%d: %s %s %s seed %d, %s stage" % (k + 1, len(cases), rig, size, fill, seed, stage),
               flush=True)
         b = bracket(path, rows, rig, size, fill, seed, stage)
         out.append({"rig": rig, "size": size, "fill": fill, "seed": seed, "stage": stage, **b})
-    _write_json(os.path.join(RESULTS, "overlaps.json"), {"ladder": LADDER, "brackets": out})
+    later = later_guard_rule(out)
+    checks = []
+    if full:
+        # DESIGN.md, amendment: one run per full-size rig at the fill bar and the rule's later guard
+        for rig in FULL:
+            g = 0.3 if later is None else later
+            print("[overlaps] full-size %s: fill guard 0.05, later stages %g" % (rig, g), flush=True)
+            r = _cached_run(path, rows, rig, "full", "pour", 1, 0.05, g)
+            checks.append({"rig": rig, "size": "full", "fill": "pour", "seed": 1, "fill_guard": 0.05,
+                           "later_guard": g, "passed": r["passed"], "error": r.get("error")})
+    _write_json(os.path.join(RESULTS, "overlaps.json"), {"ladder": LADDER, "brackets": out,
+                                                         "later_guard_by_rule": later, "full_size_checks": checks})
+
+
+def later_guard_rule(brackets):
+    """DESIGN.md: the smallest ladder level >= 1.5 x the largest later-stage upper bracket, never above
+    0.3; None if a later stage passed no level."""
+    ups = [b["upper"] for b in brackets if b["stage"] == "later"]
+    if not ups or any(u is None for u in ups):
+        return None
+    need = 1.5 * max(ups)
+    return next((g for g in LADDER if g >= need - 1e-12), None)
 
 
 def angles():
