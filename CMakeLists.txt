@@ -42,12 +42,12 @@ add_library(yadeext_contact INTERFACE)
 target_include_directories(yadeext_contact INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/yade-ext/include)
 target_link_libraries(yadeext_contact INTERFACE yadeext_crmath)
 
-# simd_contacts.cpp is compiled once per Highway target (AVX3, AVX2, SSE4, EMU128; SSSE3 left out: SSE4 covers
+# simd_contacts.cpp and simd_advance.cpp are compiled once per Highway target (AVX3, AVX2, SSE4, EMU128; SSSE3 left out: SSE4 covers
 # the same machines but for a few 2008-era CPUs) and dispatched at run time.
-add_library(yadeext_engine STATIC yade-ext/src/engine.cpp yade-ext/src/simd_contacts.cpp)
+add_library(yadeext_engine STATIC yade-ext/src/engine.cpp yade-ext/src/simd_contacts.cpp yade-ext/src/simd_advance.cpp)
 target_link_libraries(yadeext_engine PUBLIC yadeext_contact OpenMP::OpenMP_CXX hwy::hwy)
 target_include_directories(yadeext_engine PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/yade-ext/src)  # HWY_TARGET_INCLUDE
-set_source_files_properties(yade-ext/src/simd_contacts.cpp PROPERTIES COMPILE_DEFINITIONS "HWY_DISABLED_TARGETS=HWY_SSSE3")
+set_source_files_properties(yade-ext/src/simd_contacts.cpp yade-ext/src/simd_advance.cpp PROPERTIES COMPILE_DEFINITIONS "HWY_DISABLED_TARGETS=HWY_SSSE3")
 target_compile_options(yadeext_engine PRIVATE -Wall -Wextra)
 
 # Boost.Python module, written next to the pure-Python package (git-ignored).

@@ -14,7 +14,7 @@ Stages (by function; the per-function exclusive counts of callgrind):
               (simd Narrow / law_pairs_kind / gap_pairs / LawPairs, Engine::vec_block, vec_scalar_group)
   walls       sphere-wall contacts (wall_slots, wall_state, wall_gap, vec_walls, the lane law soa_kind,
               vec_wall_energies, sphere_wall_contacts and the geometry helpers)
-  gather      the per-sphere gather with kick, drift and diagnostics, and the packed rows
+  gather      the per-sphere gather with kick, drift (simd Advance) and diagnostics, and the packed rows
               (force_pass_vec's sweep lambda and parallel region, kick_terms, drift_terms)
   rebuild     neighbour rebuilds and per-entry constants (amortised over the counted steps)
   other       the rest (serial end of a pass, wall poses, energy checks)
@@ -54,7 +54,7 @@ STAGES = {
     "walls": (r"Engine::wall_slots\(", r"Engine::wall_state\(", r"Engine::wall_gap\(", r"Engine::vec_walls\(",
               r"simd::N_\w+::(soa_kind|EvaluateSoa)\b", r"Engine::vec_wall_energies\(",
               r"Engine::sphere_wall_contacts\(", r"closest_point_on_triangle", r"scalar_contact"),
-    "gather": (r"Engine::force_pass_vec\(", r"Engine::kick_terms\(", r"Engine::drift_terms\(",
+    "gather": (r"Engine::force_pass_vec\(", r"simd::N_\w+::Advance\b", r"Engine::kick_terms\(", r"Engine::drift_terms\(",
                r"Engine::kick_drift\(", r"Engine::drift_and_diagnose\("),
     "rebuild": (r"Engine::(rebuild|build_pair_lists|build_wall_candidates|build_cells|replay_checkpoint_build|"
                 r"refresh_pair_const|refresh_hot|refresh_wall_const)\(", r"__introsort_loop|__insertion_sort|sort_heap"),

@@ -2328,6 +2328,10 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
         sc.cw_terms.clear();
         const WallContactSlot* const slots = ws_.data();
         const int* const fro = first_rev_owner_.data();
+        const simd::AdvanceArrays adv{force.data(), torque.data(), pos.data(), vel.data(), angvel.data(),
+                                      reinterpret_cast<double*>(orientation.data()), inv_mass.data(), inv_inertia.data(),
+                                      have_build ? pos_at_build_.data() : nullptr, gravity, h_kick, dt};
+        double d2buf[kBlockSpheres];
         auto gather_one = [&](int i) {
             Vec3 f{}, t{};
             // the row's pairs in entry order; entries not evaluated hold zero, and adding +0 to a sum that
@@ -2365,9 +2369,32 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
             }
             force[i] = f;
             torque[i] = t;
+        };
+        auto advance_one = [&](int i) {
             if (!integrate) return;
-            kick_terms(i, f, t, h_kick, sc.cw_terms);
+            kick_terms(i, force[i], torque[i], h_kick, sc.cw_terms);
             drift_terms(i, diag, have_build, max_d2, bad);
+        };
+        // kick and drift of the gathered spheres [a, b): on the lanes (runs without blocked DOFs), except on
+        // diagnostic steps (their per-sphere terms and checks stay in drift_terms)
+        auto advance_run = [&](int a, int b) {
+            if (!integrate) return;
+            if (diag) {
+                for (int i = a; i < b; ++i) advance_one(i);
+                return;
+            }
+            for (int i = a; i < b;) {
+                if (blocked[i] != 0u) {
+                    advance_one(i++);
+                    continue;
+                }
+                int e = i + 1;
+                while (e < b && blocked[e] == 0u) ++e;
+                simd::advance(adv, static_cast<size_t>(i), static_cast<size_t>(e - i), d2buf);
+                if (have_build)
+                    for (int q = 0; q < e - i; ++q) top2_add(max_d2, d2buf[q]);
+                i = e;
+            }
         };
         for (int i0 = lo; i0 < hi;) {
             int i1 = i0 + 1;
@@ -2376,10 +2403,17 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
             if (b >= 0 && my_bad < 0) my_bad = b;
             if (my_bad < 0 && my_wall_error.empty()) {
                 const double tg = prof ? now_s() : 0.0;
+                int run = i0;  // the gathered spheres since the last deferred one
                 for (int i = i0; i < i1; ++i) {
-                    if (fro[i] >= lo) gather_one(i);
-                    else deferred.push_back(i);
+                    if (fro[i] >= lo) {
+                        gather_one(i);
+                        continue;
+                    }
+                    advance_run(run, i);
+                    run = i + 1;
+                    deferred.push_back(i);
                 }
+                advance_run(run, i1);
                 if (prof) t_fused += now_s() - tg;
             }
             i0 = i1;
@@ -2396,7 +2430,10 @@ void Engine::force_pass_vec(bool integrate, double h_kick, bool diag, bool want_
         const double t1 = prof ? now_s() : 0.0;
 #pragma omp barrier
         if (bad_pair < 0 && wall_error.empty()) {
-            for (int i : deferred) gather_one(i);
+            for (int i : deferred) {
+                gather_one(i);
+                advance_one(i);
+            }
             if (integrate) {
                 // the sums of the scalar loop, in its order (its spheres in index order): the constraint work of
                 // the blocked spheres, then (diagnostic steps) kinetic and potential energy

@@ -117,6 +117,22 @@ long law_pairs(const LawUniform& u, LawKind kind, bool gap, const PairPass& p, c
                int32_t slot0, const BlockEnergy& e, double overlap_limit);
 
 // ------------------------------------------------------------------------------------------------------
+// The sweep's kick and drift (src/simd_advance.cpp): Engine::kick_terms and drift_terms (no diagnostics) on the
+// lanes, the same operations per sphere.
+struct AdvanceArrays {
+    const Vec3 *force, *torque;
+    Vec3 *pos, *vel, *angvel;
+    double* orientation;  // four doubles (w, x, y, z) per sphere
+    const double *inv_mass, *inv_inertia;
+    const Vec3* pos_at_build;  // null: no displacement wanted
+    Vec3 gravity;
+    double h, dt;  // kick step, drift step
+};
+// Spheres [i0, i0 + n), none with a blocked DOF: v += h (inv_mass F + g), w += h inv_inertia T, x += dt v, the
+// quaternion rotated as rotate_quaternion does; with pos_at_build, d2[0 .. n) = |x - x_build|^2.
+void advance(const AdvanceArrays& a, size_t i0, size_t n, double* d2);
+
+// ------------------------------------------------------------------------------------------------------
 // Targets (runtime dispatch).
 
 size_t lanes();                         // doubles per vector on the chosen target
