@@ -52,7 +52,7 @@ STAGES = {
              r"Engine::vec_scalar_group\(", r"Engine::force_pass_impl<", r"Engine::near_gap_pair\(",
              r"far_forces|far_block|far_phase|far_row"),
     "walls": (r"Engine::wall_slots\(", r"Engine::wall_state\(", r"Engine::wall_gap\(", r"Engine::vec_walls\(",
-              r"simd::N_\w+::(soa_kind|EvaluateSoa)\b", r"Engine::vec_wall_energies\(",
+              r"simd::N_\w+::(soa_kind|EvaluateSoa)\b", r"Engine::vec_wall_energies\(", r"Engine::vec_wall_(job|laws|outputs)\(",
               r"Engine::sphere_wall_contacts\(", r"closest_point_on_triangle", r"scalar_contact"),
     "gather": (r"Engine::force_pass_vec\(", r"simd::N_\w+::Advance\b", r"Engine::kick_terms\(", r"Engine::drift_terms\(",
                r"Engine::kick_drift\(", r"Engine::drift_and_diagnose\("),

@@ -1858,9 +1858,38 @@ void Engine::VecScratch::reserve(size_t n) {
 }
 
 void Engine::VecScratch::wall_reserve(size_t n) {
-    if (ws[0].size() >= n) return;
-    for (std::vector<double>& v : ws) v.resize(n);
-    wjkr.resize(n);
+    if (wcap >= n) return;
+    wcap = std::max(n, 2 * wcap);
+    ws.assign(kWallCols * wcap, 0.0);
+    wjkr.resize(wcap);
+}
+
+// One wall slot's law inputs (state and history) into lane job nj's column entries.
+void Engine::vec_wall_job(VecScratch& sc, int i, WallContactSlot& sl, const contact::PairParams& pp, bool want_energy,
+                          size_t nj, VecScratch::WallJob& job) const {
+    contact::ContactState cs;
+    wall_state(i, sl, pp, want_energy, cs, job.vw);
+    // column by column (a pointer stepped by the column length: no staging array)
+    const size_t c = sc.wcap;
+    double* w = sc.ws.data() + nj;
+    auto put = [&w, c](double v) {
+        *w = v;
+        w += c;
+    };
+    put(cs.normal.x); put(cs.normal.y); put(cs.normal.z); put(cs.overlap);
+    put(cs.rel_velocity.x); put(cs.rel_velocity.y); put(cs.rel_velocity.z);
+    put(cs.omega_i.x); put(cs.omega_i.y); put(cs.omega_i.z); put(cs.omega_j.x); put(cs.omega_j.y); put(cs.omega_j.z);
+    put(cs.lever_i); put(cs.lever_j); put(cs.effective_radius); put(cs.effective_mass);
+    put(cs.inv_inertia_i); put(cs.inv_inertia_j); put(cs.rolling_inertia); put(cs.mean_radius); put(cs.reference_mass);
+    const ContactHistory& h = sl.history;
+    put(h.tangential_force.x); put(h.tangential_force.y); put(h.tangential_force.z);
+    put(h.rolling_torque.x); put(h.rolling_torque.y); put(h.rolling_torque.z);
+    const uint64_t fl = h.flags;
+    std::memcpy(w, &fl, sizeof fl);  // column 28
+    w[c] = static_cast<double>(h.jkr_root);
+    sc.ws[45 * c + nj] = h.tangential_stiffness_prev;
+    if (cs.jkr) sc.wjkr[nj] = *cs.jkr;
+    else job.type = -1 - job.type;  // no JKR constants (a different batch from one with them)
 }
 
 // The wall contacts of spheres [i0, i1) for the vectorised pass: each sphere's slots (the scalar geometry,
@@ -1871,6 +1900,8 @@ void Engine::vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::st
     sc.wjobs.clear();
     const int* const wcoff = wc_offset_.data();
     const int nm = pairs.size();
+    // at most one job a slot: the columns are sized once (they are not grown while filled)
+    sc.wall_reserve(static_cast<size_t>(ws_offset_[i1] - ws_offset_[i0]) + 1);
     size_t nj = 0;
     for (int i = i0; i < i1; ++i) {
         if (wcoff[i] == wcoff[i + 1]) continue;
@@ -1882,7 +1913,6 @@ void Engine::vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::st
             continue;
         }
         const int s0 = ws_offset_[i];
-        sc.wall_reserve(nj + static_cast<size_t>(na) + 1);
         for (int a = 0; a < na; ++a) {
             WallContactSlot& sl = ws_[s0 + a];
             const Wall& w = walls[sl.wall];
@@ -1895,29 +1925,18 @@ void Engine::vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::st
                 sc.wjobs.push_back(job);
                 continue;
             }
-            contact::ContactState cs;
-            wall_state(i, sl, pp, want_energy, cs, job.vw);
-            const double st[22] = {cs.normal.x, cs.normal.y, cs.normal.z, cs.overlap, cs.rel_velocity.x,
-                                   cs.rel_velocity.y, cs.rel_velocity.z, cs.omega_i.x, cs.omega_i.y, cs.omega_i.z,
-                                   cs.omega_j.x, cs.omega_j.y, cs.omega_j.z, cs.lever_i, cs.lever_j,
-                                   cs.effective_radius, cs.effective_mass, cs.inv_inertia_i, cs.inv_inertia_j,
-                                   cs.rolling_inertia, cs.mean_radius, cs.reference_mass};
-            for (int f = 0; f < 22; ++f) sc.ws[f][nj] = st[f];
-            const ContactHistory& h = sl.history;
-            const double hs[6] = {h.tangential_force.x, h.tangential_force.y, h.tangential_force.z,
-                                  h.rolling_torque.x, h.rolling_torque.y, h.rolling_torque.z};
-            for (int f = 0; f < 6; ++f) sc.ws[22 + f][nj] = hs[f];
-            const uint64_t fl = h.flags;
-            std::memcpy(&sc.ws[28][nj], &fl, sizeof fl);
-            sc.ws[29][nj] = static_cast<double>(h.jkr_root);
-            sc.ws[45][nj] = h.tangential_stiffness_prev;
-            if (cs.jkr) sc.wjkr[nj] = *cs.jkr;
-            else job.type = -1 - job.type;  // no JKR constants (a different batch from one with them)
+            vec_wall_job(sc, i, sl, pp, want_energy, nj, job);
             sc.wjobs.push_back(job);
             ++nj;
         }
     }
-    // the laws: runs of consecutive lane jobs of one material pair
+    vec_wall_laws(sc, want_energy);
+    vec_wall_outputs(sc);
+}
+
+// The laws of the block's lane jobs: runs of consecutive jobs of one material pair.
+void Engine::vec_wall_laws(VecScratch& sc, bool want_energy) {
+    const int nm = pairs.size();
     simd::LawUniform u;
     u.dt = dt;
     u.gravity_magnitude = gravity_magnitude_;
@@ -1936,10 +1955,8 @@ void Engine::vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::st
         }
         const int tp = type >= 0 ? type : -1 - type;
         u.pp = &pairs.get(tp / nm, tp % nm);
-        double* const* f = nullptr;
-        double* v[46];
-        for (int k = 0; k < 46; ++k) v[k] = sc.ws[k].data() + b;
-        f = v;
+        double* f[kWallCols];
+        for (size_t k = 0; k < kWallCols; ++k) f[k] = sc.col(k) + b;
         simd::StateSoA S{f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9], f[10], f[11], f[12], f[13],
                          f[14], f[15], f[16], f[17], f[18], f[19], f[20], f[21],
                          type >= 0 ? sc.wjkr.data() + b : nullptr};
@@ -1950,31 +1967,42 @@ void Engine::vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::st
         b += n;
         q = q1;
     }
-    // outputs into the slots
-    b = 0;
+}
+
+// The lane jobs' outputs and histories into their slots.
+void Engine::vec_wall_outputs(VecScratch& sc) {
+    const size_t c = sc.wcap;
+    size_t b = 0;
     for (VecScratch::WallJob& job : sc.wjobs) {
         if (job.gap) continue;
+        const double* const w = sc.ws.data() + b;
         WallContactSlot& sl = ws_[job.slot];
-        sl.normal_force = sc.ws[39][b];
-        sl.force_on_sphere = Vec3{sc.ws[30][b], sc.ws[31][b], sc.ws[32][b]};
-        sl.torque_on_sphere = Vec3{sc.ws[33][b], sc.ws[34][b], sc.ws[35][b]};
+        sl.normal_force = w[39 * c];
+        sl.force_on_sphere = Vec3{w[30 * c], w[31 * c], w[32 * c]};
+        sl.torque_on_sphere = Vec3{w[33 * c], w[34 * c], w[35 * c]};
         ContactHistory& h = sl.history;
-        h.tangential_force = Vec3{sc.ws[22][b], sc.ws[23][b], sc.ws[24][b]};
-        h.rolling_torque = Vec3{sc.ws[25][b], sc.ws[26][b], sc.ws[27][b]};
+        h.tangential_force = Vec3{w[22 * c], w[23 * c], w[24 * c]};
+        h.rolling_torque = Vec3{w[25 * c], w[26 * c], w[27 * c]};
         uint64_t fl;
-        std::memcpy(&fl, &sc.ws[28][b], sizeof fl);
+        std::memcpy(&fl, &w[28 * c], sizeof fl);
         h.flags = static_cast<unsigned>(fl);
-        h.jkr_root = static_cast<float>(sc.ws[29][b]);
-        h.tangential_stiffness_prev = sc.ws[45][b];
+        h.jkr_root = static_cast<float>(w[29 * c]);
+        h.tangential_stiffness_prev = w[45 * c];
         job.lane = b;
         ++b;
     }
 }
 
-// The wall energies of sphere i's jobs (from job j on; j advanced past them), in contact order, as
-// sphere_wall_contacts books them.
+// The wall energies of jobs [j, ...) up to the first of another sphere than i when i >= 0, else all (j advanced
+// past them), in contact order, as sphere_wall_contacts books them.
 void Engine::vec_wall_energies(const VecScratch& sc, size_t& j, int i, EnergyTally& t) const {
-    for (; j < sc.wjobs.size() && sc.wjobs[j].sphere == i; ++j) {
+    const size_t nj = sc.wjobs.size();
+    const double* const el = sc.col(40);
+    const double* const dd = sc.col(41);
+    const double* const fd = sc.col(42);
+    const double* const rd = sc.col(43);
+    const double* const ad = sc.col(44);
+    for (; j < nj && (i < 0 || sc.wjobs[j].sphere == i); ++j) {
         const VecScratch::WallJob& job = sc.wjobs[j];
         const WallContactSlot& sl = ws_[job.slot];
         if (job.gap) {
@@ -1983,11 +2011,11 @@ void Engine::vec_wall_energies(const VecScratch& sc, size_t& j, int i, EnergyTal
             continue;
         }
         const size_t b = job.lane;
-        t.wall_elastic += sc.ws[40][b];
-        t.wall_damping += sc.ws[41][b];
-        t.adhesion += sc.ws[44][b];
-        t.wall_friction += sc.ws[42][b];
-        t.wall_rolling += sc.ws[43][b];
+        t.wall_elastic += el[b];
+        t.wall_damping += dd[b];
+        t.adhesion += ad[b];
+        t.wall_friction += fd[b];
+        t.wall_rolling += rd[b];
         t.wall_work += dot(sl.force_on_sphere, job.vw) * dt;
     }
 }
@@ -2167,7 +2195,7 @@ long Engine::vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool wi
             row_first_[i] = slot0 + static_cast<int32_t>(first);
             row_count_[i] = static_cast<int32_t>(q - first);
         }
-        for (int i = i0; i < i1; ++i) vec_wall_energies(sc, wj, i, t);
+        vec_wall_energies(sc, wj, -1, t);
         return bad;
     }
     // each sphere's evaluated row entries: a contiguous run of slots when the slots follow the keys
@@ -2208,7 +2236,7 @@ long Engine::vec_block(VecScratch& sc, int i0, int i1, bool want_energy, bool wi
             t.rolling += sc.rd[e];
         }
     }
-    for (int i = i0; i < i1; ++i) vec_wall_energies(sc, wj, i, t);
+    vec_wall_energies(sc, wj, -1, t);
     return bad;
 }
 

@@ -345,6 +345,9 @@ private:
                     contact::ContactState& cs, Vec3& vw) const;
     void vec_walls(VecScratch& sc, int i0, int i1, bool want_energy, std::string& wall_error);
     void vec_wall_energies(const VecScratch& sc, size_t& j, int i, EnergyTally& t) const;
+    void vec_wall_laws(VecScratch& sc, bool want_energy);
+    void vec_wall_outputs(VecScratch& sc);
+    static constexpr size_t kWallCols = 46;
     void kick_drift(double h_kick, bool drift, bool diagnostics);
     void drift_and_diagnose(int i, bool drift, bool diag, bool have_build, Top2& max_d2, double& ke, double& pe,
                             int& bad);
@@ -407,12 +410,18 @@ private:
             size_t lane = 0;  // not gap: its index in the structure-of-arrays batch
         };
         std::vector<WallJob> wjobs;
-        std::vector<double> ws[46];  // state 0..21, history 22..29 (flags at 28 as bits), outputs 30..44,
-                                     // history tangential_stiffness_prev 45
+        // kWallCols columns of wcap doubles: state 0..21, history 22..29 (flags at 28 as bits), outputs 30..44,
+        // history tangential_stiffness_prev 45
+        std::vector<double> ws;
+        size_t wcap = 0;
+        double* col(size_t f) { return ws.data() + f * wcap; }
+        const double* col(size_t f) const { return ws.data() + f * wcap; }
         std::vector<contact::JkrConstants> wjkr;
-        void wall_reserve(size_t n);
+        void wall_reserve(size_t n);  // columns for n jobs (their contents are not kept)
     };
     std::vector<VecScratch> scratch_;
+    void vec_wall_job(VecScratch& sc, int i, WallContactSlot& sl, const contact::PairParams& pp, bool want_energy,
+                      size_t nj, VecScratch::WallJob& job) const;
     std::vector<int32_t> slot_prev_, slot_cur_;
     std::vector<Vec3> slot_f_, slot_ti_, slot_tj_, slot_normal_;
     std::vector<double> slot_overlap_, slot_fn_;
