@@ -85,7 +85,18 @@ def write_report(results):
     text = open(os.path.join(here, "report_head.md")).read() if os.path.exists(os.path.join(here, "report_head.md")) else ""
     text += "\n## Peak transient overlap (fraction of the smaller radius), bracketed on the ladder %s\n\n" % (
         ", ".join("%g" % g for g in ov["ladder"]))
-    text += overlap_table(ov) + "\n\n## The angle, pour vs layers (reduced rigs)\n\n" + angle_table(an)
+    text += overlap_table(ov)
+    text += ("\n\nThe later stages' guard by DESIGN.md's rule (the smallest ladder level >= 1.5 x the largest "
+             "upper bracket): **%s**.\n\n" % ov.get("later_guard_by_rule"))
+    checks = ov.get("full_size_checks") or []
+    if checks:
+        text += "Full-size shipped rigs (DESIGN.md, amendment: one run each, pour, seed 1):\n\n"
+        text += "| rig | fill guard | later guard | result |\n|---|---|---|---|\n"
+        for c in checks:
+            text += "| %s | %g | %g | %s |\n" % (c["rig"], c["fill_guard"], c["later_guard"],
+                                                  "passed (fill peak <= %g, later <= %g)" % (c["fill_guard"], c["later_guard"])
+                                                  if c["passed"] else "stopped: " + (c["error"] or "")[:160])
+    text += "\n## The angle, pour vs layers (reduced rigs)\n\n" + angle_table(an)
     text += "\n\n![angles](angles.png)\n"
     with open(os.path.join(here, "report.md"), "w") as f:
         f.write(text)

@@ -189,11 +189,11 @@ def test_a_test_file_builds_the_layered_fill_from_its_cloud(tmp_path):
     assert rl["interval_s"] == pytest.approx(2 * fall)
     assert fill["min_duration_s"] == pytest.approx(len(rl["layers"]) * rl["interval_s"] + fall)
     assert fill["max_overlap_fraction"] == 0.05
-    assert spec["max_overlap_fraction"] == 0.3  # the later stages keep the run's guard
-    # the pour builds as before: no release, no stage guard
+    assert spec["max_overlap_fraction"] == 0.075  # the later stages keep the run's guard (its default)
+    # the pour (the default) builds as before but for the fill's guard, 0.05 by default
     p.write_text(MINIMAL_LAYERS.replace('fill = "layers"\nfill_max_overlap_fraction = 0.05\n', ""))
     spec2, _ = repose.build_test(repose.load_test(str(p)))
-    assert "release_layers" not in spec2["stages"][0] and "max_overlap_fraction" not in spec2["stages"][0]
+    assert "release_layers" not in spec2["stages"][0] and spec2["stages"][0]["max_overlap_fraction"] == 0.05
     assert spec2["scene"]["spheres"] == spec["scene"]["spheres"]  # same cloud, same sample
 
 

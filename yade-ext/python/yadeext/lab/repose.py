@@ -85,11 +85,10 @@ _INTERACTION_KEYS = rp.INTERACTION_KEYS
 _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  "native_damping_model": "edem", "settle_energy_ratio": 1e-4, "max_fill_s": 4.0,
                  "max_settle_s": 6.0, "snapshot_every_s": 0.5, "native_parity": None,
-                 # the fill cloud falls up to ~0.6 m and spillage onto the catch floor, i.e. impacts
-                 # at 3-4 m/s: with the seed's 0.24 GPa a sphere squeezed between the plate and a
-                 # falling one overlaps ~17 % of r; the settled heap stays far below 1 %
+                 # the later stages' guard: 1.5 x the largest transient overlap measured on the rigs
+                 # (0.03-0.05 of r at the drained door; the fill 0.02-0.03), studies/gentle_fill
                  # (docs/repose_tests.md, "Overlap guard")
-                 "max_overlap_fraction": 0.3,
+                 "max_overlap_fraction": 0.075,
                  # dt <= margin x the dashpots' stable step at an overlap of 5 % of r_min
                  # (yadeext/core/timestep.py); the margin covers several contacts on one sphere
                  "damping_stability_margin": 0.7, "damping_reference_overlap": 0.05,
@@ -99,7 +98,7 @@ _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  # layers, each moved down to just above the spheres already free (a gentle fill:
                  # docs/repose_tests.md, "Fill"); the fill stage's own overlap guard (None: the run's)
                  "fill": "pour", "fill_layer_dmax": 2.0, "fill_layer_clearance_dmax": 0.1,
-                 "fill_layer_interval_s": None, "fill_max_overlap_fraction": None}
+                 "fill_layer_interval_s": None, "fill_max_overlap_fraction": 0.05}
 _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter_m": None,
                       "seed": 1, "fill_solid_fraction": 0.58, "size_scale": 1.0}
 _MEASURE_DEFAULTS = {"sectors": 8, "strips": 4, "band": [0.25, 0.75], "bin_width_dmean": 1.0,
