@@ -14,6 +14,7 @@ import pytest
 from yadeext import staged
 from yadeext.core import analytic
 from yadeext.lab import repose
+from test_repose import MINIMAL
 
 R = 0.01
 HEIGHTS = (0.05, 0.30, 0.60)  # layer 0 (free from the start), 1, 2: centre heights [m]
@@ -148,29 +149,9 @@ def test_fill_layers_partition_the_cloud_by_height():
     assert all(layer == sorted(layer) for layer in layers)
 
 
-MINIMAL_LAYERS = """
-[test]
-name = "mini_layers"
-kind = "cylinder_lift"
-[materials]
-particle = "hematite_friable"
-wall = "steel"
-parameter_set = "table5"
-dynamic_column_as = "rolling_resistance"
-[interaction.particle_particle]
-rolling_model = "C"
-[interaction.particle_wall]
-rolling_model = "C"
-[rig]
-inner_diameter_dmax = 5.0
-lift_speed_m_s = 0.2
-[run]
-max_fill_s = 0.8
-max_settle_s = 0.8
-snapshot_every_s = 0.5
-fill = "layers"
-fill_max_overlap_fraction = 0.05
-"""
+# test_repose's minimal cylinder lift, filled in layers under a 0.05 fill guard
+MINIMAL_LAYERS = MINIMAL.replace('name = "mini"', 'name = "mini_layers"') + \
+    'fill = "layers"\nfill_max_overlap_fraction = 0.05\n'
 
 
 def test_a_test_file_builds_the_layered_fill_from_its_cloud(tmp_path):
