@@ -60,8 +60,9 @@ def test_shift_moves_a_layer_down_to_the_clearance_and_never_up():
     assert staged.release_shift_m([0.02, 0.05], [0.31, 0.29], 0.005) == pytest.approx(0.055 - 0.29)
     assert staged.release_shift_m([0.40], [0.29], 0.005) == 0.0  # already low enough: not raised
     assert staged.release_shift_m([], [0.29], 0.005) == 0.0      # nothing free yet: not moved
-    assert staged.release_steps(0.15, 2e-5) == 7500
-    assert staged.release_steps(1e-9, 2e-5) == 1
+    assert staged.release_chunks(0.15, 2e-5, None) == [7500]   # a whole number of steps ...
+    assert staged.release_chunks(1e-9, 2e-5, None) == [1]      # ... and at least one
+    assert staged.release_chunks(0.15, 2e-5, 0.04) == [2000, 2000, 2000, 1500]
 
 
 def test_held_layers_stay_put_and_each_lands_from_its_clearance():

@@ -26,7 +26,27 @@ import tomllib
 import uuid
 
 __all__ = ["write_rows_csv", "interval_text", "or_list", "Fields", "Checked", "read_toml", "temporary_path", "atomic_path", "write_text_atomic",
-           "write_bytes_atomic", "copy_file_atomic", "writable_folder", "os_error_text", "write_json_atomic", "plain", "toml_text", "ProgressLine"]
+           "write_bytes_atomic", "copy_file_atomic", "writable_folder", "os_error_text", "write_json_atomic", "plain", "toml_text", "ProgressLine",
+           "release_shift_m", "release_chunks"]
+
+
+# ------------------------------------------------------------------------------------ layered fill
+# (here because both staged runners use them: the YADE worker may import nothing but this module)
+
+def release_shift_m(free_tops_m, layer_bottoms_m, clearance_m):
+    """The vertical move of a layer at its release: down until its lowest bottom is clearance_m above
+    the highest top of the free spheres (not moved if none is free), never up."""
+    if not len(free_tops_m):
+        return 0.0
+    return min(0.0, max(free_tops_m) + clearance_m - min(layer_bottoms_m))
+
+
+def release_chunks(interval_s, dt, snapshot_every_s):
+    """The step counts one release interval is run in: a whole number of steps (at least one) in all,
+    in chunks of one snapshot period so that the periodic snapshots fall inside it."""
+    n = max(1, int(round(interval_s / dt)))
+    c = n if snapshot_every_s is None else max(1, min(n, int(round(snapshot_every_s / dt))))
+    return [c] * (n // c) + ([n % c] if n % c else [])
 
 
 # ------------------------------------------------------------------------------------ number checks

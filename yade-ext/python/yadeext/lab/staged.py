@@ -65,7 +65,7 @@ import time
 import numpy as np
 
 from yadeext.description import scene_description as sd
-from yadeext.util import Checked, Fields, ProgressLine
+from yadeext.util import Checked, Fields, ProgressLine, release_chunks, release_shift_m
 
 __all__ = ["validate_staged", "validated", "StagedSpec", "run_staged_native", "run_staged_yade",
            "wall_displacements", "total_planned_time_s", "stage_duration"]
@@ -228,28 +228,6 @@ def _release_layers(rl, g, has_d, n):
         norm.append(ids)
     return {"layers": norm, "interval_s": _pos_num(rl["interval_s"], g + ".interval_s"),
             "clearance_m": _pos_num(rl["clearance_m"], g + ".clearance_m", allow_zero=True)}
-
-
-def release_shift_m(free_tops_m, layer_bottoms_m, clearance_m):
-    """The vertical move of a layer at its release: down until its lowest bottom is clearance_m above
-    the highest top of the free spheres (not moved if none is free), never up.  The YADE worker
-    (yade_staged.py) applies the same rule."""
-    if not len(free_tops_m):
-        return 0.0
-    return min(0.0, max(free_tops_m) + clearance_m - min(layer_bottoms_m))
-
-
-def release_steps(interval_s, dt):
-    """Steps between two releases (both engines: a whole number of steps, at least one)."""
-    return max(1, int(round(interval_s / dt)))
-
-
-def release_chunks(interval_s, dt, snapshot_every_s):
-    """The step counts one interval is run in, so that the periodic snapshots fall inside it (both
-    engines run the same chunks)."""
-    n = release_steps(interval_s, dt)
-    c = n if snapshot_every_s is None else max(1, min(n, int(round(snapshot_every_s / dt))))
-    return [c] * (n // c) + ([n % c] if n % c else [])
 
 
 def stage_duration(stage, positions, radii, z_min=None):

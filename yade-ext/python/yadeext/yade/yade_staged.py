@@ -19,7 +19,7 @@ import os
 import sys
 import time
 
-from yadeext.util import ProgressLine, write_json_atomic
+from yadeext.util import ProgressLine, release_chunks, release_shift_m, write_json_atomic
 from yadeext.yade.worker import build_scene
 
 
@@ -139,10 +139,7 @@ def run(spec, threads=1, quiet=False):
                 free = [True] * n
                 for i in held:
                     free[i] = False
-                # staged.release_chunks: the same step counts as the native engine
-                n_steps = max(1, int(round(rl["interval_s"] / dt)))
-                c = n_steps if snap_every is None else max(1, min(n_steps, int(round(snap_every / dt))))
-                chunks = [c] * (n_steps // c) + ([n_steps % c] if n_steps % c else [])
+                chunks = release_chunks(rl["interval_s"], dt, snap_every)  # the native engine's step counts
                 for layer in rl["layers"]:
                     for c in chunks:
                         steps += advance(c * dt)
@@ -153,8 +150,7 @@ def run(spec, threads=1, quiet=False):
                             for i in range(n) if free[i]]
                     bottoms = [bodies[sphere_ids[i]].state.pos[2] - bodies[sphere_ids[i]].shape.radius
                                for i in layer]
-                    # staged.release_shift_m
-                    dz = 0.0 if not tops else min(0.0, max(tops) + rl["clearance_m"] - min(bottoms))
+                    dz = release_shift_m(tops, bottoms, rl["clearance_m"])
                     for i in layer:
                         s_ = bodies[sphere_ids[i]].state
                         if dz != 0.0:
