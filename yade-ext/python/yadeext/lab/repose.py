@@ -96,7 +96,8 @@ _RUN_DEFAULTS = {"engine": "native", "threads": 1, "time_step_safety": 0.2,
                  "packings": 1,
                  # "pour": the whole cloud falls at once; "layers": the cloud is let go in horizontal
                  # layers, each moved down to just above the spheres already free (a gentle fill:
-                 # docs/repose_tests.md, "Fill"); the fill stage's own overlap guard (None: the run's)
+                 # docs/repose_tests.md, "Fill"); the fill stage's own overlap guard (None: the run's;
+                 # 0.05 measured in studies/gentle_fill)
                  "fill": "pour", "fill_layer_dmax": 2.0, "fill_layer_clearance_dmax": 0.1,
                  "fill_layer_interval_s": None, "fill_max_overlap_fraction": 0.05}
 _PARTICLE_DEFAULTS = {"fines": "cutoff", "fines_diameter_m": None, "min_diameter_m": None,
@@ -409,8 +410,8 @@ def build_test(test, engine=None):
     layers = None
     if run["fill"] == "layers":
         z0 = 0.0 if fr["shape"] == "cylinder" else float(fr["lo"][2])  # the cloud's floor, as random_cloud had it
-        layers = fill_layers(centres, z0, run["fill_layer_dmax"] * d_max)
         h, c = run["fill_layer_dmax"] * d_max, run["fill_layer_clearance_dmax"] * d_max
+        layers = fill_layers(centres, z0, h)
         # a released layer falls about its clearance plus half its thickness (0.3 -> ~0.6 solid
         # fraction); the next waits twice that fall time, so the one below has landed
         fall_s = math.sqrt(2 * (h + c) / G)
