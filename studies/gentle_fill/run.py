@@ -59,10 +59,13 @@ def _one(rig, size, fill, seed, fill_guard, later_guard):
     t0 = time.perf_counter()
     row = {"rig": rig, "size": size, "fill": fill, "seed": seed, "fill_guard": fill_guard,
            "later_guard": later_guard}
+    from yadeext.core.errors import PhysicsError
     try:
         r = repose.run_test(_test(rig, size, fill, seed, fill_guard, later_guard), progress=False)
-    except Exception as e:  # the guard's PhysicsError names the overlap, the step and the time
+    except PhysicsError as e:  # the guard's stop names the overlap, the step and the time
         msg = str(e)
+        if "max_overlap_fraction" not in msg:
+            raise  # any other stop is not a bracket's answer
         row.update(passed=False, error=msg[:400], wall_s=time.perf_counter() - t0)
         return row
     row.update(passed=True, wall_s=time.perf_counter() - t0, status=r["status"],
